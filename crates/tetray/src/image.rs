@@ -1,0 +1,204 @@
+//! The rendered image and its files: 8-bit PNG for people, float `.npy` / `.pfm` for analysis.
+//!
+//! Pixels hold premultiplied colour and opacity as the integrator left them (the `bunyk` integrator can
+//! leave opacity above 1; the float files keep it, the PNG clamps). Files are written beside their
+//! destination and renamed into place, so a failed or interrupted write never leaves half a file.
+
+use std::io::Write;
+use std::path::Path;
+
+/// A float RGBA image, row-major from the top-left, premultiplied colour.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f32; 4]>,
+}
+
+/// What the PNG shows behind the volume.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Background {
+    /// Composite over this colour (RGB in [0, 1]); the PNG is opaque.
+    Color([f64; 3]),
+    /// Keep the opacity in the PNG's alpha channel (colour un-premultiplied).
+    Transparent,
+}
+
+impl Default for Background {
+    fn default() -> Self {
+        Background::Color([0.0; 3])
+    }
+}
+
+/// An error writing an image file.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {path}: {source}")]
+pub struct WriteError {
+    pub path: String,
+    #[source]
+    pub source: std::io::Error,
+}
+
+fn to_u8(x: f64) -> u8 {
+    (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8
+}
+
+impl Image {
+    pub fn new(width: u32, height: u32) -> Image {
+        Image { width, height, pixels: vec![[0.0; 4]; width as usize * height as usize] }
+    }
+
+    /// 8-bit RGBA bytes, row-major.
+    pub fn to_rgba8(&self, background: Background) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.pixels.len() * 4);
+        for p in &self.pixels {
+            let alpha = (p[3] as f64).clamp(0.0, 1.0);
+            match background {
+                Background::Color(bg) => {
+                    for k in 0..3 {
+                        out.push(to_u8(p[k] as f64 + (1.0 - alpha) * bg[k]));
+                    }
+                    out.push(255);
+                }
+                Background::Transparent => {
+                    for k in 0..3 {
+                        out.push(if alpha > 0.0 { to_u8(p[k] as f64 / alpha) } else { 0 });
+                    }
+                    out.push(to_u8(alpha));
+                }
+            }
+        }
+        out
+    }
+
+    /// Encodes the image as an RGBA PNG.
+    pub fn encode_png(&self, background: Background) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        {
+            let mut encoder = png::Encoder::new(&mut bytes, self.width, self.height);
+            encoder.set_color(png::ColorType::Rgba);
+            encoder.set_depth(png::BitDepth::Eight);
+            // Writing into a Vec cannot fail and the sizes match by construction.
+            let mut writer = encoder.write_header().expect("PNG header into memory");
+            writer.write_image_data(&self.to_rgba8(background)).expect("PNG data into memory");
+        }
+        bytes
+    }
+
+    /// NumPy `.npy` (version 1.0) of shape (height, width, 4), little-endian float32.
+    pub fn encode_npy(&self) -> Vec<u8> {
+        let mut header =
+            format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, {}, 4), }}", self.height, self.width);
+        // Pad so that magic (6) + version (2) + length (2) + header + '\n' is a multiple of 64.
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut out = Vec::with_capacity(10 + header.len() + self.pixels.len() * 16);
+        out.extend_from_slice(b"\x93NUMPY\x01\x00");
+        out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        out.extend_from_slice(header.as_bytes());
+        for p in &self.pixels {
+            for c in p {
+                out.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        out
+    }
+
+    /// Portable float map (`PF`, colour only, premultiplied), bottom row first as the format wants.
+    pub fn encode_pfm(&self) -> Vec<u8> {
+        let mut out = format!("PF\n{} {}\n-1.0\n", self.width, self.height).into_bytes();
+        for row in (0..self.height as usize).rev() {
+            for p in &self.pixels[row * self.width as usize..(row + 1) * self.width as usize] {
+                for c in &p[..3] {
+                    out.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+        }
+        out
+    }
+
+    /// Writes the image, choosing the format from the extension: `.png`, `.npy` or `.pfm`.
+    pub fn save(&self, path: &Path, background: Background) -> Result<(), WriteError> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let bytes = match ext.as_deref() {
+            Some("png") => self.encode_png(background),
+            Some("npy") => self.encode_npy(),
+            Some("pfm") => self.encode_pfm(),
+            _ => {
+                return Err(WriteError {
+                    path: path.display().to_string(),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::InvalidInput,
+                        "unknown image format; use .png, .npy or .pfm",
+                    ),
+                })
+            }
+        };
+        write_atomically(path, &bytes)
+    }
+}
+
+/// Writes `bytes` to a temporary file in `path`'s directory and renames it over `path`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    let err = |source| WriteError { path: path.display().to_string(), source };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| err(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name")))?;
+    let tmp = dir.join(format!(".{}.{}.partial", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn npy_header_is_aligned_and_png_decodes() {
+        let mut img = Image::new(3, 2);
+        img.pixels[1] = [0.25, 0.5, 0.0, 0.5];
+        let npy = img.encode_npy();
+        let hlen = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+        assert_eq!((10 + hlen) % 64, 0);
+        assert_eq!(npy.len(), 10 + hlen + 6 * 16);
+        let off = 10 + hlen + 16;
+        assert_eq!(f32::from_le_bytes(npy[off..off + 4].try_into().unwrap()), 0.25);
+
+        let png_bytes = img.encode_png(Background::Color([1.0, 1.0, 1.0]));
+        let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+        reader.next_frame(&mut buf).unwrap();
+        // 0.25 + 0.5 * 1 = 0.75 -> 191; 0.5 + 0.5 -> 255; 0 + 0.5 -> 128.
+        assert_eq!(&buf[4..8], &[191, 255, 128, 255]);
+        assert_eq!(&buf[0..4], &[255, 255, 255, 255]);
+    }
+
+    #[test]
+    fn unknown_extension_writes_nothing() {
+        let dir = std::env::temp_dir().join(format!("tetray-image-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("out.bmp");
+        assert!(Image::new(1, 1).save(&path, Background::default()).is_err());
+        assert!(!path.exists());
+        let path = dir.join("out.png");
+        Image::new(1, 1).save(&path, Background::default()).unwrap();
+        assert!(path.exists());
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file left behind");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,106 @@
+//! Integrators (paper section 2.5 and beyond): turn the segments of a ray into colour and opacity.
+//!
+//! * [`Exact`] (the default) integrates the emission-absorption model
+//!   `I = ∫ c(t) τ(t) exp(-∫₀ᵗ τ) dt` exactly: each segment is split at every colour and opacity node it
+//!   crosses, and on each piece, where the scalar, colour and extinction are all linear in `t`, the
+//!   closed form of [`piece::emission_absorption`] applies. Emission density is `c·τ`, so an opaque region
+//!   shows the transfer function's colour.
+//! * [`Bunyk`] is section 2.5 as printed: colour and opacity taken linearly between the segment's ends
+//!   (no splitting at nodes), accumulated additively. Its opacity can pass 1; then `1 - O` turns negative
+//!   and later segments *subtract* colour. We keep the formula as printed; the float image keeps the raw
+//!   values and the PNG clamps them to [0, 1].
+
+pub mod piece;
+
+use crate::transfer::{ScalarMapping, TransferFunction};
+use crate::walk::Segment;
+
+/// A ray's accumulated light, front to back: premultiplied colour and opacity.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PixelLight {
+    pub color: [f64; 3],
+    pub opacity: f64,
+}
+
+/// Turns segments into light. Implementations are stateless so one serves all threads.
+pub trait Integrator: Sync {
+    /// Adds one segment (already known to have finite scalars) behind what `light` holds.
+    fn add_segment(&self, light: &mut PixelLight, segment: &Segment);
+}
+
+/// Which integrator to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum IntegratorKind {
+    #[default]
+    Exact,
+    Bunyk,
+}
+
+/// What the integrators need besides the segment: the transfer function and how scalars reach it.
+#[derive(Clone, Copy, Debug)]
+pub struct Shading<'a> {
+    pub transfer: &'a TransferFunction,
+    pub mapping: ScalarMapping,
+}
+
+/// The exact emission-absorption integrator.
+pub struct Exact<'a>(pub Shading<'a>);
+/// The seed paper's additive integrator.
+pub struct Bunyk<'a>(pub Shading<'a>);
+
+impl Integrator for Exact<'_> {
+    fn add_segment(&self, light: &mut PixelLight, seg: &Segment) {
+        let length = seg.t_out - seg.t_in;
+        if !(length > 0.0) {
+            return;
+        }
+        let Shading { transfer, mapping } = self.0;
+        let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
+        let inv_unit = 1.0 / mapping.unit_distance;
+        // Breakpoints strictly inside (u0, u1), visited in ray order.
+        let bps = transfer.breakpoints();
+        let (lo, hi) = if u0 <= u1 { (u0, u1) } else { (u1, u0) };
+        let first = bps.partition_point(|&b| b <= lo);
+        let last = bps.partition_point(|&b| b < hi);
+        let inner = &bps[first..last];
+        let increasing = u1 >= u0;
+        let mut ua = u0;
+        let mut fa = 0.0;
+        for k in 0..=inner.len() {
+            let (ub, fb) = if k == inner.len() {
+                (u1, 1.0)
+            } else {
+                let b = if increasing { inner[k] } else { inner[inner.len() - 1 - k] };
+                (b, ((b - u0) / (u1 - u0)).clamp(fa, 1.0))
+            };
+            // Evaluate each end from inside the piece, so a step node gives the right value on each side.
+            let (ca, oa) = transfer.sample(ua, increasing);
+            let (cb, ob) = transfer.sample(ub, !increasing);
+            let piece = piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb);
+            let t = 1.0 - light.opacity;
+            for c in 0..3 {
+                light.color[c] += t * piece.color[c];
+            }
+            light.opacity = 1.0 - t * piece.transmittance;
+            ua = ub;
+            fa = fb;
+        }
+    }
+}
+
+impl Integrator for Bunyk<'_> {
+    fn add_segment(&self, light: &mut PixelLight, seg: &Segment) {
+        let dz = seg.t_out - seg.t_in;
+        if !(dz > 0.0) {
+            return;
+        }
+        let Shading { transfer, mapping } = self.0;
+        let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
+        let inv_unit = 1.0 / mapping.unit_distance;
+        let (cc, cn) = (transfer.color_at(u0), transfer.color_at(u1));
+        let (oc, on) = (transfer.opacity_at(u0) * inv_unit, transfer.opacity_at(u1) * inv_unit);
+        let (color, opacity) = piece::bunyk_step(light.color, light.opacity, dz, cc, cn, oc, on);
+        light.color = color;
+        light.opacity = opacity;
+    }
+}

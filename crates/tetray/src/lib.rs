@@ -1,0 +1,193 @@
+//! # tetray: exact, watertight ray casting of tetrahedral meshes
+//!
+//! An implementation of Bunyk, Kaufman & Silva, *Simple, Fast, and Robust Ray Casting of Irregular Grids*
+//! (1997), made exact where the paper approximates. Each section of the paper lives in one module, and the
+//! data flows one way:
+//!
+//! | stage | module | paper |
+//! |---|---|---|
+//! | points, cells, fields | [`mesh`], [`structured`] | input |
+//! | face connectivity (Prep I) | [`topology`] | 2.1 |
+//! | camera and rays | [`camera`] | 2.2 |
+//! | view-space points, per-pixel entry lists (Prep II) | [`frame`] | 2.2, 2.3 |
+//! | exact edge tests, tie rules | [`predicates`] | 2.6, 2.7 |
+//! | cell-to-cell walk emitting segments | [`walk`] | 2.4 |
+//! | transfer function | [`transfer`] | 2.5 |
+//! | integrators (exact and the paper's) | [`integrate`] | 2.5 |
+//! | tiles, threads, progress, cancel | [`render`] | 4 (future work there) |
+//! | image files | [`image`] | - |
+//!
+//! The engine depends on no file format (see the `tetray-io` crate) and on no user interface.
+//!
+//! ```
+//! use tetray::{Scene, RenderSettings, camera::{Camera, Orbit}, frame::ImageSize};
+//!
+//! let mesh = tetray::structured::default_dataset_with_size([12, 10, 8]);
+//! let scene = Scene::new(mesh).unwrap();                                  // Prep I
+//! let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit::default()).unwrap();
+//! let settings = RenderSettings::new(camera, ImageSize { width: 64, height: 48 });
+//! let rendered = scene.render(&settings, Default::default()).unwrap(); // Prep II + ray casting
+//! assert!(rendered.stats.rays.active_pixels > 0);
+//! assert_eq!(rendered.stats.rays.failed_rays, 0);
+//! ```
+
+pub mod camera;
+pub mod error;
+pub mod frame;
+pub mod image;
+pub mod integrate;
+pub mod memory;
+pub mod mesh;
+pub mod predicates;
+pub mod render;
+pub mod structured;
+pub mod topology;
+pub mod transfer;
+pub mod walk;
+
+pub use error::MeshError;
+pub use mesh::{Association, Field, Mesh};
+
+use camera::Camera;
+use frame::{Frame, ImageSize};
+use integrate::Shading;
+use render::{RayStats, RenderControl, RenderOptions};
+use std::time::{Duration, Instant};
+use transfer::{ScalarMapping, TransferFunction};
+use walk::Scalars;
+
+/// A mesh with its connectivity: everything that does not change from frame to frame.
+pub struct Scene {
+    pub mesh: Mesh,
+    pub topology: topology::Topology,
+    /// Time spent building the topology (Prep I without reading).
+    pub connectivity_time: Duration,
+}
+
+/// Everything a frame needs besides the scene.
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    pub camera: Camera,
+    pub size: ImageSize,
+    /// Field to render; `None` takes the mesh's first field (a mesh without fields is an error).
+    pub field: Option<String>,
+    pub transfer: TransferFunction,
+    /// Scalar range mapped onto the transfer function; `None` uses the field's finite range.
+    pub range: Option<(f64, f64)>,
+    /// Opacity unit distance; `None` uses the bounding-box diagonal / 100.
+    pub unit_distance: Option<f64>,
+    pub options: RenderOptions,
+}
+
+impl RenderSettings {
+    /// Defaults: first field, built-in transfer function, data range, diagonal / 100, exact integrator.
+    pub fn new(camera: Camera, size: ImageSize) -> Self {
+        RenderSettings {
+            camera,
+            size,
+            field: None,
+            transfer: TransferFunction::default_viridis(),
+            range: None,
+            unit_distance: None,
+            options: RenderOptions::default(),
+        }
+    }
+}
+
+/// Timings and sizes of one frame, the figures of the paper's Table 2.
+#[derive(Clone, Debug, Default)]
+pub struct FrameStats {
+    pub prep2: Duration,
+    pub ray_casting: Duration,
+    pub rays: RayStats,
+    pub visible_boundary_faces: usize,
+    pub entry_count: usize,
+    pub frame_bytes: usize,
+    pub mapping: Option<ScalarMapping>,
+}
+
+/// A rendered frame.
+pub struct Rendered {
+    pub image: image::Image,
+    pub stats: FrameStats,
+}
+
+/// Why a frame could not be rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    #[error("the mesh has no scalar field to render")]
+    NoField,
+    #[error("field '{0}' has no finite values, so it has no range; give one with --range")]
+    NoRange(String),
+    #[error("scalar range [{0}, {1}] must be finite with low < high")]
+    BadRange(f64, f64),
+    #[error("opacity unit distance {0} must be finite and > 0")]
+    BadUnitDistance(f64),
+    #[error("image size {0}x{1} must be at least 1x1 and at most 32768x32768")]
+    BadSize(u32, u32),
+    #[error(transparent)]
+    Cancelled(#[from] render::Cancelled),
+}
+
+impl Scene {
+    /// Prep I: builds the face connectivity.
+    pub fn new(mesh: Mesh) -> Result<Scene, MeshError> {
+        let start = Instant::now();
+        let topology = topology::Topology::build(&mesh)?;
+        Ok(Scene { mesh, topology, connectivity_time: start.elapsed() })
+    }
+
+    /// Bytes per tetrahedron of the engine's per-mesh structures (mesh arrays and topology).
+    pub fn bytes_per_tet(&self) -> f64 {
+        (self.mesh.memory_bytes() + self.topology.memory_bytes()) as f64 / self.mesh.tets().len() as f64
+    }
+
+    /// The scalar mapping a frame with these settings uses.
+    pub fn mapping(&self, settings: &RenderSettings) -> Result<(Scalars<'_>, ScalarMapping), RenderError> {
+        let field = match &settings.field {
+            Some(name) => self.mesh.field(name)?,
+            None => self.mesh.default_field().ok_or(RenderError::NoField)?,
+        };
+        let (lo, hi) = match settings.range {
+            Some((lo, hi)) => {
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(RenderError::BadRange(lo, hi));
+                }
+                (lo, hi)
+            }
+            None => field.finite_range().ok_or_else(|| RenderError::NoRange(field.name.clone()))?,
+        };
+        let unit_distance = settings.unit_distance.unwrap_or(self.mesh.bounds().diagonal() / 100.0);
+        if !(unit_distance.is_finite() && unit_distance > 0.0) {
+            return Err(RenderError::BadUnitDistance(unit_distance));
+        }
+        Ok((Scalars::from_field(field), ScalarMapping { lo, hi, unit_distance }))
+    }
+
+    /// Prep II and ray casting for one view.
+    pub fn render(&self, settings: &RenderSettings, control: RenderControl<'_>) -> Result<Rendered, RenderError> {
+        let ImageSize { width, height } = settings.size;
+        if width == 0 || height == 0 || width > 32768 || height > 32768 {
+            return Err(RenderError::BadSize(width, height));
+        }
+        let (scalars, mapping) = self.mapping(settings)?;
+        let start = Instant::now();
+        let frame = Frame::new(&self.mesh, &self.topology, &settings.camera, settings.size);
+        let prep2 = start.elapsed();
+        let start = Instant::now();
+        let shading = Shading { transfer: &settings.transfer, mapping };
+        let (image, rays) = render::render_frame(&frame, scalars, shading, &settings.options, control)?;
+        let stats = FrameStats {
+            prep2,
+            ray_casting: start.elapsed(),
+            rays,
+            visible_boundary_faces: frame.visible_boundary_faces,
+            entry_count: frame.entry_count(),
+            frame_bytes: frame.memory_bytes(),
+            mapping: Some(mapping),
+        };
+        Ok(Rendered { image, stats })
+    }
+}

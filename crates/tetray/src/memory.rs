@@ -1,0 +1,9 @@
+//! Process memory figures for the statistics (Linux `/proc`; `None` elsewhere).
+
+/// Peak resident set size of this process in bytes (`VmHWM`).
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}

@@ -1,0 +1,184 @@
+//! The input: points, tetrahedra and the scalar fields defined on them.
+//!
+//! Coordinates and scalars are stored as `f64`. The paper measured a 32-bit and a 64-bit build; we keep
+//! one precision because the walk's exact predicates and the integrator want `f64` anyway, and points
+//! are a small share of the memory (about 0.2 points per tetrahedron on curvilinear grids, so 5 bytes per
+//! tet), which is dominated by the cell and adjacency arrays (32 bytes per tet).
+
+use crate::error::MeshError;
+
+/// A vertex index. `u32` halves the memory of the cell arrays; meshes are limited to 2^31 cells and
+/// 2^32 - 1 points (checked on construction).
+pub type VertexId = u32;
+/// A tetrahedron index.
+pub type CellId = u32;
+
+/// Where a field's values live.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Association {
+    /// One value per point, interpolated linearly inside each tetrahedron.
+    Point,
+    /// One value per cell, constant inside it (rendered without interpolation across cells).
+    Cell,
+}
+
+/// A named scalar field. `NaN` values are allowed: a segment that meets one is transparent.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Field {
+    pub name: String,
+    pub association: Association,
+    pub values: Vec<f64>,
+}
+
+impl Field {
+    pub fn point(name: impl Into<String>, values: Vec<f64>) -> Self {
+        Field { name: name.into(), association: Association::Point, values }
+    }
+    pub fn cell(name: impl Into<String>, values: Vec<f64>) -> Self {
+        Field { name: name.into(), association: Association::Cell, values }
+    }
+
+    /// The smallest and largest finite value, or `None` when there is none.
+    pub fn finite_range(&self) -> Option<(f64, f64)> {
+        let mut range: Option<(f64, f64)> = None;
+        for &v in self.values.iter().filter(|v| v.is_finite()) {
+            range = Some(match range {
+                None => (v, v),
+                Some((lo, hi)) => (lo.min(v), hi.max(v)),
+            });
+        }
+        range
+    }
+}
+
+/// A validated tetrahedral mesh: every index in range, every coordinate finite, every field the right
+/// length. Orientation does not matter (the walk never uses it) and zero-volume cells are allowed.
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    points: Vec<[f64; 3]>,
+    tets: Vec<[VertexId; 4]>,
+    fields: Vec<Field>,
+}
+
+/// Axis-aligned bounds of the points.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl Bounds {
+    pub fn center(&self) -> [f64; 3] {
+        [0, 1, 2].map(|i| 0.5 * (self.min[i] + self.max[i]))
+    }
+    pub fn diagonal(&self) -> f64 {
+        (0..3).map(|i| (self.max[i] - self.min[i]).powi(2)).sum::<f64>().sqrt()
+    }
+}
+
+impl Mesh {
+    /// Builds a mesh, checking indices and coordinates. Errors name the offending cell or point.
+    pub fn new(points: Vec<[f64; 3]>, tets: Vec<[VertexId; 4]>) -> Result<Mesh, MeshError> {
+        if points.len() >= u32::MAX as usize {
+            return Err(MeshError::TooManyPoints(points.len()));
+        }
+        if tets.len() > (1usize << 31) {
+            return Err(MeshError::TooManyCells(tets.len()));
+        }
+        if tets.is_empty() {
+            return Err(MeshError::Empty);
+        }
+        if let Some((i, p)) = points.iter().enumerate().find(|(_, p)| p.iter().any(|c| !c.is_finite())) {
+            return Err(MeshError::NonFinitePoint { point: i, coords: *p });
+        }
+        let n = points.len() as u64;
+        for (c, tet) in tets.iter().enumerate() {
+            if let Some(&v) = tet.iter().find(|&&v| v as u64 >= n) {
+                return Err(MeshError::IndexOutOfRange { cell: c, index: v as u64, points: points.len() });
+            }
+            for a in 0..4 {
+                for b in a + 1..4 {
+                    if tet[a] == tet[b] {
+                        return Err(MeshError::RepeatedVertex { cell: c, vertices: *tet });
+                    }
+                }
+            }
+        }
+        Ok(Mesh { points, tets, fields: Vec::new() })
+    }
+
+    /// Adds a field, checking that it has one value per point or per cell. A field with the same name
+    /// replaces the old one.
+    pub fn add_field(&mut self, field: Field) -> Result<(), MeshError> {
+        let expected = match field.association {
+            Association::Point => self.points.len(),
+            Association::Cell => self.tets.len(),
+        };
+        if field.values.len() != expected {
+            return Err(MeshError::FieldLength {
+                name: field.name,
+                association: field.association,
+                expected,
+                found: field.values.len(),
+            });
+        }
+        self.fields.retain(|f| f.name != field.name);
+        self.fields.push(field);
+        Ok(())
+    }
+
+    pub fn with_field(mut self, field: Field) -> Result<Mesh, MeshError> {
+        self.add_field(field)?;
+        Ok(self)
+    }
+
+    pub fn points(&self) -> &[[f64; 3]] {
+        &self.points
+    }
+    pub fn tets(&self) -> &[[VertexId; 4]] {
+        &self.tets
+    }
+    pub fn fields(&self) -> &[Field] {
+        &self.fields
+    }
+
+    /// The field called `name`, or an error listing the fields there are.
+    pub fn field(&self, name: &str) -> Result<&Field, MeshError> {
+        self.fields.iter().find(|f| f.name == name).ok_or_else(|| MeshError::NoSuchField {
+            name: name.to_string(),
+            available: self.fields.iter().map(|f| f.name.clone()).collect(),
+        })
+    }
+
+    /// The field to render when the user names none: the first one, if any.
+    pub fn default_field(&self) -> Option<&Field> {
+        self.fields.first()
+    }
+
+    pub fn bounds(&self) -> Bounds {
+        let mut b = Bounds { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
+        for tet in &self.tets {
+            for &v in tet {
+                let p = self.points[v as usize];
+                for i in 0..3 {
+                    b.min[i] = b.min[i].min(p[i]);
+                    b.max[i] = b.max[i].max(p[i]);
+                }
+            }
+        }
+        b
+    }
+
+    /// Six times the signed volume of cell `c` (positive when vertex 3 sees 0, 1, 2 counter-clockwise).
+    pub fn signed_volume6(&self, c: usize) -> f64 {
+        let [a, b, cc, d] = self.tets[c].map(|v| self.points[v as usize]);
+        let sub = |p: [f64; 3], q: [f64; 3]| [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+        let (u, v, w) = (sub(b, a), sub(cc, a), sub(d, a));
+        u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0]) + u[2] * (v[0] * w[1] - v[1] * w[0])
+    }
+
+    /// Bytes held by the mesh's arrays (points, cells, fields).
+    pub fn memory_bytes(&self) -> usize {
+        self.points.len() * 24 + self.tets.len() * 16 + self.fields.iter().map(|f| f.values.len() * 8).sum::<usize>()
+    }
+}

@@ -1,0 +1,273 @@
+//! Exact, tie-free edge tests between a ray and a mesh edge (the paper's section 2.6, made robust).
+//!
+//! Everything the walk decides rests on one quantity per (ray, edge): the *side* of the oriented edge
+//! `a -> b` as seen along the ray, the permuted inner product of their Plücker coordinates. In view space
+//! (rays along +z) it is, for an orthographic ray through `q = (x, y)`,
+//! `orient2d(a.xy, b.xy, q)`, and for a perspective ray from the eye at the origin with direction `d`,
+//! `det[a, b, d]`. A ray crosses triangle `(p0, p1, p2)` exactly when its three edge sides
+//! `side(p0,p1), side(p1,p2), side(p2,p0)` have one sign, and the sides are then the (unnormalised)
+//! barycentric weights of the crossing point: `p2`'s weight is `side(p0, p1)` and so on.
+//!
+//! Watertightness comes from three rules:
+//! 1. Each edge's side is computed once per ray with the edge oriented from its lower to its higher vertex
+//!    id and negated for the other direction, so two cells sharing an edge always agree (REFERENCES.md).
+//! 2. The sign is exact: a floating-point filter (Shewchuk's error bounds) and, when it cannot decide,
+//!    Shewchuk's adaptive exact predicates (the `robust` crate).
+//! 3. An exact zero (the ray meets the edge's line) is broken by Simulation of Simplicity: the ray is moved
+//!    symbolically by `(ε, ε²)` in view x and y. The sign of each side is then that of the first non-zero
+//!    coefficient of the perturbation, each an exact 2x2 determinant. Because the perturbed ray is a real
+//!    line, every cell it meets has exactly two crossed faces, so the walk can never miss an exit or
+//!    choose two. The only edges whose side stays zero are those lying along the ray's direction
+//!    (parallel to it in orthographic views, pointing at the eye in perspective); every face containing
+//!    such an edge is seen edge-on, and no perturbed ray crosses it.
+
+use robust::Coord;
+
+const EPS: f64 = f64::EPSILON * 0.5;
+/// Shewchuk's `ccwerrboundA`.
+const ORIENT2D_BOUND: f64 = (3.0 + 16.0 * EPS) * EPS;
+/// Shewchuk's `o3derrboundA`.
+const ORIENT3D_BOUND: f64 = (7.0 + 56.0 * EPS) * EPS;
+
+/// The side of one oriented edge for one ray: its value (a barycentric weight; exact in sign) and its
+/// symbolic sign after tie-breaking (`0` only for edges along the ray).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Side {
+    pub value: f64,
+    pub sign: i8,
+}
+
+impl std::ops::Neg for Side {
+    type Output = Side;
+    #[inline]
+    fn neg(self) -> Side {
+        Side { value: -self.value, sign: -self.sign }
+    }
+}
+
+/// Counts of how often a ray needed more than the floating-point filter.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PredicateCounts {
+    /// Sides whose sign needed exact arithmetic.
+    pub exact: u32,
+    /// Sides that were exactly zero and took the symbolic tie rule.
+    pub ties: u32,
+}
+
+/// A ray in view space, with its edge test.
+pub trait ViewRay: Copy + Send + Sync {
+    /// The side of the oriented edge `a -> b`, with ties broken symbolically.
+    fn side(&self, a: [f64; 3], b: [f64; 3], counts: &mut PredicateCounts) -> Side;
+    /// Distance along the ray (world units) of the view-space point `p` on it.
+    fn distance(&self, p: [f64; 3]) -> f64;
+    /// Whether a crossing at distance `t` is in front of the ray's start.
+    fn accepts(&self, t: f64) -> bool;
+}
+
+#[inline]
+fn sign_of(x: f64) -> i8 {
+    if x > 0.0 {
+        1
+    } else if x < 0.0 {
+        -1
+    } else {
+        0
+    }
+}
+
+/// Exact sign of `p*q - r*s` (a 2x2 determinant), via `robust::orient2d` with one point at the origin.
+#[inline]
+fn det2_sign(p: f64, q: f64, r: f64, s: f64) -> i8 {
+    // orient2d(A, B, 0) = A.x * B.y - A.y * B.x with A = (p, r), B = (s, q).
+    sign_of(robust::orient2d(Coord { x: p, y: r }, Coord { x: s, y: q }, Coord { x: 0.0, y: 0.0 }))
+}
+
+/// An orthographic ray through `(x, y)` in view space, along +z.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrthoRay {
+    pub x: f64,
+    pub y: f64,
+}
+
+impl ViewRay for OrthoRay {
+    #[inline]
+    fn side(&self, a: [f64; 3], b: [f64; 3], counts: &mut PredicateCounts) -> Side {
+        let (ax, ay, bx, by) = (a[0] - self.x, a[1] - self.y, b[0] - self.x, b[1] - self.y);
+        let (l, r) = (ax * by, ay * bx);
+        let det = l - r;
+        let bound = ORIENT2D_BOUND * (l.abs() + r.abs());
+        if det > bound || -det > bound {
+            return Side { value: det, sign: sign_of(det) };
+        }
+        counts.exact += 1;
+        let exact =
+            robust::orient2d(Coord { x: a[0], y: a[1] }, Coord { x: b[0], y: b[1] }, Coord { x: self.x, y: self.y });
+        if exact != 0.0 {
+            return Side { value: exact, sign: sign_of(exact) };
+        }
+        counts.ties += 1;
+        // d/dx of the side is a.y - b.y, d/dy is b.x - a.x: signs of differences are exact in floating point.
+        let sign = match sign_of(a[1] - b[1]) {
+            0 => sign_of(b[0] - a[0]),
+            s => s,
+        };
+        Side { value: 0.0, sign }
+    }
+    #[inline]
+    fn distance(&self, p: [f64; 3]) -> f64 {
+        p[2]
+    }
+    #[inline]
+    fn accepts(&self, _t: f64) -> bool {
+        true
+    }
+}
+
+/// A perspective ray from the eye (the view-space origin) along `d = (x, y, 1)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PerspectiveRay {
+    pub x: f64,
+    pub y: f64,
+    /// `|d|`, to turn the view depth of a point on the ray into a distance.
+    pub length: f64,
+}
+
+impl PerspectiveRay {
+    pub fn new(x: f64, y: f64) -> Self {
+        PerspectiveRay { x, y, length: (x * x + y * y + 1.0).sqrt() }
+    }
+}
+
+impl ViewRay for PerspectiveRay {
+    #[inline]
+    fn side(&self, a: [f64; 3], b: [f64; 3], counts: &mut PredicateCounts) -> Side {
+        // det[a, b, d] = d · (a × b)
+        let cx = a[1] * b[2] - a[2] * b[1];
+        let cy = a[2] * b[0] - a[0] * b[2];
+        let cz = a[0] * b[1] - a[1] * b[0];
+        let det = self.x * cx + self.y * cy + cz;
+        let permanent = self.x.abs() * ((a[1] * b[2]).abs() + (a[2] * b[1]).abs())
+            + self.y.abs() * ((a[2] * b[0]).abs() + (a[0] * b[2]).abs())
+            + (a[0] * b[1]).abs()
+            + (a[1] * b[0]).abs();
+        let bound = ORIENT3D_BOUND * permanent;
+        if det > bound || -det > bound {
+            return Side { value: det, sign: sign_of(det) };
+        }
+        counts.exact += 1;
+        let exact = robust::orient3d(
+            robust::Coord3D { x: a[0], y: a[1], z: a[2] },
+            robust::Coord3D { x: b[0], y: b[1], z: b[2] },
+            robust::Coord3D { x: self.x, y: self.y, z: 1.0 },
+            robust::Coord3D { x: 0.0, y: 0.0, z: 0.0 },
+        );
+        if exact != 0.0 {
+            return Side { value: exact, sign: sign_of(exact) };
+        }
+        counts.ties += 1;
+        // Perturb d by (ε, ε², 0): the coefficients are (a × b).x and (a × b).y.
+        let sign = match det2_sign(a[1], b[2], a[2], b[1]) {
+            0 => det2_sign(a[2], b[0], a[0], b[2]),
+            s => s,
+        };
+        Side { value: 0.0, sign }
+    }
+    #[inline]
+    fn distance(&self, p: [f64; 3]) -> f64 {
+        p[2] * self.length
+    }
+    #[inline]
+    fn accepts(&self, t: f64) -> bool {
+        t > 0.0
+    }
+}
+
+/// Whether a triangle with edge sides `(s01, s12, s20)` is crossed by the ray.
+#[inline]
+pub fn crosses(s01: Side, s12: Side, s20: Side) -> bool {
+    s01.sign != 0 && s01.sign == s12.sign && s12.sign == s20.sign
+}
+
+/// The crossing point of a crossed triangle, as normalised barycentric weights of `(p0, p1, p2)`.
+/// Returns `None` when all three weights are zero (a ray lying in the triangle's plane, crossing it only
+/// symbolically); the caller then treats the crossing as a point it already knows.
+#[inline]
+pub fn barycentric(s01: Side, s12: Side, s20: Side) -> Option<[f64; 3]> {
+    let sum = s01.value + s12.value + s20.value;
+    if sum == 0.0 || !sum.is_finite() {
+        return None;
+    }
+    Some([s12.value / sum, s20.value / sum, s01.value / sum])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ortho_side_is_antisymmetric_and_exact_on_ties() {
+        let mut c = PredicateCounts::default();
+        let ray = OrthoRay { x: 0.5, y: 0.5 };
+        let (a, b) = ([0.0, 0.0, 0.0], [1.0, 1.0, 0.0]);
+        let s = ray.side(a, b, &mut c);
+        assert_eq!(s.value, 0.0);
+        assert_eq!(c.ties, 1);
+        let t = ray.side(b, a, &mut c);
+        assert_eq!(s.sign, -t.sign);
+        assert_ne!(s.sign, 0);
+    }
+
+    #[test]
+    fn a_ray_through_a_shared_vertex_crosses_exactly_one_triangle_of_a_fan() {
+        // Six triangles around the vertex at the origin; the ray passes exactly through it.
+        let mut c = PredicateCounts::default();
+        let centre = [0.0, 0.0, 0.0];
+        let ring: Vec<[f64; 3]> = (0..6)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::PI / 3.0;
+                [a.cos(), a.sin(), 0.0]
+            })
+            .collect();
+        for ray in [OrthoRay { x: 0.0, y: 0.0 }] {
+            let mut crossed = 0;
+            for k in 0..6 {
+                let (p1, p2) = (ring[k], ring[(k + 1) % 6]);
+                // Vertex ids: centre 0, ring 1..=6; orient each edge from the lower id.
+                let ids = [0usize, k + 1, (k + 1) % 6 + 1];
+                let pts = [centre, p1, p2];
+                let side = |i: usize, j: usize, c: &mut PredicateCounts| {
+                    if ids[i] < ids[j] {
+                        ray.side(pts[i], pts[j], c)
+                    } else {
+                        -ray.side(pts[j], pts[i], c)
+                    }
+                };
+                if crosses(side(0, 1, &mut c), side(1, 2, &mut c), side(2, 0, &mut c)) {
+                    crossed += 1;
+                }
+            }
+            assert_eq!(crossed, 1);
+        }
+    }
+
+    #[test]
+    fn perspective_side_matches_the_determinant() {
+        let mut c = PredicateCounts::default();
+        let ray = PerspectiveRay::new(0.1, -0.2);
+        let (a, b) = ([1.0, 2.0, 3.0], [-1.0, 0.5, 4.0]);
+        let s = ray.side(a, b, &mut c);
+        let d = [0.1, -0.2, 1.0];
+        let expected = d[0] * (a[1] * b[2] - a[2] * b[1])
+            + d[1] * (a[2] * b[0] - a[0] * b[2])
+            + d[2] * (a[0] * b[1] - a[1] * b[0]);
+        assert!((s.value - expected).abs() < 1e-12);
+        // An edge through the ray: a and b both on the ray's line.
+        let ray = PerspectiveRay::new(0.0, 0.0);
+        let s = ray.side([0.0, 1.0, 1.0], [0.0, -1.0, 1.0], &mut c);
+        assert_eq!(s.value, 0.0);
+        assert_ne!(s.sign, 0);
+        // An edge pointing at the eye stays zero.
+        let s = ray.side([0.3, 0.2, 1.0], [0.6, 0.4, 2.0], &mut c);
+        assert_eq!(s.sign, 0);
+    }
+}

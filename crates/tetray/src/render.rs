@@ -1,0 +1,225 @@
+//! The frame renderer: pixels in tiles over all cores, each ray walked and integrated independently.
+//!
+//! Every pixel's value depends only on its own ray, so the image is bit-identical whatever the thread count
+//! or tile order. Rendering is shaped for an interactive viewer: it can be cancelled between tiles,
+//! reports each tile as it finishes, and can go coarse to fine (every 8th pixel first, then every 4th, ...)
+//! so that a viewer can show a usable picture early.
+
+use crate::frame::Frame;
+use crate::image::Image;
+use crate::integrate::{Bunyk, Exact, Integrator, IntegratorKind, PixelLight, Shading};
+use crate::walk::{walk_pixel, Flow, RayReport, Scalars};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// How to render a frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderOptions {
+    pub integrator: IntegratorKind,
+    /// Stop a ray once its opacity reaches this value (e.g. 0.999); `None` walks every ray to the end.
+    pub early_termination: Option<f64>,
+    /// Tile edge in pixels.
+    pub tile_size: u32,
+    /// Coarse-to-fine passes (strides 8, 4, 2, 1) instead of one pass.
+    pub progressive: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions { integrator: IntegratorKind::Exact, early_termination: None, tile_size: 16, progressive: false }
+    }
+}
+
+/// A finished tile, as reported to the progress callback.
+#[derive(Clone, Debug)]
+pub struct TileReport<'a> {
+    /// Pass number (0 for a single pass; 0..4 coarse to fine when progressive).
+    pub pass: usize,
+    pub passes: usize,
+    /// Tile rectangle in pixels: `[x0, y0, x1, y1)`.
+    pub rect: [u32; 4],
+    /// The pixels this tile computed in this pass: (row-major index, premultiplied RGBA).
+    pub pixels: &'a [(u32, [f32; 4])],
+    /// Tiles finished so far over all passes, and the total.
+    pub tiles_done: usize,
+    pub tiles_total: usize,
+}
+
+/// Hooks into a running render.
+#[derive(Clone, Copy, Default)]
+pub struct RenderControl<'a> {
+    /// Set to true (from any thread) to stop at the next tile.
+    pub cancel: Option<&'a AtomicBool>,
+    /// Called once per finished tile, from worker threads.
+    pub on_tile: Option<&'a (dyn Fn(&TileReport<'_>) + Sync)>,
+}
+
+/// The render was cancelled through [`RenderControl::cancel`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("rendering was cancelled")]
+pub struct Cancelled;
+
+/// Ray statistics of one frame (the degenerate-ray figures of the paper's section 2.7 and more).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayStats {
+    pub rays: u64,
+    /// Rays that met the mesh.
+    pub active_pixels: u64,
+    /// Segments walked (one per cell per ray).
+    pub cell_steps: u64,
+    /// Rays where an edge test needed exact arithmetic.
+    pub exact_rays: u64,
+    /// Rays where an edge test was an exact tie and took the symbolic rule.
+    pub tie_rays: u64,
+    /// Rays with a crossing placed by the planar fallback (ray in a face's plane).
+    pub planar_rays: u64,
+    /// Rays whose walk could not continue. Always 0 unless there is a bug.
+    pub failed_rays: u64,
+    /// Segments skipped because a scalar was NaN.
+    pub nan_segments: u64,
+}
+
+impl RayStats {
+    fn add(&mut self, r: &RayReport, nan_segments: u64) {
+        self.rays += 1;
+        self.active_pixels += r.active as u64;
+        self.cell_steps += r.steps;
+        self.exact_rays += (r.predicates.exact > 0) as u64;
+        self.tie_rays += (r.predicates.ties > 0) as u64;
+        self.planar_rays += (r.planar_crossings > 0) as u64;
+        self.failed_rays += r.failed as u64;
+        self.nan_segments += nan_segments;
+    }
+    fn merge(&mut self, o: &RayStats) {
+        self.rays += o.rays;
+        self.active_pixels += o.active_pixels;
+        self.cell_steps += o.cell_steps;
+        self.exact_rays += o.exact_rays;
+        self.tie_rays += o.tie_rays;
+        self.planar_rays += o.planar_rays;
+        self.failed_rays += o.failed_rays;
+        self.nan_segments += o.nan_segments;
+    }
+}
+
+/// Walks and integrates one pixel's ray.
+pub fn shade_pixel(
+    frame: &Frame<'_>,
+    scalars: Scalars<'_>,
+    integrator: &dyn Integrator,
+    early_termination: Option<f64>,
+    pixel: usize,
+) -> ([f32; 4], RayReport, u64) {
+    let mut light = PixelLight::default();
+    let mut nan = 0u64;
+    let stop_at = early_termination.unwrap_or(f64::INFINITY);
+    let report = walk_pixel(frame, scalars, pixel, |seg| {
+        if seg.s_in.is_nan() || seg.s_out.is_nan() {
+            nan += 1;
+            return Flow::Continue;
+        }
+        integrator.add_segment(&mut light, seg);
+        if light.opacity >= stop_at {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    });
+    let c = light.color;
+    ([c[0] as f32, c[1] as f32, c[2] as f32, light.opacity as f32], report, nan)
+}
+
+/// The pass (0 = coarsest) that pixel `(x, y)` belongs to in a coarse-to-fine render.
+fn progressive_pass(x: u32, y: u32) -> usize {
+    match (x | y).trailing_zeros() {
+        z if z >= 3 => 0,
+        2 => 1,
+        1 => 2,
+        _ => 3,
+    }
+}
+
+/// Renders one frame.
+pub fn render_frame(
+    frame: &Frame<'_>,
+    scalars: Scalars<'_>,
+    shading: Shading<'_>,
+    options: &RenderOptions,
+    control: RenderControl<'_>,
+) -> Result<(Image, RayStats), Cancelled> {
+    let exact = Exact(shading);
+    let bunyk = Bunyk(shading);
+    let integrator: &dyn Integrator = match options.integrator {
+        IntegratorKind::Exact => &exact,
+        IntegratorKind::Bunyk => &bunyk,
+    };
+    let (w, h) = (frame.size.width, frame.size.height);
+    let ts = options.tile_size.max(1);
+    let tiles: Vec<[u32; 4]> = (0..h.div_ceil(ts))
+        .flat_map(|ty| {
+            (0..w.div_ceil(ts)).map(move |tx| [tx * ts, ty * ts, ((tx + 1) * ts).min(w), ((ty + 1) * ts).min(h)])
+        })
+        .collect();
+    let passes = if options.progressive { 4 } else { 1 };
+    let tiles_total = tiles.len() * passes;
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let mut image = Image::new(w, h);
+    let mut stats = RayStats::default();
+    for pass in 0..passes {
+        let results: Vec<Option<(Vec<(u32, [f32; 4])>, RayStats)>> = tiles
+            .par_iter()
+            .map(|&rect| {
+                if control.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                    return None;
+                }
+                let mut pixels = Vec::with_capacity(((rect[2] - rect[0]) * (rect[3] - rect[1])) as usize);
+                let mut tile_stats = RayStats::default();
+                for y in rect[1]..rect[3] {
+                    for x in rect[0]..rect[2] {
+                        if options.progressive && progressive_pass(x, y) != pass {
+                            continue;
+                        }
+                        let index = (y * w + x) as usize;
+                        let (rgba, report, nan) =
+                            shade_pixel(frame, scalars, integrator, options.early_termination, index);
+                        tile_stats.add(&report, nan);
+                        pixels.push((index as u32, rgba));
+                    }
+                }
+                let tiles_done = done.fetch_add(1, Ordering::Relaxed) + 1;
+                if let Some(cb) = control.on_tile {
+                    cb(&TileReport { pass, passes, rect, pixels: &pixels, tiles_done, tiles_total });
+                }
+                Some((pixels, tile_stats))
+            })
+            .collect();
+        for r in results {
+            let Some((pixels, tile_stats)) = r else { return Err(Cancelled) };
+            stats.merge(&tile_stats);
+            for (i, rgba) in pixels {
+                image.pixels[i as usize] = rgba;
+            }
+        }
+    }
+    Ok((image, stats))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::progressive_pass;
+
+    #[test]
+    fn progressive_passes_cover_every_pixel_once_coarse_first() {
+        let mut counts = [0usize; 4];
+        for y in 0..16 {
+            for x in 0..16 {
+                counts[progressive_pass(x, y)] += 1;
+            }
+        }
+        assert_eq!(counts, [4, 12, 48, 192]);
+        assert_eq!(progressive_pass(0, 0), 0);
+        assert_eq!(progressive_pass(8, 16), 0);
+        assert_eq!(progressive_pass(4, 8), 1);
+        assert_eq!(progressive_pass(3, 8), 3);
+    }
+}
