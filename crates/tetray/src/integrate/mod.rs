@@ -61,9 +61,11 @@ impl Integrator for Exact<'_> {
         let bps = transfer.breakpoints();
         let (lo, hi) = if u0 <= u1 { (u0, u1) } else { (u1, u0) };
         let first = bps.partition_point(|&b| b <= lo);
-        let last = bps.partition_point(|&b| b < hi);
+        // A constant scalar sitting on a node has first == last + 1: no breakpoint inside.
+        let last = bps.partition_point(|&b| b < hi).max(first);
         let inner = &bps[first..last];
         let increasing = u1 >= u0;
+        let intervals = transfer.intervals();
         let mut ua = u0;
         let mut fa = 0.0;
         for k in 0..=inner.len() {
@@ -73,9 +75,11 @@ impl Integrator for Exact<'_> {
                 let b = if increasing { inner[k] } else { inner[inner.len() - 1 - k] };
                 (b, ((b - u0) / (u1 - u0)).clamp(fa, 1.0))
             };
-            // Evaluate each end from inside the piece, so a step node gives the right value on each side.
-            let (ca, oa) = transfer.sample(ua, increasing);
-            let (cb, ob) = transfer.sample(ub, !increasing);
+            // The interval this piece lies in; evaluating inside it gives each side of a step node its own
+            // value.
+            let interval = &intervals[if increasing { first + k } else { last - k }];
+            let (ca, oa) = interval.at(ua);
+            let (cb, ob) = interval.at(ub);
             let piece = piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb);
             let t = 1.0 - light.opacity;
             for c in 0..3 {
