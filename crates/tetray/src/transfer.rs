@@ -34,6 +34,34 @@ pub struct TransferFunction {
     opacity: Vec<OpacityNode>,
     /// Every node position of either list, sorted and without repeats: where segments are split.
     breakpoints: Vec<f64>,
+    /// Colour and opacity at both ends of each interval between breakpoints, taken from inside it:
+    /// `intervals[k]` spans `breakpoints[k - 1]..breakpoints[k]`; 0 and `len` are the constant ends. Inside
+    /// an interval both are linear, so the integrator interpolates here instead of searching the nodes.
+    intervals: Vec<Interval>,
+}
+
+/// Colour and opacity at the two ends of an interval between breakpoints.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interval {
+    pub u: [f64; 2],
+    pub rgb: [[f64; 3]; 2],
+    pub opacity: [f64; 2],
+}
+
+impl Interval {
+    /// Colour and opacity at `u` inside the interval.
+    #[inline]
+    pub fn at(&self, u: f64) -> ([f64; 3], f64) {
+        let width = self.u[1] - self.u[0];
+        if !(width > 0.0) {
+            return (self.rgb[0], self.opacity[0]);
+        }
+        let w = ((u - self.u[0]) / width).clamp(0.0, 1.0);
+        (
+            [0, 1, 2].map(|k| self.rgb[0][k] + w * (self.rgb[1][k] - self.rgb[0][k])),
+            self.opacity[0] + w * (self.opacity[1] - self.opacity[0]),
+        )
+    }
 }
 
 /// Why a transfer function was rejected; `line` is 1-based when the nodes came from a file.
@@ -92,7 +120,20 @@ impl TransferFunction {
         let mut breakpoints: Vec<f64> = color.iter().map(|n| n.u).chain(opacity.iter().map(|n| n.u)).collect();
         breakpoints.sort_by(f64::total_cmp);
         breakpoints.dedup();
-        Ok(TransferFunction { color, opacity, breakpoints })
+        let mut tf = TransferFunction { color, opacity, breakpoints, intervals: Vec::new() };
+        let bps = &tf.breakpoints;
+        let constant = |u: f64, above: bool| {
+            let (rgb, o) = tf.sample(u, above);
+            Interval { u: [u, u], rgb: [rgb, rgb], opacity: [o, o] }
+        };
+        let mut intervals = vec![constant(bps[0], false)];
+        for k in 1..bps.len() {
+            let (lo, hi) = (tf.sample(bps[k - 1], true), tf.sample(bps[k], false));
+            intervals.push(Interval { u: [bps[k - 1], bps[k]], rgb: [lo.0, hi.0], opacity: [lo.1, hi.1] });
+        }
+        intervals.push(constant(bps[bps.len() - 1], true));
+        tf.intervals = intervals;
+        Ok(tf)
     }
 
     /// Reads the seed paper's format: one node per line, `scalar r g b opacity`, the scalar in [0, 255]
@@ -187,6 +228,10 @@ impl TransferFunction {
     /// Node positions of both lists, sorted, without repeats.
     pub fn breakpoints(&self) -> &[f64] {
         &self.breakpoints
+    }
+    /// The intervals between breakpoints (see the field's doc): `breakpoints().len() + 1` of them.
+    pub fn intervals(&self) -> &[Interval] {
+        &self.intervals
     }
 
     /// Colour and opacity at `u`, approaching from above (`from_above`) or below: at a step (two nodes at
