@@ -101,9 +101,9 @@ pub(crate) fn triangle_sides<R: ViewRay>(
 #[inline]
 pub(crate) fn crossing<R: ViewRay>(ray: &R, points: &[[f64; 3]], v: [u32; 3], s: [Side; 3]) -> Option<(f64, [f64; 3])> {
     let w = barycentric(s[0], s[1], s[2])?;
-    let p = [0, 1, 2]
-        .map(|k| w[0] * points[v[0] as usize][k] + w[1] * points[v[1] as usize][k] + w[2] * points[v[2] as usize][k]);
-    Some((ray.distance(p), w))
+    // The crossing lies on the ray, so its view depth alone gives its distance.
+    let z = w[0] * points[v[0] as usize][2] + w[1] * points[v[1] as usize][2] + w[2] * points[v[2] as usize][2];
+    Some((ray.distance_at_depth(z), w))
 }
 
 impl<'a> Frame<'a> {
@@ -315,7 +315,10 @@ impl<'a> Frame<'a> {
         }
         let t = match crossing(ray, &self.view_points, v, s) {
             Some((t, _)) => t,
-            None => v.iter().map(|&id| ray.distance(self.view_points[id as usize])).fold(f64::INFINITY, f64::min),
+            None => v
+                .iter()
+                .map(|&id| ray.distance_at_depth(self.view_points[id as usize][2]))
+                .fold(f64::INFINITY, f64::min),
         };
         ray.accepts(t).then_some(t)
     }

@@ -58,8 +58,8 @@ pub struct PredicateCounts {
 pub trait ViewRay: Copy + Send + Sync {
     /// The side of the oriented edge `a -> b`, with ties broken symbolically.
     fn side(&self, a: [f64; 3], b: [f64; 3], counts: &mut PredicateCounts) -> Side;
-    /// Distance along the ray (world units) of the view-space point `p` on it.
-    fn distance(&self, p: [f64; 3]) -> f64;
+    /// Distance along the ray (world units) of the point on it at view depth `z`.
+    fn distance_at_depth(&self, z: f64) -> f64;
     /// Whether a crossing at distance `t` is in front of the ray's start.
     fn accepts(&self, t: f64) -> bool;
 }
@@ -114,8 +114,8 @@ impl ViewRay for OrthoRay {
         Side { value: 0.0, sign }
     }
     #[inline]
-    fn distance(&self, p: [f64; 3]) -> f64 {
-        p[2]
+    fn distance_at_depth(&self, z: f64) -> f64 {
+        z
     }
     #[inline]
     fn accepts(&self, _t: f64) -> bool {
@@ -173,8 +173,8 @@ impl ViewRay for PerspectiveRay {
         Side { value: 0.0, sign }
     }
     #[inline]
-    fn distance(&self, p: [f64; 3]) -> f64 {
-        p[2] * self.length
+    fn distance_at_depth(&self, z: f64) -> f64 {
+        z * self.length
     }
     #[inline]
     fn accepts(&self, t: f64) -> bool {

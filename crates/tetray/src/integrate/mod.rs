@@ -20,6 +20,8 @@ use crate::walk::Segment;
 pub struct PixelLight {
     pub color: [f64; 3],
     pub opacity: f64,
+    /// Integrator scratch carried from one segment to the next (the exact integrator's breakpoint index).
+    pub hint: u32,
 }
 
 /// Turns segments into light. Implementations are stateless so one serves all threads.
@@ -60,9 +62,22 @@ impl Integrator for Exact<'_> {
         // Breakpoints strictly inside (u0, u1), visited in ray order.
         let bps = transfer.breakpoints();
         let (lo, hi) = if u0 <= u1 { (u0, u1) } else { (u1, u0) };
-        let first = bps.partition_point(|&b| b <= lo);
+        // Consecutive segments of a ray have continuous scalars, so the breakpoint counts are found by
+        // stepping from the previous segment's (kept in `light.hint`) rather than by a search.
+        let mut first = (light.hint as usize).min(bps.len());
+        while first < bps.len() && bps[first] <= lo {
+            first += 1;
+        }
+        while first > 0 && bps[first - 1] > lo {
+            first -= 1;
+        }
         // A constant scalar sitting on a node has first == last + 1: no breakpoint inside.
-        let last = bps.partition_point(|&b| b < hi).max(first);
+        let mut last = first;
+        while last < bps.len() && bps[last] < hi {
+            last += 1;
+        }
+        // The next segment starts at u1.
+        light.hint = if u1 >= u0 { last } else { first } as u32;
         let inner = &bps[first..last];
         let increasing = u1 >= u0;
         let intervals = transfer.intervals();

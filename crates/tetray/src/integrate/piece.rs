@@ -238,7 +238,7 @@ fn optical_thickness(length: f64, tau: f64) -> f64 {
 fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
     // Halves first, so that the sum cannot overflow.
     let depth = 0.5 * b0 + 0.5 * b1;
-    let transmittance = (-depth).exp();
+    let transmittance = exp_neg(depth);
     if depth <= SMALL_DEPTH {
         let (w0, w1) = gauss_weights(&GAUSS5, b0, b1);
         (w0, w1, transmittance)
@@ -263,11 +263,22 @@ fn gauss_weights<const N: usize>(rule: &Rule<N>, b0: f64, b1: f64) -> (f64, f64)
         let v = 1.0 - u;
         // φ(u) = b0 (u - u²/2) + b1 u²/2 and φ'(u) = b0 (1-u) + b1 u.
         let phi = b0 * u * (0.5 + 0.5 * v) + 0.5 * b1 * u * u;
-        let emission = w * (b0 * v + b1 * u) * (-phi).exp();
+        let emission = w * (b0 * v + b1 * u) * exp_neg(phi);
         w0 += v * emission;
         w1 += u * emission;
     }
     (w0, w1)
+}
+
+/// `exp(-x)` for `x >= 0`: a Taylor polynomial where it is exact to rounding (x <= 2e-3, error below
+/// x^6/720 < 1e-19), which covers the small-depth rule and saves most of its `exp` calls.
+#[inline]
+fn exp_neg(x: f64) -> f64 {
+    if x <= 2e-3 {
+        1.0 - x * (1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (1.0 / 120.0)))))
+    } else {
+        (-x).exp()
+    }
 }
 
 /// Gauss–Legendre approximation of `F(β, α)`.
