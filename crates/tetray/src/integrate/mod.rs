@@ -95,12 +95,15 @@ impl Integrator for Exact<'_> {
             let interval = &intervals[if increasing { first + k } else { last - k }];
             let (ca, oa) = interval.at(ua);
             let (cb, ob) = interval.at(ub);
-            let piece = piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb);
-            let t = 1.0 - light.opacity;
-            for c in 0..3 {
-                light.color[c] += t * piece.color[c];
+            // A clear piece emits and absorbs nothing (exactly: C = 0, T = 1).
+            if oa > 0.0 || ob > 0.0 {
+                let piece = piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb);
+                let t = 1.0 - light.opacity;
+                for c in 0..3 {
+                    light.color[c] += t * piece.color[c];
+                }
+                light.opacity = 1.0 - t * piece.transmittance;
             }
-            light.opacity = 1.0 - t * piece.transmittance;
             ua = ub;
             fa = fb;
         }
