@@ -22,7 +22,15 @@ fn cube(n: usize) -> Mesh {
 /// Distance from `o` along unit `d` to the boundary of [-1, 1]^3 (o inside).
 fn exit_distance(o: [f64; 3], d: [f64; 3]) -> f64 {
     (0..3)
-        .map(|k| if d[k] > 0.0 { (1.0 - o[k]) / d[k] } else if d[k] < 0.0 { (-1.0 - o[k]) / d[k] } else { f64::INFINITY })
+        .map(|k| {
+            if d[k] > 0.0 {
+                (1.0 - o[k]) / d[k]
+            } else if d[k] < 0.0 {
+                (-1.0 - o[k]) / d[k]
+            } else {
+                f64::INFINITY
+            }
+        })
         .fold(f64::INFINITY, f64::min)
 }
 
@@ -31,7 +39,8 @@ fn eye_inside_a_constant_cube_sees_exactly_the_distance_to_the_wall() {
     let scene = Scene::new(cube(4)).unwrap();
     let eye = [0.13, -0.07, 0.21];
     for focal in [[1.0, 0.3, 0.2], [0.13, -0.07, -3.0], [-2.0, 1.0, 1.5]] {
-        let camera = Camera::look_at(eye, focal, [0.0, 1.0, 0.0], Projection::Perspective { view_angle_deg: 70.0 }).unwrap();
+        let camera =
+            Camera::look_at(eye, focal, [0.0, 1.0, 0.0], Projection::Perspective { view_angle_deg: 70.0 }).unwrap();
         let size = ImageSize { width: 24, height: 20 };
         let mut settings = RenderSettings::new(camera, size);
         let tau = 0.7;

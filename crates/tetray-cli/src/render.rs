@@ -1,0 +1,322 @@
+//! `tetray render`.
+
+use crate::stats::{self, FrameRow};
+use crate::{fail, CliError};
+use clap::{Args, ValueEnum};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+use tetray::camera::{Camera, Orbit, Projection};
+use tetray::frame::ImageSize;
+use tetray::image::Background;
+use tetray::integrate::IntegratorKind;
+use tetray::render::{RenderControl, RenderOptions, TileReport};
+use tetray::transfer::TransferFunction;
+use tetray::{Mesh, RenderSettings, Scene};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum IntegratorArg {
+    /// Exact emission-absorption, split at every transfer-function node (default).
+    Exact,
+    /// The seed paper's section 2.5 formula, as printed.
+    Bunyk,
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// Mesh file (.vtk, .vtu, .off, or a PLOT3D grid with --q). Without one, the built-in default dataset.
+    pub mesh: Option<PathBuf>,
+    /// PLOT3D solution (Q) file to go with a PLOT3D grid.
+    #[arg(long, value_name = "FILE")]
+    pub q: Option<PathBuf>,
+    /// Field to render (default: the mesh's first field; PLOT3D: density).
+    #[arg(long, value_name = "NAME")]
+    pub scalar: Option<String>,
+    /// Output PNG (with --frames N: NAME_000.png, NAME_001.png, ...).
+    #[arg(short, long, default_value = "tetray.png", value_name = "FILE")]
+    pub output: PathBuf,
+    /// Also write the float image (premultiplied RGBA) to this .npy or .pfm file.
+    #[arg(long, value_name = "FILE")]
+    pub float_output: Option<PathBuf>,
+    /// Image size, WIDTHxHEIGHT or a single number for a square.
+    #[arg(long, default_value = "512x512", value_parser = parse_size)]
+    pub size: ImageSize,
+    /// Render an orbit of N views (azimuth steps of 360/N degrees), doing Prep I once.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub frames: u32,
+    /// Camera azimuth about the view-up axis, degrees.
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+    pub azimuth: f64,
+    /// Camera elevation, degrees.
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
+    pub elevation: f64,
+    /// Camera roll about the view direction, degrees.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub roll: f64,
+    /// Zoom factor (> 1 magnifies).
+    #[arg(long, default_value_t = 1.0)]
+    pub zoom: f64,
+    /// Orthographic instead of perspective projection.
+    #[arg(long)]
+    pub ortho: bool,
+    /// Perspective view angle (full, vertical), degrees.
+    #[arg(long, default_value_t = 30.0)]
+    pub view_angle: f64,
+    /// Explicit camera position X,Y,Z (needs --focal; overrides azimuth/elevation/roll).
+    #[arg(long, value_parser = parse_vec3, allow_negative_numbers = true)]
+    pub position: Option<[f64; 3]>,
+    /// Explicit focal point X,Y,Z.
+    #[arg(long, value_parser = parse_vec3, allow_negative_numbers = true)]
+    pub focal: Option<[f64; 3]>,
+    /// Explicit view-up vector X,Y,Z (default 0,1,0).
+    #[arg(long, value_parser = parse_vec3, allow_negative_numbers = true)]
+    pub up: Option<[f64; 3]>,
+    /// Transfer function file in the paper's format (`scalar r g b opacity` per line, scalar in 0..255).
+    #[arg(long, value_name = "FILE")]
+    pub tf: Option<PathBuf>,
+    /// Scalar range mapped onto the transfer function's 0..255 (default: the field's range).
+    #[arg(long, num_args = 2, value_names = ["LO", "HI"], allow_negative_numbers = true)]
+    pub range: Option<Vec<f64>>,
+    /// Opacity unit distance in world units (default: bounding-box diagonal / 100).
+    #[arg(long)]
+    pub unit_distance: Option<f64>,
+    /// Integrator.
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Exact)]
+    pub integrator: IntegratorArg,
+    /// Stop each ray once its opacity reaches T (default 0.999 when given without a value).
+    #[arg(long, value_name = "T", num_args = 0..=1, default_missing_value = "0.999")]
+    pub early_termination: Option<f64>,
+    /// Background colour R,G,B in [0, 1], or `transparent` for a PNG with alpha.
+    #[arg(long, default_value = "0,0,0", value_parser = parse_background)]
+    pub background: Background,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Render coarse to fine (as an interactive viewer does; the image is the same).
+    #[arg(long)]
+    pub progressive: bool,
+    /// Print the paper's Table 2 figures for each frame.
+    #[arg(long)]
+    pub stats: bool,
+    /// Write the statistics as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub stats_json: Option<PathBuf>,
+    /// No progress output.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+fn parse_size(s: &str) -> Result<ImageSize, String> {
+    let parse = |t: &str| t.trim().parse::<u32>().map_err(|_| format!("'{t}' is not a whole number of pixels"));
+    let (w, h) = match s.split_once(['x', 'X']) {
+        Some((w, h)) => (parse(w)?, parse(h)?),
+        None => {
+            let n = parse(s)?;
+            (n, n)
+        }
+    };
+    if w == 0 || h == 0 || w > 32768 || h > 32768 {
+        return Err(format!("image size {w}x{h} must be between 1x1 and 32768x32768"));
+    }
+    Ok(ImageSize { width: w, height: h })
+}
+
+fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [x, y, z] = parts[..] else { return Err(format!("'{s}' is not X,Y,Z")) };
+    let p =
+        |t: &str| t.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or(format!("'{t}' is not a finite number"));
+    Ok([p(x)?, p(y)?, p(z)?])
+}
+
+fn parse_background(s: &str) -> Result<Background, String> {
+    if s.eq_ignore_ascii_case("transparent") {
+        return Ok(Background::Transparent);
+    }
+    let c = parse_vec3(s)?;
+    if c.iter().any(|v| !(0.0..=1.0).contains(v)) {
+        return Err(format!("background '{s}' must have components in [0, 1]"));
+    }
+    Ok(Background::Color(c))
+}
+
+/// `out.png` -> `out_007.png` for frame 7 of an orbit.
+fn numbered(path: &Path, frame: u32, frames: u32) -> PathBuf {
+    if frames <= 1 {
+        return path.to_path_buf();
+    }
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let digits = (frames - 1).to_string().len().max(3);
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}_{frame:0digits$}.{}", ext.to_string_lossy()),
+        None => format!("{stem}_{frame:0digits$}"),
+    };
+    path.with_file_name(name)
+}
+
+/// Reads the mesh (or builds the default one) and returns it with its name and read time.
+pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String, Duration), CliError> {
+    let start = Instant::now();
+    match mesh {
+        None => {
+            if q.is_some() {
+                return Err(fail("--q needs a PLOT3D grid file as the mesh"));
+            }
+            Ok((tetray::structured::default_dataset(), "default dataset".to_string(), start.elapsed()))
+        }
+        Some(path) => {
+            let options = tetray_io::ReadOptions { q_file: q.map(Path::to_path_buf) };
+            let mesh = tetray_io::read(path, &options)?;
+            Ok((mesh, path.display().to_string(), start.elapsed()))
+        }
+    }
+}
+
+pub fn run(args: &RenderArgs) -> Result<(), CliError> {
+    if args.frames == 0 {
+        return Err(fail("--frames must be at least 1"));
+    }
+    if let Some(t) = args.early_termination {
+        if !(t > 0.0 && t <= 1.0) {
+            return Err(fail(format!("--early-termination {t} must be in (0, 1]")));
+        }
+    }
+    if args.position.is_some() != args.focal.is_some() {
+        return Err(fail("--position and --focal go together"));
+    }
+    if let Some(dir) = args.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            return Err(fail(format!("output directory {} does not exist", dir.display())));
+        }
+    }
+    let transfer = match &args.tf {
+        None => TransferFunction::default_viridis(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| fail(format!("cannot read transfer function {}: {e}", path.display())))?;
+            TransferFunction::parse_paper_format(&text).map_err(|e| fail(format!("{}: {e}", path.display())))?
+        }
+    };
+    if let Some(n) = args.threads {
+        if n == 0 {
+            return Err(fail("--threads must be at least 1"));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| fail(format!("cannot start {n} threads: {e}")))?;
+    }
+
+    let (mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    if mesh.fields().is_empty() {
+        return Err(fail(format!(
+            "{name}: the mesh has no scalar field to render (a PLOT3D grid needs its solution file: --q FILE)"
+        )));
+    }
+    let field = match &args.scalar {
+        Some(s) => Some(s.clone()),
+        None if mesh.fields().iter().any(|f| f.name == "density") => Some("density".to_string()),
+        None => None,
+    };
+    let scene = Scene::new(mesh).map_err(|e| fail(format!("{name}: {e}")))?;
+    let bounds = scene.mesh.bounds();
+    let mut rows = Vec::new();
+    for frame in 0..args.frames {
+        let camera = match (args.position, args.focal) {
+            (Some(position), Some(focal)) => {
+                let projection = if args.ortho {
+                    Projection::Orthographic { parallel_scale: 0.5 * bounds.diagonal() / args.zoom }
+                } else {
+                    Projection::Perspective { view_angle_deg: args.view_angle }
+                };
+                Camera::look_at(position, focal, args.up.unwrap_or([0.0, 1.0, 0.0]), projection)?
+            }
+            _ => {
+                let orbit = Orbit {
+                    azimuth_deg: args.azimuth + 360.0 * frame as f64 / args.frames as f64,
+                    elevation_deg: args.elevation,
+                    roll_deg: args.roll,
+                    zoom: args.zoom,
+                    orthographic: args.ortho,
+                    view_angle_deg: args.view_angle,
+                };
+                Camera::orbit(&bounds, &orbit)?
+            }
+        };
+        let mut settings = RenderSettings::new(camera, args.size);
+        settings.field = field.clone();
+        settings.transfer = transfer.clone();
+        settings.range = args.range.as_ref().map(|r| (r[0], r[1]));
+        settings.unit_distance = args.unit_distance;
+        settings.options = RenderOptions {
+            integrator: match args.integrator {
+                IntegratorArg::Exact => IntegratorKind::Exact,
+                IntegratorArg::Bunyk => IntegratorKind::Bunyk,
+            },
+            early_termination: args.early_termination,
+            progressive: args.progressive,
+            ..RenderOptions::default()
+        };
+        let last_percent = AtomicUsize::new(0);
+        let progress = |t: &TileReport<'_>| {
+            let percent = 100 * t.tiles_done / t.tiles_total;
+            if percent >= last_percent.load(Ordering::Relaxed) + 10 {
+                last_percent.store(percent, Ordering::Relaxed);
+                eprint!("\rframe {}/{}: {percent:3}%", frame + 1, args.frames);
+            }
+        };
+        let show_progress = !args.quiet && args.size.width as u64 * args.size.height as u64 >= 1 << 20;
+        let control = RenderControl { cancel: None, on_tile: if show_progress { Some(&progress) } else { None } };
+        let rendered = scene.render(&settings, control).map_err(|e| fail(format!("{name}: {e}")))?;
+        if show_progress {
+            eprintln!();
+        }
+        let out = numbered(&args.output, frame, args.frames);
+        rendered.image.save(&out, args.background)?;
+        if let Some(float_out) = &args.float_output {
+            rendered.image.save(&numbered(float_out, frame, args.frames), args.background)?;
+        }
+        let row = FrameRow::new(&name, &scene, read_time, &settings, &rendered, &out);
+        if args.stats {
+            if frame == 0 {
+                println!("{}", stats::header());
+            }
+            println!("{}", row.table_line());
+        } else if !args.quiet {
+            eprintln!("wrote {}", out.display());
+        }
+        rows.push(row);
+    }
+    if args.stats {
+        println!("{}", stats::footer(&scene, &rows));
+    }
+    if let Some(path) = &args.stats_json {
+        tetray::image::write_atomically(path, stats::to_json(&scene, &rows).as_bytes())?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_vectors_parse_or_explain() {
+        assert_eq!(parse_size("640x480").unwrap(), ImageSize { width: 640, height: 480 });
+        assert_eq!(parse_size("128").unwrap(), ImageSize { width: 128, height: 128 });
+        assert!(parse_size("0x10").is_err());
+        assert!(parse_size("axb").unwrap_err().contains("'a'"));
+        assert_eq!(parse_vec3("1,-2,3.5").unwrap(), [1.0, -2.0, 3.5]);
+        assert!(parse_vec3("1,2").is_err());
+        assert!(parse_vec3("1,2,nan").is_err());
+        assert_eq!(parse_background("transparent").unwrap(), Background::Transparent);
+        assert!(parse_background("2,0,0").is_err());
+    }
+
+    #[test]
+    fn orbit_frames_are_numbered() {
+        assert_eq!(numbered(Path::new("a/b.png"), 3, 10), PathBuf::from("a/b_003.png"));
+        assert_eq!(numbered(Path::new("b.png"), 0, 1), PathBuf::from("b.png"));
+        assert_eq!(numbered(Path::new("b.png"), 12, 2000), PathBuf::from("b_0012.png"));
+    }
+}

@@ -1,0 +1,128 @@
+//! Runs the real `tetray` binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn tetray(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tetray")).args(args).current_dir(dir).output().expect("run tetray")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn shared_data() -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    if p.is_dir() {
+        Some(p)
+    } else {
+        eprintln!("skipping: ../shared/data is not present");
+        None
+    }
+}
+
+fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    (info.width, info.height, buf)
+}
+
+#[test]
+fn default_render_writes_a_png_with_something_in_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tetray(&["render", "--size", "96x64", "-o", "default.png", "--stats"], dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let (w, h, rgba) = decode_png(&dir.path().join("default.png"));
+    assert_eq!((w, h), (96, 64));
+    let lit = rgba.chunks(4).filter(|p| p[..3].iter().any(|&c| c > 8)).count();
+    assert!(lit > 300 && lit < 96 * 64, "{lit} lit pixels");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("default dataset") && stdout.contains("96x64") && stdout.contains("B/tet"), "{stdout}");
+}
+
+#[test]
+fn orbit_frames_stats_json_and_float_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "render",
+        "--size",
+        "32",
+        "--frames",
+        "3",
+        "-o",
+        "o.png",
+        "--float-output",
+        "o.npy",
+        "--stats-json",
+        "s.json",
+        "-q",
+    ];
+    let out = tetray(&args, dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    for k in 0..3 {
+        assert!(dir.path().join(format!("o_{k:03}.png")).exists());
+        assert!(dir.path().join(format!("o_{k:03}.npy")).exists());
+    }
+    let json = std::fs::read_to_string(dir.path().join("s.json")).unwrap();
+    assert_eq!(json.matches("\"ray_casting_s\"").count(), 3);
+    assert!(json.contains("\"failed_rays\": 0"));
+    // Different azimuths give different pictures.
+    assert_ne!(
+        std::fs::read(dir.path().join("o_000.png")).unwrap(),
+        std::fs::read(dir.path().join("o_001.png")).unwrap()
+    );
+}
+
+#[test]
+fn bad_inputs_fail_clearly_and_leave_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bad.tf"), "0 0 0 0 0\n10 1 1 1\n").unwrap();
+    std::fs::write(
+        dir.path().join("broken.vtk"),
+        "# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 float\n0 0 0 1 0\n",
+    )
+    .unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["render", "--tf", "bad.tf", "-o", "x.png"], "bad.tf: line 2"),
+        (&["render", "missing.vtk", "-o", "x.png"], "missing.vtk"),
+        (&["render", "broken.vtk", "-o", "x.png"], "broken.vtk"),
+        (&["render", "--scalar", "nope", "-o", "x.png"], "no field named 'nope'"),
+        (&["render", "--range", "1", "0", "-o", "x.png"], "range"),
+        (&["render", "-o", "x.bmp", "--size", "8"], "unknown image format"),
+        (&["render", "-o", "nodir/x.png"], "does not exist"),
+        (&["render", "--frames", "0", "-o", "x.png"], "--frames"),
+        (&["render", "--position", "0,0,5", "-o", "x.png"], "--position and --focal"),
+        (&["render", "--position", "0,0,5", "--focal", "0,0,5", "-o", "x.png"], "same point"),
+    ];
+    for (args, needle) in cases {
+        let out = tetray(args, dir.path());
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(needle), "{args:?}: expected '{needle}' in: {}", stderr(&out));
+    }
+    let usage = tetray(&["render", "--size", "0x5"], dir.path());
+    assert_eq!(usage.status.code(), Some(2));
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left.len(), 2, "only the two input files remain: {left:?}");
+}
+
+#[test]
+fn renders_a_shared_dataset_with_stats() {
+    let Some(data) = shared_data() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = data.join("vtk_post_pressure_tets/post.vtk");
+    let out = tetray(
+        &["render", mesh.to_str().unwrap(), "--scalar", "Pressure", "--size", "64", "--stats", "-o", "p.png"],
+        dir.path(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let row = stdout.lines().find(|l| l.contains("post.vtk")).expect("a stats row");
+    let failed: u64 = row.split_whitespace().nth(11).unwrap().parse().unwrap();
+    assert_eq!(failed, 0, "{row}");
+    let info = tetray(&["info", mesh.to_str().unwrap()], dir.path());
+    assert!(info.status.success(), "{}", stderr(&info));
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(text.contains("8750") && text.contains("Pressure"), "{text}");
+}
