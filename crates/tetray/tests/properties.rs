@@ -33,7 +33,8 @@ fn jittered_grid(n: usize, jitter: f64, seed: u64) -> Mesh {
 /// Length of the line `o + t d` (t > t_min) inside tetrahedron `p`, by clipping against its four planes.
 fn clip_length(p: [[f64; 3]; 4], o: [f64; 3], d: [f64; 3], t_min: f64) -> f64 {
     let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let cross =
+        |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
     let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     let (mut lo, mut hi) = (t_min, f64::INFINITY);
     for i in 0..4 {
