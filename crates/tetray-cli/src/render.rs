@@ -10,7 +10,7 @@ use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::ImageSize;
 use tetray::image::Background;
 use tetray::integrate::IntegratorKind;
-use tetray::render::{RenderControl, RenderOptions, TileReport};
+use tetray::render::{DegenerateFix, RenderControl, RenderOptions, TileReport};
 use tetray::transfer::TransferFunction;
 use tetray::{Mesh, RenderSettings, Scene};
 
@@ -20,6 +20,16 @@ pub enum IntegratorArg {
     Exact,
     /// The seed paper's section 2.5 formula, as printed.
     Bunyk,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum DegenerateArg {
+    /// Keep every ray's exact result (default).
+    None,
+    /// The paper's local averaging of pixels whose ray hit a vertex, edge or face exactly.
+    Average,
+    /// The paper's supersampling of those pixels (four rays each).
+    Supersample,
 }
 
 #[derive(Args, Debug)]
@@ -86,6 +96,9 @@ pub struct RenderArgs {
     /// Stop each ray once its opacity reaches T (default 0.999 when given without a value).
     #[arg(long, value_name = "T", num_args = 0..=1, default_missing_value = "0.999")]
     pub early_termination: Option<f64>,
+    /// The seed paper's remedies for degenerate pixels, for comparison only (tetray needs none).
+    #[arg(long, value_enum, default_value_t = DegenerateArg::None)]
+    pub degenerate_fix: DegenerateArg,
     /// Background colour R,G,B in [0, 1], or `transparent` for a PNG with alpha.
     #[arg(long, default_value = "0,0,0", value_parser = parse_background)]
     pub background: Background,
@@ -255,6 +268,11 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             },
             early_termination: args.early_termination,
             progressive: args.progressive,
+            degenerate_fix: match args.degenerate_fix {
+                DegenerateArg::None => DegenerateFix::None,
+                DegenerateArg::Average => DegenerateFix::Average,
+                DegenerateArg::Supersample => DegenerateFix::Supersample,
+            },
             ..RenderOptions::default()
         };
         let last_percent = AtomicUsize::new(0);

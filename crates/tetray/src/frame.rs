@@ -148,8 +148,14 @@ impl<'a> Frame<'a> {
     /// The ray through the centre of pixel `(px, py)` (row 0 at the top).
     #[inline]
     pub fn ray(&self, px: u32, py: u32) -> AnyRay {
-        let x = (px as f64 + 0.5 - 0.5 * self.size.width as f64) * self.pixel_size;
-        let y = (0.5 * self.size.height as f64 - py as f64 - 0.5) * self.pixel_size;
+        self.ray_at(px as f64 + 0.5, py as f64 + 0.5)
+    }
+
+    /// The ray through the continuous image point `(x, y)` in pixels from the top-left corner.
+    #[inline]
+    pub fn ray_at(&self, px: f64, py: f64) -> AnyRay {
+        let x = (px - 0.5 * self.size.width as f64) * self.pixel_size;
+        let y = (0.5 * self.size.height as f64 - py) * self.pixel_size;
         match self.camera.projection {
             Projection::Perspective { .. } => AnyRay::Perspective(PerspectiveRay::new(x, y)),
             Projection::Orthographic { .. } => AnyRay::Ortho(OrthoRay { x, y }),
@@ -199,6 +205,26 @@ impl<'a> Frame<'a> {
                 })
             })
             .map(|c| c as u32)
+    }
+
+    /// The entry list of an arbitrary ray, by testing every listed boundary face (linear in their number:
+    /// meant for the few extra rays of supersampling, not for whole images).
+    pub fn entries_for_ray(&self, ray: &AnyRay) -> Vec<Entry> {
+        let bfaces = self.topology.boundary_faces();
+        let mut counts = PredicateCounts::default();
+        let mut out: Vec<Entry> = (0..bfaces.len())
+            .filter(|&f| self.listed[f])
+            .filter_map(|f| {
+                let v = face_vertices(self.mesh, bfaces[f].cell, bfaces[f].face as usize);
+                let t = match ray {
+                    AnyRay::Ortho(r) => self.entry_distance(r, v, &mut counts),
+                    AnyRay::Perspective(r) => self.entry_distance(r, v, &mut counts),
+                }?;
+                Some(Entry { t, boundary_face: f as u32 })
+            })
+            .collect();
+        out.sort_by(|a, b| a.t.total_cmp(&b.t).then(a.boundary_face.cmp(&b.boundary_face)));
+        out
     }
 
     /// Total number of (pixel, face) entries.

@@ -50,7 +50,8 @@ impl std::ops::Neg for Side {
 pub struct PredicateCounts {
     /// Sides whose sign needed exact arithmetic.
     pub exact: u32,
-    /// Sides that were exactly zero and took the symbolic tie rule.
+    /// Sides that were exactly zero and took the symbolic tie rule (the ray meets the edge's line; edges
+    /// parallel to the ray, zero for every ray, are not counted).
     pub ties: u32,
 }
 
@@ -105,12 +106,13 @@ impl ViewRay for OrthoRay {
         if exact != 0.0 {
             return Side { value: exact, sign: sign_of(exact) };
         }
-        counts.ties += 1;
         // d/dx of the side is a.y - b.y, d/dy is b.x - a.x: signs of differences are exact in floating point.
         let sign = match sign_of(a[1] - b[1]) {
             0 => sign_of(b[0] - a[0]),
             s => s,
         };
+        // An edge parallel to the ray is zero for every ray (its faces are edge-on); that is not a tie.
+        counts.ties += (sign != 0) as u32;
         Side { value: 0.0, sign }
     }
     #[inline]
@@ -164,12 +166,13 @@ impl ViewRay for PerspectiveRay {
         if exact != 0.0 {
             return Side { value: exact, sign: sign_of(exact) };
         }
-        counts.ties += 1;
         // Perturb d by (ε, ε², 0): the coefficients are (a × b).x and (a × b).y.
         let sign = match det2_sign(a[1], b[2], a[2], b[1]) {
             0 => det2_sign(a[2], b[0], a[0], b[2]),
             s => s,
         };
+        // An edge pointing at the eye is zero for every ray (its faces are edge-on); that is not a tie.
+        counts.ties += (sign != 0) as u32;
         Side { value: 0.0, sign }
     }
     #[inline]

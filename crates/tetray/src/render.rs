@@ -5,10 +5,10 @@
 //! reports each tile as it finishes, and can go coarse to fine (every 8th pixel first, then every 4th, ...)
 //! so that a viewer can show a usable picture early.
 
-use crate::frame::Frame;
+use crate::frame::{AnyRay, Frame};
 use crate::image::Image;
 use crate::integrate::{Bunyk, Exact, Integrator, IntegratorKind, PixelLight, Shading};
-use crate::walk::{walk_pixel, Flow, RayReport, Scalars};
+use crate::walk::{walk_pixel, walk_ray_entries, Flow, RayReport, Scalars, Segment};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -22,11 +22,33 @@ pub struct RenderOptions {
     pub tile_size: u32,
     /// Coarse-to-fine passes (strides 8, 4, 2, 1) instead of one pass.
     pub progressive: bool,
+    /// The seed paper's remedies for "bad" pixels (section 2.7), for comparison only: tetray walks every
+    /// ray exactly, so by default nothing is patched.
+    pub degenerate_fix: DegenerateFix,
+}
+
+/// What to do with pixels whose ray passed exactly through a vertex or along an edge or face (the rays
+/// the paper calls degenerate: here, rays that needed the symbolic tie rule).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DegenerateFix {
+    /// Keep the exact result (the default).
+    #[default]
+    None,
+    /// Replace the pixel by the mean of its non-degenerate 8-neighbours (the paper's local averaging).
+    Average,
+    /// Replace the pixel by the mean of four rays at its quarter points (the paper's supersampling).
+    Supersample,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { integrator: IntegratorKind::Exact, early_termination: None, tile_size: 16, progressive: false }
+        RenderOptions {
+            integrator: IntegratorKind::Exact,
+            early_termination: None,
+            tile_size: 16,
+            progressive: false,
+            degenerate_fix: DegenerateFix::None,
+        }
     }
 }
 
@@ -77,6 +99,8 @@ pub struct RayStats {
     pub failed_rays: u64,
     /// Segments skipped because a scalar was NaN.
     pub nan_segments: u64,
+    /// Pixels replaced by a [`DegenerateFix`].
+    pub fixed_pixels: u64,
 }
 
 impl RayStats {
@@ -99,6 +123,7 @@ impl RayStats {
         self.planar_rays += o.planar_rays;
         self.failed_rays += o.failed_rays;
         self.nan_segments += o.nan_segments;
+        self.fixed_pixels += o.fixed_pixels;
     }
 }
 
@@ -110,10 +135,19 @@ pub fn shade_pixel(
     early_termination: Option<f64>,
     pixel: usize,
 ) -> ([f32; 4], RayReport, u64) {
+    shade(integrator, early_termination, |emit| walk_pixel(frame, scalars, pixel, emit))
+}
+
+/// Integrates what `walk` hands out, skipping segments with NaN scalars (a NaN cell is transparent).
+fn shade(
+    integrator: &dyn Integrator,
+    early_termination: Option<f64>,
+    walk: impl FnOnce(&mut dyn FnMut(&Segment) -> Flow) -> RayReport,
+) -> ([f32; 4], RayReport, u64) {
     let mut light = PixelLight::default();
     let mut nan = 0u64;
     let stop_at = early_termination.unwrap_or(f64::INFINITY);
-    let report = walk_pixel(frame, scalars, pixel, |seg| {
+    let report = walk(&mut |seg: &Segment| {
         if seg.s_in.is_nan() || seg.s_out.is_nan() {
             nan += 1;
             return Flow::Continue;
@@ -127,6 +161,59 @@ pub fn shade_pixel(
     });
     let c = light.color;
     ([c[0] as f32, c[1] as f32, c[2] as f32, light.opacity as f32], report, nan)
+}
+
+/// Applies the paper's remedy to the degenerate pixels (for comparison with its approach only).
+fn fix_degenerate_pixels(
+    frame: &Frame<'_>,
+    scalars: Scalars<'_>,
+    integrator: &dyn Integrator,
+    options: &RenderOptions,
+    image: &mut Image,
+    degenerate: &[u32],
+) -> u64 {
+    let (w, h) = (image.width as i64, image.height as i64);
+    let is_bad: std::collections::HashSet<u32> = degenerate.iter().copied().collect();
+    let fixed: Vec<(u32, [f32; 4])> = degenerate
+        .par_iter()
+        .filter_map(|&index| {
+            let (x, y) = ((index as i64) % w, (index as i64) / w);
+            let mut sum = [0.0f64; 4];
+            let mut n = 0;
+            match options.degenerate_fix {
+                DegenerateFix::None => return None,
+                DegenerateFix::Average => {
+                    for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
+                        let (nx, ny) = (x + dx, y + dy);
+                        let neighbour = (ny * w + nx) as u32;
+                        if (dx, dy) == (0, 0) || nx < 0 || ny < 0 || nx >= w || ny >= h || is_bad.contains(&neighbour) {
+                            continue;
+                        }
+                        let p = image.pixels[neighbour as usize];
+                        (0..4).for_each(|k| sum[k] += p[k] as f64);
+                        n += 1;
+                    }
+                }
+                DegenerateFix::Supersample => {
+                    for (ox, oy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
+                        let ray = frame.ray_at(x as f64 + ox, y as f64 + oy);
+                        let entries = frame.entries_for_ray(&ray);
+                        let (p, _, _) = shade(integrator, options.early_termination, |emit| match ray {
+                            AnyRay::Ortho(r) => walk_ray_entries(frame, scalars, &r, &entries, emit),
+                            AnyRay::Perspective(r) => walk_ray_entries(frame, scalars, &r, &entries, emit),
+                        });
+                        (0..4).for_each(|k| sum[k] += p[k] as f64);
+                        n += 1;
+                    }
+                }
+            }
+            (n > 0).then(|| (index, sum.map(|v| (v / n as f64) as f32)))
+        })
+        .collect();
+    for &(index, p) in &fixed {
+        image.pixels[index as usize] = p;
+    }
+    fixed.len() as u64
 }
 
 /// The pass (0 = coarsest) that pixel `(x, y)` belongs to in a coarse-to-fine render.
@@ -165,6 +252,7 @@ pub fn render_frame(
     let done = std::sync::atomic::AtomicUsize::new(0);
     let mut image = Image::new(w, h);
     let mut stats = RayStats::default();
+    let degenerate = std::sync::Mutex::new(Vec::<u32>::new());
     for pass in 0..passes {
         let results: Vec<Option<(Vec<(u32, [f32; 4])>, RayStats)>> = tiles
             .par_iter()
@@ -183,6 +271,9 @@ pub fn render_frame(
                         let (rgba, report, nan) =
                             shade_pixel(frame, scalars, integrator, options.early_termination, index);
                         tile_stats.add(&report, nan);
+                        if report.predicates.ties > 0 {
+                            degenerate.lock().unwrap_or_else(|e| e.into_inner()).push(index as u32);
+                        }
                         pixels.push((index as u32, rgba));
                     }
                 }
@@ -200,6 +291,11 @@ pub fn render_frame(
                 image.pixels[i as usize] = rgba;
             }
         }
+    }
+    if options.degenerate_fix != DegenerateFix::None {
+        let mut degenerate = degenerate.into_inner().unwrap_or_else(|e| e.into_inner());
+        degenerate.sort_unstable();
+        stats.fixed_pixels = fix_degenerate_pixels(frame, scalars, integrator, options, &mut image, &degenerate);
     }
     Ok((image, stats))
 }

@@ -95,6 +95,18 @@ pub fn walk_ray<R: ViewRay>(
     scalars: Scalars<'_>,
     ray: &R,
     pixel: usize,
+    emit: impl FnMut(&Segment) -> Flow,
+) -> RayReport {
+    walk_ray_entries(frame, scalars, ray, frame.entries(pixel), emit)
+}
+
+/// Walks one ray given its own entry list (sorted by distance), e.g. from [`Frame::entries_for_ray`] for a
+/// ray that is not through a pixel centre.
+pub fn walk_ray_entries<R: ViewRay>(
+    frame: &Frame<'_>,
+    scalars: Scalars<'_>,
+    ray: &R,
+    entries: &[crate::frame::Entry],
     mut emit: impl FnMut(&Segment) -> Flow,
 ) -> RayReport {
     let mesh = frame.mesh;
@@ -116,7 +128,7 @@ pub fn walk_ray<R: ViewRay>(
             }
         }
     }
-    for entry in frame.entries(pixel) {
+    for entry in entries {
         if walker.consumed.contains(&entry.boundary_face) {
             continue;
         }
