@@ -53,8 +53,9 @@ pub struct Frame<'a> {
     /// Boundary faces that may appear on entry lists (front-facing or flat).
     listed: Vec<bool>,
     pub visible_boundary_faces: usize,
-    /// The cell containing the eye, when a perspective camera is inside the mesh.
-    eye_cell: Option<u32>,
+    /// The cells containing the eye (several when it lies on a shared face, edge or vertex), when a
+    /// perspective camera is inside the mesh.
+    eye_cells: Vec<u32>,
 }
 
 /// The three view-space vertices of face `face` of `cell`, with their vertex ids, in face winding order.
@@ -136,10 +137,10 @@ impl<'a> Frame<'a> {
             entries: Vec::new(),
             listed: Vec::new(),
             visible_boundary_faces: 0,
-            eye_cell: None,
+            eye_cells: Vec::new(),
         };
         if let Projection::Perspective { .. } = camera.projection {
-            frame.eye_cell = frame.locate_origin();
+            frame.eye_cells = frame.locate_origin();
         }
         frame.build_entry_lists();
         frame
@@ -174,21 +175,21 @@ impl<'a> Frame<'a> {
         self.listed[boundary_face as usize]
     }
 
-    /// The cell containing the eye of a perspective camera inside the mesh (the first one in cell order when
-    /// the eye lies on a shared face, edge or vertex).
+    /// The cells whose closure contains the eye of a perspective camera inside the mesh, in cell order:
+    /// one when the eye is inside a cell, all those around it when it lies on a face, edge or vertex.
     #[inline]
-    pub fn eye_cell(&self) -> Option<u32> {
-        self.eye_cell
+    pub fn eye_cells(&self) -> &[u32] {
+        &self.eye_cells
     }
 
-    /// The first non-flat cell that contains the view-space origin, by exact orientation tests.
-    fn locate_origin(&self) -> Option<u32> {
+    /// The non-flat cells whose closure contains the view-space origin, by exact orientation tests.
+    fn locate_origin(&self) -> Vec<u32> {
         let pts = &self.view_points;
         let coord = |p: [f64; 3]| robust::Coord3D { x: p[0], y: p[1], z: p[2] };
-        self.mesh
-            .tets()
-            .par_iter()
-            .position_first(|tet| {
+        (0..self.mesh.tets().len() as u32)
+            .into_par_iter()
+            .filter(|&c| {
+                let tet = self.mesh.tets()[c as usize];
                 let p = tet.map(|v| pts[v as usize]);
                 if (0..3).any(|k| p.iter().all(|q| q[k] > 0.0) || p.iter().all(|q| q[k] < 0.0)) {
                     return false;
@@ -204,7 +205,7 @@ impl<'a> Frame<'a> {
                     s == 0.0 || (s > 0.0) == (o > 0.0)
                 })
             })
-            .map(|c| c as u32)
+            .collect()
     }
 
     /// The entry list of an arbitrary ray, by testing every listed boundary face (linear in their number:

@@ -116,10 +116,9 @@ pub fn walk_ray_entries<R: ViewRay>(
     let mut consumed: Vec<u32> = Vec::new();
     let mut walker = Walker { frame, scalars, ray, emit: &mut emit, report: &mut report, consumed: &mut consumed };
 
-    // A camera inside the mesh: the first path starts at the eye, in the cell that contains it.
-    if let Some(cell) = frame.eye_cell() {
-        walker.report.active = true;
-        match walker.leave_eye_cell(cell) {
+    // A camera inside the mesh: the first path starts at the eye, in the cell the ray goes into from it.
+    if !frame.eye_cells().is_empty() {
+        match walker.leave_eye(frame.eye_cells()) {
             PathEnd::Boundary => {}
             PathEnd::Stopped => return report,
             PathEnd::Failed => {
@@ -244,44 +243,41 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
         }
     }
 
-    /// The first path of a ray from an eye inside the mesh: from the eye to the face ahead of it in the
-    /// cell that contains it, then on as usual.
-    fn leave_eye_cell(&mut self, cell: CellId) -> PathEnd {
+    /// The first path of a ray from an eye inside the mesh. Of the cells around the eye, the ray goes into
+    /// the one that it leaves ahead of the eye (t > 0): a face containing the eye is edge-on to every ray
+    /// from it and never crossed, so when the eye sits on a face, edge or vertex only the cell the ray
+    /// enters has a crossing ahead. A ray that leaves the mesh at the eye (an eye on the boundary looking
+    /// out) has none, and goes on to its entry list.
+    fn leave_eye(&mut self, eye_cells: &[u32]) -> PathEnd {
         let (mesh, points) = (self.frame.mesh, &self.frame.view_points);
-        let tet = mesh.tets()[cell as usize];
-        // Of the (exactly two) faces the line crosses, the exit is the one farther along the ray.
-        let mut best: Option<(usize, [u32; 3], [Side; 3], f64, Option<[f64; 3]>)> = None;
-        for (local, verts) in FACE_VERTICES.iter().enumerate() {
-            let face = verts.map(|l| tet[l]);
-            let sides = triangle_sides(self.ray, points, face, &mut self.report.predicates);
-            if !crosses(sides[0], sides[1], sides[2]) {
-                continue;
-            }
-            let (t, w) = match crossing(self.ray, points, face, sides) {
-                Some((t, w)) => (t, Some(w)),
-                None => (0.0, None),
-            };
-            if best.as_ref().is_none_or(|b| t > b.3) {
-                best = Some((local, face, sides, t, w));
-            }
-        }
-        let Some((exit_local, exit, exit_sides, t, w)) = best else { return PathEnd::Failed };
-        let s_eye = eye_scalar(self.scalars, cell, tet, points);
-        let s_out = match w {
-            Some(w) => interpolate(self.scalars, cell, exit, Some(w)),
-            None => s_eye,
-        };
-        let t_out = t.max(0.0);
-        match self.step(cell, exit_local, 0.0, t_out, s_eye, s_out) {
-            Next::Cell(next) => {
-                let s_in = match self.scalars {
-                    Scalars::Cell(values) => values[next as usize],
-                    Scalars::Point(_) => s_out,
+        for &cell in eye_cells {
+            let tet = mesh.tets()[cell as usize];
+            for (local, verts) in FACE_VERTICES.iter().enumerate() {
+                let face = verts.map(|l| tet[l]);
+                let sides = triangle_sides(self.ray, points, face, &mut self.report.predicates);
+                if !crosses(sides[0], sides[1], sides[2]) {
+                    continue;
+                }
+                let Some((t, w)) = crossing(self.ray, points, face, sides) else { continue };
+                if !(t > 0.0) {
+                    continue;
+                }
+                self.report.active = true;
+                let s_eye = eye_scalar(self.scalars, cell, tet, points);
+                let s_out = interpolate(self.scalars, cell, face, Some(w));
+                return match self.step(cell, local, 0.0, t, s_eye, s_out) {
+                    Next::Cell(next) => {
+                        let s_in = match self.scalars {
+                            Scalars::Cell(values) => values[next as usize],
+                            Scalars::Point(_) => s_out,
+                        };
+                        self.walk_path(next, face, sides, t, s_in)
+                    }
+                    Next::End(end) => end,
                 };
-                self.walk_path(next, exit, exit_sides, t_out, s_in)
             }
-            Next::End(end) => end,
         }
+        PathEnd::Boundary
     }
 }
 

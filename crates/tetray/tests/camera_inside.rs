@@ -55,7 +55,7 @@ fn eye_inside_a_constant_cube_sees_exactly_the_distance_to_the_wall() {
         assert_eq!(rendered.stats.rays.failed_rays, 0);
         assert_eq!(rendered.stats.rays.active_pixels, (size.width * size.height) as u64);
         let frame = Frame::new(&scene.mesh, &scene.topology, &camera, size);
-        assert!(frame.eye_cell().is_some());
+        assert!(!frame.eye_cells().is_empty());
         let [r, u, f] = camera.basis();
         for py in 0..size.height {
             for px in 0..size.width {
