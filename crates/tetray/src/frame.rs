@@ -7,8 +7,9 @@
 //! boundary lists and the walk agree with each other.
 //!
 //! A boundary face enters the pixel lists when it faces the camera: the eye and the face's own cell lie on
-//! opposite sides of its plane (exact `orient3d`). Faces of flat (zero-volume) boundary cells have no
-//! inside and are listed whatever their side; the walk consumes each listed face at most once.
+//! opposite sides of its plane (exact `orient3d`). Faces of flat (zero-volume) boundary cells, flat in the
+//! input coordinates or after the view transform, have no inside and are listed whatever their side; the
+//! walk consumes each listed face at most once.
 
 use crate::camera::{dot, sub, Camera, Projection};
 use crate::mesh::Mesh;
@@ -265,8 +266,12 @@ impl<'a> Frame<'a> {
         let [a, b, c] = FACE_VERTICES[face].map(|l| pts[tet[l] as usize]);
         let d = pts[tet[face] as usize];
         let coord = |p: [f64; 3]| robust::Coord3D { x: p[0], y: p[1], z: p[2] };
+        // Flatness is decided on the input coordinates: a cell that is flat in the world is rotated into a
+        // sliver of arbitrary orientation, whose inside says nothing about the face's side.
+        let world = |l: usize| coord(self.mesh.points()[tet[l] as usize]);
+        let [wa, wb, wc] = FACE_VERTICES[face].map(world);
         let cell_side = robust::orient3d(coord(a), coord(b), coord(c), coord(d));
-        if cell_side == 0.0 {
+        if cell_side == 0.0 || robust::orient3d(wa, wb, wc, world(face)) == 0.0 {
             return true;
         }
         let eye_side = match self.camera.projection {
@@ -347,6 +352,8 @@ impl<'a> Frame<'a> {
                 .map(|&id| ray.distance_at_depth(self.view_points[id as usize][2]))
                 .fold(f64::INFINITY, f64::min),
         };
-        ray.accepts(t).then_some(t)
+        let [a, b, c] = v.map(|id| self.view_points[id as usize]);
+        // Ahead of the eye by the exact test; a crossing a rounding error behind it counts as at the eye.
+        ray.ahead(a, b, c, s[0].sign).then_some(t.max(ray.start()))
     }
 }

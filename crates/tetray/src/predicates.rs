@@ -61,8 +61,12 @@ pub trait ViewRay: Copy + Send + Sync {
     fn side(&self, a: [f64; 3], b: [f64; 3], counts: &mut PredicateCounts) -> Side;
     /// Distance along the ray (world units) of the point on it at view depth `z`.
     fn distance_at_depth(&self, z: f64) -> f64;
-    /// Whether a crossing at distance `t` is in front of the ray's start.
-    fn accepts(&self, t: f64) -> bool;
+    /// Whether the ray's crossing of the crossed triangle `(a, b, c)`, whose three sides have the
+    /// symbolic sign `sign`, lies ahead of the ray's start. Exact: rounding of the crossing's distance
+    /// never decides it. A triangle whose plane holds the start is never ahead.
+    fn ahead(&self, a: [f64; 3], b: [f64; 3], c: [f64; 3], sign: i8) -> bool;
+    /// Where the ray starts: 0 at the eye, or minus infinity for an orthographic line.
+    fn start(&self) -> f64;
 }
 
 #[inline]
@@ -120,8 +124,13 @@ impl ViewRay for OrthoRay {
         z
     }
     #[inline]
-    fn accepts(&self, _t: f64) -> bool {
+    fn ahead(&self, _a: [f64; 3], _b: [f64; 3], _c: [f64; 3], _sign: i8) -> bool {
+        // Orthographic rays are whole lines.
         true
+    }
+    #[inline]
+    fn start(&self) -> f64 {
+        f64::NEG_INFINITY
     }
 }
 
@@ -180,8 +189,16 @@ impl ViewRay for PerspectiveRay {
         z * self.length
     }
     #[inline]
-    fn accepts(&self, t: f64) -> bool {
-        t > 0.0
+    fn ahead(&self, a: [f64; 3], b: [f64; 3], c: [f64; 3], sign: i8) -> bool {
+        // The crossing is s·d with s = λ_c det[a, b, c] / det[a, b, d] and λ_c > 0, so s > 0 exactly when
+        // det[a, b, c] (the eye's side of the plane) has the sign of the sides.
+        let coord = |p: [f64; 3]| robust::Coord3D { x: p[0], y: p[1], z: p[2] };
+        let plane = robust::orient3d(coord(a), coord(b), coord(c), coord([0.0; 3]));
+        plane != 0.0 && (plane > 0.0) == (sign > 0)
+    }
+    #[inline]
+    fn start(&self) -> f64 {
+        0.0
     }
 }
 

@@ -258,10 +258,12 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
                 if !crosses(sides[0], sides[1], sides[2]) {
                     continue;
                 }
-                let Some((t, w)) = crossing(self.ray, points, face, sides) else { continue };
-                if !(t > 0.0) {
+                let [a, b, c] = face.map(|id| points[id as usize]);
+                if !self.ray.ahead(a, b, c, sides[0].sign) {
                     continue;
                 }
+                let Some((t, w)) = crossing(self.ray, points, face, sides) else { continue };
+                let t = t.max(self.ray.start());
                 self.report.active = true;
                 let s_eye = eye_scalar(self.scalars, cell, tet, points);
                 let s_out = interpolate(self.scalars, cell, face, Some(w));
