@@ -1421,3 +1421,54 @@ proptest! {
         prop_assert!(o.failures.is_empty(), "{}", o.failures[..o.failures.len().min(10)].join("\n"));
     }
 }
+
+// ---------------------------------------------------------------------------------------------------
+// 8. Energy check on real data
+
+/// Random orbit views (seeded), perspective and orthographic alternately.
+fn random_views(mesh: &Mesh, count: usize, size: u32, seed: u64) -> Vec<View> {
+    let mut rng = Rng(seed);
+    (0..count)
+        .map(|k| {
+            let orbit = Orbit {
+                azimuth_deg: -180.0 + 360.0 * rng.unit(),
+                elevation_deg: -89.0 + 178.0 * rng.unit(),
+                roll_deg: 360.0 * rng.unit(),
+                zoom: 0.9 + 1.6 * rng.unit(),
+                orthographic: k % 2 == 1,
+                view_angle_deg: 30.0,
+            };
+            View {
+                label: format!("random view {k}: {orbit:?}"),
+                camera: Camera::orbit(&mesh.bounds(), &orbit).expect("camera"),
+                size: ImageSize { width: size, height: size },
+                expect_ties: false,
+            }
+        })
+        .collect()
+}
+
+/// With constant opacity and no colour, each pixel's optical depth is tau times the ray's length inside
+/// the mesh, brute-forced over every cell, on the shared datasets from random views.
+#[test]
+fn real_datasets_optical_depth_is_the_chord_length() {
+    let mut meshes = Vec::new();
+    if let Some(spx) = reference::files::spx_path() {
+        meshes.push(("SPX", reference::files::read_off(&spx), 12, 32));
+    }
+    if let Some(fin) = reference::files::read_blunt_fin() {
+        meshes.push(("Blunt Fin", fin, 4, 20));
+    }
+    for (name, mesh, views, size) in meshes {
+        let count = mesh.points().len();
+        let mesh = mesh.with_field(Field::point("one", vec![1.0; count])).expect("field");
+        let unit = mesh.bounds().diagonal() / 4.0;
+        let scene = Scene::new(mesh).expect("scene");
+        let mut tally = Tally::default();
+        for view in random_views(&scene.mesh, views, size, 7) {
+            tally.add(&run_view(&scene, &view, unit, "one"));
+        }
+        assert!(tally.active > 0, "{name}: no ray met the mesh");
+        tally.finish(&format!("{name} energy check"));
+    }
+}

@@ -7,6 +7,7 @@
 
 mod reference;
 
+use reference::files::{read_off, spx_path};
 use reference::{compare, Reference};
 use std::path::PathBuf;
 use tetray::camera::{Camera, Orbit};
@@ -14,46 +15,6 @@ use tetray::frame::ImageSize;
 use tetray::integrate::IntegratorKind;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
 use tetray::{Field, Mesh, RenderSettings, Rendered, Scene};
-
-fn spx_path() -> Option<PathBuf> {
-    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    let path = data.join("spx/SPX.OFF");
-    if path.is_file() {
-        Some(path)
-    } else {
-        eprintln!("skipping: {} is absent (the shared data folder is not mounted)", path.display());
-        None
-    }
-}
-
-/// Parses SPX.OFF into a mesh with the point field `scalar`.
-fn read_off(path: &PathBuf) -> Mesh {
-    let text = std::fs::read_to_string(path).expect("readable SPX.OFF");
-    let mut words = text.split_ascii_whitespace();
-    let mut next = |what: &str| -> &str { words.next().unwrap_or_else(|| panic!("SPX.OFF ends before {what}")) };
-    let nverts: usize = next("the vertex count").parse().expect("vertex count");
-    let ntets: usize = next("the tet count").parse().expect("tet count");
-    let mut points = Vec::with_capacity(nverts);
-    let mut scalars = Vec::with_capacity(nverts);
-    for v in 0..nverts {
-        let mut xyzs = [0.0; 4];
-        for x in &mut xyzs {
-            *x = next("a vertex").parse().unwrap_or_else(|e| panic!("vertex {v}: {e}"));
-        }
-        points.push([xyzs[0], xyzs[1], xyzs[2]]);
-        scalars.push(xyzs[3]);
-    }
-    let mut tets = Vec::with_capacity(ntets);
-    for t in 0..ntets {
-        let mut ids = [0u32; 4];
-        for id in &mut ids {
-            *id = next("a tet").parse().unwrap_or_else(|e| panic!("tet {t}: {e}"));
-        }
-        tets.push(ids);
-    }
-    assert_eq!((points.len(), tets.len()), (2896, 12936), "SPX.OFF has the documented size");
-    Mesh::new(points, tets).expect("valid mesh").with_field(Field::point("scalar", scalars)).expect("field")
-}
 
 fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)

@@ -19,6 +19,7 @@
 
 #![allow(dead_code, clippy::excessive_precision)]
 
+pub mod files;
 pub mod meshes;
 
 use tetray::camera::{Camera, Projection};
