@@ -5,15 +5,19 @@
 //! reports each tile as it finishes, and can go coarse to fine (every 8th pixel first, then every 4th, ...)
 //! so that a viewer can show a usable picture early.
 
+use crate::camera::{dot, sub};
 use crate::frame::{AnyRay, Frame};
 use crate::image::Image;
-use crate::integrate::{Bunyk, Exact, Integrator, IntegratorKind, PixelLight, Shading};
+use crate::integrate::surfaces::{
+    cell_gradient, clip_interval, composite_surface, iso_crossings, sub_segment, ClipPlane, Isosurface, Lighting,
+};
+use crate::integrate::{AnyIntegrator, Integrator, IntegratorKind, Lit, PixelLight, Shading};
 use crate::walk::{walk_pixel, walk_ray_entries, Flow, RayReport, Scalars, Segment};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How to render a frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RenderOptions {
     pub integrator: IntegratorKind,
     /// Stop a ray once its opacity reaches this value (e.g. 0.999); `None` walks every ray to the end.
@@ -25,6 +29,13 @@ pub struct RenderOptions {
     /// The seed paper's remedies for "bad" pixels (section 2.7), for comparison only: tetray walks every
     /// ray exactly, so by default nothing is patched.
     pub degenerate_fix: DegenerateFix,
+    /// Isosurfaces composited in depth order with the volume (point data only), shaded with the cell's
+    /// gradient as normal.
+    pub isosurfaces: Vec<Isosurface>,
+    /// Gradient lighting of the volume (shaded volume rendering) with a headlight; `None` is unshaded.
+    pub lighting: Option<Lighting>,
+    /// Clipping planes (world coordinates): each ray keeps its part on the kept side of all of them.
+    pub clip_planes: Vec<ClipPlane>,
 }
 
 /// What to do with pixels whose ray passed exactly through a vertex or along an edge or face (the rays
@@ -48,6 +59,9 @@ impl Default for RenderOptions {
             tile_size: 16,
             progressive: false,
             degenerate_fix: DegenerateFix::None,
+            isosurfaces: Vec::new(),
+            lighting: None,
+            clip_planes: Vec::new(),
         }
     }
 }
@@ -127,7 +141,7 @@ impl RayStats {
     }
 }
 
-/// Walks and integrates one pixel's ray.
+/// Walks and integrates one pixel's ray with a plain integrator (no surfaces, lighting or clipping).
 pub fn shade_pixel(
     frame: &Frame<'_>,
     scalars: Scalars<'_>,
@@ -135,43 +149,145 @@ pub fn shade_pixel(
     early_termination: Option<f64>,
     pixel: usize,
 ) -> ([f32; 4], RayReport, u64) {
-    shade(integrator, early_termination, |emit| walk_pixel(frame, scalars, pixel, emit))
+    let options = RenderOptions { early_termination, ..RenderOptions::default() };
+    RayShader::new(frame, scalars, integrator, &options).shade_pixel(pixel)
 }
 
-/// Integrates what `walk` hands out, skipping segments with NaN scalars (a NaN cell is transparent).
-fn shade(
-    integrator: &dyn Integrator,
-    early_termination: Option<f64>,
-    walk: impl FnOnce(&mut dyn FnMut(&Segment) -> Flow) -> RayReport,
-) -> ([f32; 4], RayReport, u64) {
-    let mut light = PixelLight::default();
-    let mut nan = 0u64;
-    let stop_at = early_termination.unwrap_or(f64::INFINITY);
-    let report = walk(&mut |seg: &Segment| {
-        if seg.s_in.is_nan() || seg.s_out.is_nan() {
-            nan += 1;
-            return Flow::Continue;
+/// Everything between the walk and the integrator, per segment: NaN cells skipped, clipping, isosurfaces,
+/// lighting, early termination.
+pub struct RayShader<'a> {
+    frame: &'a Frame<'a>,
+    scalars: Scalars<'a>,
+    integrator: &'a dyn Integrator,
+    stop_at: f64,
+    isosurfaces: &'a [Isosurface],
+    lighting: Option<Lighting>,
+    /// Isosurfaces are always lit; by the volume's lighting when it has one.
+    surface_lighting: Lighting,
+    /// The clipping planes in view space.
+    clip_planes: Vec<ClipPlane>,
+}
+
+impl<'a> RayShader<'a> {
+    pub fn new(
+        frame: &'a Frame<'a>,
+        scalars: Scalars<'a>,
+        integrator: &'a dyn Integrator,
+        options: &'a RenderOptions,
+    ) -> Self {
+        let [right, up, forward] = frame.camera.basis();
+        let eye = frame.camera.position;
+        let to_view = |v: [f64; 3]| [dot(v, right), dot(v, up), dot(v, forward)];
+        let clip_planes = options
+            .clip_planes
+            .iter()
+            .map(|p| ClipPlane { point: to_view(sub(p.point, eye)), normal: to_view(p.normal) })
+            .collect();
+        RayShader {
+            frame,
+            scalars,
+            integrator,
+            stop_at: options.early_termination.unwrap_or(f64::INFINITY),
+            isosurfaces: &options.isosurfaces,
+            lighting: options.lighting,
+            surface_lighting: options.lighting.unwrap_or_default(),
+            clip_planes,
         }
-        integrator.add_segment(&mut light, seg);
-        if light.opacity >= stop_at {
-            Flow::Stop
+    }
+
+    /// Walks and integrates the ray of pixel `pixel` (row-major).
+    pub fn shade_pixel(&self, pixel: usize) -> ([f32; 4], RayReport, u64) {
+        let w = self.frame.size.width as usize;
+        let ray = self.frame.ray((pixel % w) as u32, (pixel / w) as u32);
+        self.shade(ray, |emit| walk_pixel(self.frame, self.scalars, pixel, emit))
+    }
+
+    /// Walks and integrates any ray, finding its entry faces by search (for rays off the pixel centres).
+    pub fn shade_ray(&self, ray: AnyRay) -> ([f32; 4], RayReport, u64) {
+        let entries = self.frame.entries_for_ray(&ray);
+        self.shade(ray, |emit| match ray {
+            AnyRay::Ortho(r) => walk_ray_entries(self.frame, self.scalars, &r, &entries, emit),
+            AnyRay::Perspective(r) => walk_ray_entries(self.frame, self.scalars, &r, &entries, emit),
+        })
+    }
+
+    /// The lighting of `cell` under `lighting` (point data only: cell data has no gradient inside a cell).
+    fn lit(&self, lighting: &Lighting, cell: u32) -> Lit {
+        let Scalars::Point(values) = self.scalars else { return Lit::NONE };
+        let tet = self.frame.mesh.tets()[cell as usize];
+        let gradient = cell_gradient(tet.map(|v| self.frame.view_points[v as usize]), tet.map(|v| values[v as usize]));
+        lighting.lit(gradient)
+    }
+
+    fn shade(
+        &self,
+        ray: AnyRay,
+        walk: impl FnOnce(&mut dyn FnMut(&Segment) -> Flow) -> RayReport,
+    ) -> ([f32; 4], RayReport, u64) {
+        let mut light = PixelLight::default();
+        let mut nan = 0u64;
+        let (keep_lo, keep_hi) = if self.clip_planes.is_empty() {
+            (f64::NEG_INFINITY, f64::INFINITY)
         } else {
-            Flow::Continue
-        }
-    });
-    let c = light.color;
-    ([c[0] as f32, c[1] as f32, c[2] as f32, light.opacity as f32], report, nan)
+            let (origin, direction) = match ray {
+                AnyRay::Ortho(r) => ([r.x, r.y, 0.0], [0.0, 0.0, 1.0]),
+                AnyRay::Perspective(r) => ([0.0; 3], [r.x / r.length, r.y / r.length, 1.0 / r.length]),
+            };
+            clip_interval(&self.clip_planes, origin, direction)
+        };
+        let mut crossings = Vec::new();
+        let report = walk(&mut |seg: &Segment| {
+            if seg.s_in.is_nan() || seg.s_out.is_nan() {
+                nan += 1;
+                return Flow::Continue;
+            }
+            if seg.t_in >= keep_hi {
+                return Flow::Stop;
+            }
+            let seg = if seg.t_in < keep_lo || seg.t_out > keep_hi {
+                let (t0, t1) = (seg.t_in.max(keep_lo), seg.t_out.min(keep_hi));
+                if t0 >= t1 {
+                    return Flow::Continue;
+                }
+                sub_segment(seg, t0, t1)
+            } else {
+                *seg
+            };
+            let lit = match &self.lighting {
+                Some(lighting) => self.lit(lighting, seg.cell),
+                None => Lit::NONE,
+            };
+            iso_crossings(&seg, self.isosurfaces, &mut crossings);
+            if crossings.is_empty() {
+                self.integrator.add_lit_segment(&mut light, &seg, lit);
+            } else {
+                let surface_lit = self.lit(&self.surface_lighting, seg.cell);
+                let mut t = seg.t_in;
+                for &(t_iso, k) in &crossings {
+                    self.integrator.add_lit_segment(&mut light, &sub_segment(&seg, t, t_iso), lit);
+                    let iso = &self.isosurfaces[k];
+                    composite_surface(
+                        &mut light,
+                        iso.rgb.map(|c| surface_lit.scale * c + surface_lit.offset),
+                        iso.opacity,
+                    );
+                    t = t_iso;
+                }
+                self.integrator.add_lit_segment(&mut light, &sub_segment(&seg, t, seg.t_out), lit);
+            }
+            if light.opacity >= self.stop_at {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            }
+        });
+        let rgba = self.integrator.finish(&light);
+        (rgba.map(|c| c as f32), report, nan)
+    }
 }
 
 /// Applies the paper's remedy to the degenerate pixels (for comparison with its approach only).
-fn fix_degenerate_pixels(
-    frame: &Frame<'_>,
-    scalars: Scalars<'_>,
-    integrator: &dyn Integrator,
-    options: &RenderOptions,
-    image: &mut Image,
-    degenerate: &[u32],
-) -> u64 {
+fn fix_degenerate_pixels(shader: &RayShader<'_>, fix: DegenerateFix, image: &mut Image, degenerate: &[u32]) -> u64 {
     let (w, h) = (image.width as i64, image.height as i64);
     let is_bad: std::collections::HashSet<u32> = degenerate.iter().copied().collect();
     let fixed: Vec<(u32, [f32; 4])> = degenerate
@@ -180,7 +296,7 @@ fn fix_degenerate_pixels(
             let (x, y) = ((index as i64) % w, (index as i64) / w);
             let mut sum = [0.0f64; 4];
             let mut n = 0;
-            match options.degenerate_fix {
+            match fix {
                 DegenerateFix::None => return None,
                 DegenerateFix::Average => {
                     for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
@@ -196,12 +312,7 @@ fn fix_degenerate_pixels(
                 }
                 DegenerateFix::Supersample => {
                     for (ox, oy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
-                        let ray = frame.ray_at(x as f64 + ox, y as f64 + oy);
-                        let entries = frame.entries_for_ray(&ray);
-                        let (p, _, _) = shade(integrator, options.early_termination, |emit| match ray {
-                            AnyRay::Ortho(r) => walk_ray_entries(frame, scalars, &r, &entries, emit),
-                            AnyRay::Perspective(r) => walk_ray_entries(frame, scalars, &r, &entries, emit),
-                        });
+                        let (p, _, _) = shader.shade_ray(shader.frame.ray_at(x as f64 + ox, y as f64 + oy));
                         (0..4).for_each(|k| sum[k] += p[k] as f64);
                         n += 1;
                     }
@@ -234,12 +345,8 @@ pub fn render_frame(
     options: &RenderOptions,
     control: RenderControl<'_>,
 ) -> Result<(Image, RayStats), Cancelled> {
-    let exact = Exact(shading);
-    let bunyk = Bunyk(shading);
-    let integrator: &dyn Integrator = match options.integrator {
-        IntegratorKind::Exact => &exact,
-        IntegratorKind::Bunyk => &bunyk,
-    };
+    let integrator = AnyIntegrator::new(options.integrator, shading);
+    let shader = RayShader::new(frame, scalars, &integrator, options);
     let (w, h) = (frame.size.width, frame.size.height);
     let ts = options.tile_size.max(1);
     let tiles: Vec<[u32; 4]> = (0..h.div_ceil(ts))
@@ -268,8 +375,7 @@ pub fn render_frame(
                             continue;
                         }
                         let index = (y * w + x) as usize;
-                        let (rgba, report, nan) =
-                            shade_pixel(frame, scalars, integrator, options.early_termination, index);
+                        let (rgba, report, nan) = shader.shade_pixel(index);
                         tile_stats.add(&report, nan);
                         if report.predicates.ties > 0 {
                             degenerate.lock().unwrap_or_else(|e| e.into_inner()).push(index as u32);
@@ -295,7 +401,7 @@ pub fn render_frame(
     if options.degenerate_fix != DegenerateFix::None {
         let mut degenerate = degenerate.into_inner().unwrap_or_else(|e| e.into_inner());
         degenerate.sort_unstable();
-        stats.fixed_pixels = fix_degenerate_pixels(frame, scalars, integrator, options, &mut image, &degenerate);
+        stats.fixed_pixels = fix_degenerate_pixels(&shader, options.degenerate_fix, &mut image, &degenerate);
     }
     Ok((image, stats))
 }

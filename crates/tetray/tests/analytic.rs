@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::{Frame, ImageSize};
-use tetray::integrate::{Bunyk, Exact, Integrator, IntegratorKind, PixelLight, Shading};
+use tetray::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, Shading};
 use tetray::render::{RenderControl, RenderOptions, TileReport};
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
 use tetray::walk::{walk_pixel, Flow};
@@ -40,11 +40,7 @@ fn engine_light(scene: &Scene, s: &RenderSettings) -> Vec<PixelLight> {
     let (scalars, mapping) = scene.mapping(s).expect("mapping");
     let frame = Frame::new(&scene.mesh, &scene.topology, &s.camera, s.size);
     let shading = Shading { transfer: &s.transfer, mapping };
-    let (exact, bunyk) = (Exact(shading), Bunyk(shading));
-    let integrator: &dyn Integrator = match s.options.integrator {
-        IntegratorKind::Exact => &exact,
-        IntegratorKind::Bunyk => &bunyk,
-    };
+    let integrator = AnyIntegrator::new(s.options.integrator, shading);
     (0..(s.size.width * s.size.height) as usize)
         .map(|p| {
             let mut light = PixelLight::default();

@@ -10,7 +10,7 @@ use reference::meshes;
 use reference::{compare, Diff, Reference, V3};
 use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::{Frame, ImageSize};
-use tetray::integrate::{Bunyk, Exact, Integrator, IntegratorKind, PixelLight, Shading};
+use tetray::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, Shading};
 use tetray::render::RenderOptions;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
 use tetray::walk::{walk_pixel, Flow};
@@ -68,11 +68,7 @@ fn engine_light(scene: &Scene, s: &RenderSettings) -> Vec<PixelLight> {
     let (scalars, mapping) = scene.mapping(s).expect("mapping");
     let frame = Frame::new(&scene.mesh, &scene.topology, &s.camera, s.size);
     let shading = Shading { transfer: &s.transfer, mapping };
-    let (exact, bunyk) = (Exact(shading), Bunyk(shading));
-    let integrator: &dyn Integrator = match s.options.integrator {
-        IntegratorKind::Exact => &exact,
-        IntegratorKind::Bunyk => &bunyk,
-    };
+    let integrator = AnyIntegrator::new(s.options.integrator, shading);
     (0..(s.size.width * s.size.height) as usize)
         .map(|p| {
             let mut light = PixelLight::default();

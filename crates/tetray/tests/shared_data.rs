@@ -9,12 +9,12 @@ mod reference;
 
 use reference::files::{read_off, spx_path};
 use reference::{compare, Reference};
-use std::path::PathBuf;
+
 use tetray::camera::{Camera, Orbit};
 use tetray::frame::ImageSize;
 use tetray::integrate::IntegratorKind;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
-use tetray::{Field, Mesh, RenderSettings, Rendered, Scene};
+use tetray::{RenderSettings, Rendered, Scene};
 
 fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)

@@ -9,25 +9,66 @@
 //!   (no splitting at nodes), accumulated additively. Its opacity can pass 1; then `1 - O` turns negative
 //!   and later segments *subtract* colour. We keep the formula as printed; the float image keeps the raw
 //!   values and the PNG clamps them to [0, 1].
+//! * [`Mip`] is maximum intensity projection, exact per cell: the scalar is linear in a cell, so its
+//!   maximum along a segment is at one of its ends. The pixel shows the transfer function's colour at the
+//!   ray's maximum, opaque.
+//!
+//! Gradient lighting ([`Lit`]) scales and offsets the emitted colour by constants per cell, so colour stays
+//! linear along each piece and the exact integral still applies. Isosurfaces and clipping planes are
+//! applied to the segments before they reach an integrator ([`surfaces`], [`crate::render`]).
 
 pub mod piece;
+pub mod surfaces;
 
 use crate::transfer::{ScalarMapping, TransferFunction};
 use crate::walk::Segment;
 
 /// A ray's accumulated light, front to back: premultiplied colour and opacity.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PixelLight {
     pub color: [f64; 3],
     pub opacity: f64,
     /// Integrator scratch carried from one segment to the next (the exact integrator's breakpoint index).
     pub hint: u32,
+    /// Largest scalar met so far (maximum intensity projection).
+    pub max_scalar: f64,
+}
+
+impl Default for PixelLight {
+    fn default() -> Self {
+        PixelLight { color: [0.0; 3], opacity: 0.0, hint: 0, max_scalar: f64::NEG_INFINITY }
+    }
+}
+
+/// Lighting of one segment's emission: `c' = scale · c + offset` in every channel (constant per cell).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lit {
+    pub scale: f64,
+    pub offset: f64,
+}
+
+impl Lit {
+    /// No lighting: the transfer function's colour as it is.
+    pub const NONE: Lit = Lit { scale: 1.0, offset: 0.0 };
+
+    #[inline]
+    fn apply(&self, c: [f64; 3]) -> [f64; 3] {
+        c.map(|x| self.scale * x + self.offset)
+    }
 }
 
 /// Turns segments into light. Implementations are stateless so one serves all threads.
 pub trait Integrator: Sync {
     /// Adds one segment (already known to have finite scalars) behind what `light` holds.
-    fn add_segment(&self, light: &mut PixelLight, segment: &Segment);
+    fn add_segment(&self, light: &mut PixelLight, segment: &Segment) {
+        self.add_lit_segment(light, segment, Lit::NONE);
+    }
+    /// [`Integrator::add_segment`] with the segment's emission lit.
+    fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: Lit);
+    /// The pixel's premultiplied RGBA once the ray is done.
+    fn finish(&self, light: &PixelLight) -> [f64; 4] {
+        [light.color[0], light.color[1], light.color[2], light.opacity]
+    }
 }
 
 /// Which integrator to use.
@@ -36,6 +77,8 @@ pub enum IntegratorKind {
     #[default]
     Exact,
     Bunyk,
+    /// Maximum intensity projection.
+    Mip,
 }
 
 /// What the integrators need besides the segment: the transfer function and how scalars reach it.
@@ -49,9 +92,11 @@ pub struct Shading<'a> {
 pub struct Exact<'a>(pub Shading<'a>);
 /// The seed paper's additive integrator.
 pub struct Bunyk<'a>(pub Shading<'a>);
+/// Maximum intensity projection.
+pub struct Mip<'a>(pub Shading<'a>);
 
 impl Integrator for Exact<'_> {
-    fn add_segment(&self, light: &mut PixelLight, seg: &Segment) {
+    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: Lit) {
         let length = seg.t_out - seg.t_in;
         if !(length > 0.0) {
             return;
@@ -97,6 +142,7 @@ impl Integrator for Exact<'_> {
             let (cb, ob) = interval.at(ub);
             // A clear piece emits and absorbs nothing (exactly: C = 0, T = 1).
             if oa > 0.0 || ob > 0.0 {
+                let (ca, cb) = (lit.apply(ca), lit.apply(cb));
                 let piece = piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb);
                 let t = 1.0 - light.opacity;
                 for c in 0..3 {
@@ -111,7 +157,7 @@ impl Integrator for Exact<'_> {
 }
 
 impl Integrator for Bunyk<'_> {
-    fn add_segment(&self, light: &mut PixelLight, seg: &Segment) {
+    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: Lit) {
         let dz = seg.t_out - seg.t_in;
         if !(dz > 0.0) {
             return;
@@ -119,10 +165,58 @@ impl Integrator for Bunyk<'_> {
         let Shading { transfer, mapping } = self.0;
         let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
         let inv_unit = 1.0 / mapping.unit_distance;
-        let (cc, cn) = (transfer.color_at(u0), transfer.color_at(u1));
+        let (cc, cn) = (lit.apply(transfer.color_at(u0)), lit.apply(transfer.color_at(u1)));
         let (oc, on) = (transfer.opacity_at(u0) * inv_unit, transfer.opacity_at(u1) * inv_unit);
         let (color, opacity) = piece::bunyk_step(light.color, light.opacity, dz, cc, cn, oc, on);
         light.color = color;
         light.opacity = opacity;
+    }
+}
+
+impl Integrator for Mip<'_> {
+    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, _lit: Lit) {
+        // Linear in the cell: the segment's maximum is at one of its ends.
+        light.max_scalar = light.max_scalar.max(seg.s_in).max(seg.s_out);
+    }
+    fn finish(&self, light: &PixelLight) -> [f64; 4] {
+        if light.max_scalar == f64::NEG_INFINITY {
+            return [0.0; 4];
+        }
+        let c = self.0.transfer.color_at(self.0.mapping.normalise(light.max_scalar));
+        [c[0], c[1], c[2], 1.0]
+    }
+}
+
+/// The integrator chosen by an [`IntegratorKind`], as one value.
+pub enum AnyIntegrator<'a> {
+    Exact(Exact<'a>),
+    Bunyk(Bunyk<'a>),
+    Mip(Mip<'a>),
+}
+
+impl<'a> AnyIntegrator<'a> {
+    pub fn new(kind: IntegratorKind, shading: Shading<'a>) -> Self {
+        match kind {
+            IntegratorKind::Exact => AnyIntegrator::Exact(Exact(shading)),
+            IntegratorKind::Bunyk => AnyIntegrator::Bunyk(Bunyk(shading)),
+            IntegratorKind::Mip => AnyIntegrator::Mip(Mip(shading)),
+        }
+    }
+
+    fn get(&self) -> &dyn Integrator {
+        match self {
+            AnyIntegrator::Exact(i) => i,
+            AnyIntegrator::Bunyk(i) => i,
+            AnyIntegrator::Mip(i) => i,
+        }
+    }
+}
+
+impl Integrator for AnyIntegrator<'_> {
+    fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: Lit) {
+        self.get().add_lit_segment(light, segment, lit);
+    }
+    fn finish(&self, light: &PixelLight) -> [f64; 4] {
+        self.get().finish(light)
     }
 }

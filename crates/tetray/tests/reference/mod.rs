@@ -322,6 +322,7 @@ impl RefTet {
 pub enum Model {
     EmissionAbsorption,
     Bunyk,
+    Mip,
 }
 
 /// One stretch of the ray inside one cell, with the scalar at both ends.
@@ -345,6 +346,11 @@ pub struct Reference {
     pub model: Model,
     /// Absolute tolerance of the adaptive quadrature per piece.
     pub tolerance: f64,
+    /// Isosurfaces (value, colour, opacity), lighting and clipping planes, from the settings.
+    pub isosurfaces: Vec<(f64, V3, f64)>,
+    pub lighting: Option<tetray::integrate::surfaces::Lighting>,
+    pub clip_planes: Vec<(V3, V3)>,
+    point_data: bool,
 }
 
 impl Reference {
@@ -387,6 +393,7 @@ impl Reference {
         let model = match settings.options.integrator {
             IntegratorKind::Exact => Model::EmissionAbsorption,
             IntegratorKind::Bunyk => Model::Bunyk,
+            IntegratorKind::Mip => Model::Mip,
         };
         Reference {
             tets,
@@ -397,6 +404,10 @@ impl Reference {
             transfer: RefTransfer::new(&settings.transfer),
             model,
             tolerance: 1e-12,
+            isosurfaces: settings.options.isosurfaces.iter().map(|i| (i.value, i.rgb, i.opacity)).collect(),
+            lighting: settings.options.lighting,
+            clip_planes: settings.options.clip_planes.iter().map(|c| (c.point, c.normal)).collect(),
+            point_data: field.association == Association::Point,
         }
     }
 
@@ -477,11 +488,200 @@ impl Reference {
 
     /// Premultiplied RGBA of one ray.
     pub fn shade(&self, ray: &Ray) -> [f64; 4] {
-        let pieces = self.pieces(ray);
+        let pieces = self.clip(ray, self.pieces(ray));
         match self.model {
-            Model::EmissionAbsorption => self.emission_absorption(&pieces),
-            Model::Bunyk => self.bunyk(&pieces),
+            Model::EmissionAbsorption => self.emission_absorption_with(&pieces, ray),
+            Model::Bunyk => self.bunyk_with(&pieces, ray),
+            Model::Mip => self.mip(&pieces),
         }
+    }
+
+    /// The pieces cut to the part of the ray on the kept side of every clipping plane (world space).
+    fn clip(&self, ray: &Ray, pieces: Vec<Piece>) -> Vec<Piece> {
+        if self.clip_planes.is_empty() {
+            return pieces;
+        }
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for &(point, normal) in &self.clip_planes {
+            // normal · (origin + t dir - point) >= 0
+            let (a, b) = (dot(normal, ray.dir), dot(normal, sub(ray.origin, point)));
+            if a > 0.0 {
+                lo = lo.max(-b / a);
+            } else if a < 0.0 {
+                hi = hi.min(-b / a);
+            } else if b < 0.0 {
+                return Vec::new();
+            }
+        }
+        pieces
+            .into_iter()
+            .filter_map(|p| {
+                let (t0, t1) = (p.t0.max(lo), p.t1.min(hi));
+                if t0 >= t1 {
+                    return None;
+                }
+                let tet = &self.tets[p.cell];
+                Some(Piece { t0, t1, s0: tet.scalar_at(ray.at(t0)), s1: tet.scalar_at(ray.at(t1)), cell: p.cell })
+            })
+            .collect()
+    }
+
+    /// The scalar's gradient in cell `c` by central differences of its (linear) interpolant.
+    fn gradient(&self, c: usize) -> V3 {
+        let tet = &self.tets[c];
+        let centre = scale(add(add(tet.p[0], tet.p[1]), add(tet.p[2], tet.p[3])), 0.25);
+        let h = norm(sub(tet.p[1], tet.p[0])).max(1e-300) * 1e-3;
+        let axis = |k: usize| {
+            let mut e = [0.0; 3];
+            e[k] = h;
+            (tet.scalar_at(add(centre, e)) - tet.scalar_at(sub(centre, e))) / (2.0 * h)
+        };
+        [axis(0), axis(1), axis(2)]
+    }
+
+    /// Headlight factors `(scale, offset)` for cell `c` with `lighting` (no direction: unlit).
+    fn light_factors(&self, lighting: &tetray::integrate::surfaces::Lighting, c: usize, ray: &Ray) -> (f64, f64) {
+        if !self.point_data {
+            return (1.0, 0.0);
+        }
+        let g = self.gradient(c);
+        let n = norm(g);
+        if !(n > 0.0) {
+            return (1.0, 0.0);
+        }
+        let cos = (dot(g, ray.forward) / n).abs();
+        (lighting.ambient + lighting.diffuse * cos, lighting.specular * cos.powf(lighting.shininess))
+    }
+
+    /// Maximum intensity projection: the colour at the largest scalar on the ray, opaque.
+    fn mip(&self, pieces: &[Piece]) -> [f64; 4] {
+        let max = pieces.iter().flat_map(|p| [p.s0, p.s1]).fold(f64::NEG_INFINITY, f64::max);
+        if max == f64::NEG_INFINITY {
+            return [0.0; 4];
+        }
+        let c = self.transfer.color(self.normalise(max));
+        [c[0], c[1], c[2], 1.0]
+    }
+
+    /// Where piece `p` meets the isosurfaces (in `(s0, s1]` or `[s1, s0)`), in ray order.
+    fn iso_hits(&self, p: &Piece) -> Vec<(f64, usize)> {
+        let mut hits: Vec<(f64, usize)> = Vec::new();
+        if !self.point_data || p.s0 == p.s1 {
+            return hits;
+        }
+        for (k, &(v, _, _)) in self.isosurfaces.iter().enumerate() {
+            if (p.s0 < v && v <= p.s1) || (p.s1 <= v && v < p.s0) {
+                hits.push((p.t0 + (v - p.s0) / (p.s1 - p.s0) * (p.t1 - p.t0), k));
+            }
+        }
+        hits.sort_by(|a, b| a.0.total_cmp(&b.0));
+        hits
+    }
+
+    /// The pieces split at isosurface crossings, each followed by the surfaces it ends on.
+    fn split_at_surfaces(&self, pieces: &[Piece], ray: &Ray) -> Vec<(Piece, Vec<usize>)> {
+        let mut out = Vec::new();
+        for p in pieces {
+            let tet = &self.tets[p.cell];
+            let mut t = p.t0;
+            for (t_iso, k) in self.iso_hits(p) {
+                out.push((
+                    Piece {
+                        t0: t,
+                        t1: t_iso,
+                        s0: tet.scalar_at(ray.at(t)),
+                        s1: tet.scalar_at(ray.at(t_iso)),
+                        cell: p.cell,
+                    },
+                    vec![k],
+                ));
+                t = t_iso;
+            }
+            out.push((Piece { t0: t, t1: p.t1, s0: tet.scalar_at(ray.at(t)), s1: p.s1, cell: p.cell }, Vec::new()));
+        }
+        out
+    }
+
+    /// [`Reference::emission_absorption`] with lighting and isosurfaces.
+    fn emission_absorption_with(&self, pieces: &[Piece], ray: &Ray) -> [f64; 4] {
+        if self.isosurfaces.is_empty() && self.lighting.is_none() {
+            return self.emission_absorption(pieces);
+        }
+        let surface_lighting = self.lighting.unwrap_or_default();
+        let (mut color, mut depth) = ([0.0; 3], 0.0);
+        for (piece, surfaces) in self.split_at_surfaces(pieces, ray) {
+            let (scale_c, offset_c) = match &self.lighting {
+                Some(l) => self.light_factors(l, piece.cell, ray),
+                None => (1.0, 0.0),
+            };
+            let (c, d) = self.emission_absorption_lit(&piece, depth, scale_c, offset_c);
+            (0..3).for_each(|k| color[k] += c[k]);
+            depth = d;
+            for k in surfaces {
+                let (_, rgb, opacity) = self.isosurfaces[k];
+                let (a, b) = self.light_factors(&surface_lighting, piece.cell, ray);
+                let reach = (-depth).exp() * opacity;
+                (0..3).for_each(|j| color[j] += reach * (a * rgb[j] + b));
+                depth -= (1.0 - opacity).ln();
+            }
+        }
+        [color[0], color[1], color[2], -(-depth).exp_m1()]
+    }
+
+    /// One piece of the emission-absorption integral with lit colour `scale c + offset`, starting at
+    /// optical depth `depth`; returns the colour added and the depth after it.
+    fn emission_absorption_lit(&self, p: &Piece, depth: f64, scale_c: f64, offset_c: f64) -> ([f64; 3], f64) {
+        let len = p.t1 - p.t0;
+        if !(len > 0.0) {
+            return ([0.0; 3], depth);
+        }
+        let scalar = |t: f64| p.s0 + (p.s1 - p.s0) * ((t - p.t0) / len);
+        let (u0, u1) = (self.normalise(p.s0), self.normalise(p.s1));
+        let mut cuts = vec![p.t0, p.t1];
+        if u0 != u1 {
+            for n in self.transfer.node_positions() {
+                let f = (n - u0) / (u1 - u0);
+                if f > 0.0 && f < 1.0 {
+                    cuts.push(p.t0 + f * len);
+                }
+            }
+        }
+        cuts.sort_by(f64::total_cmp);
+        let (mut color, mut depth) = ([0.0; 3], depth);
+        for w in cuts.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if b <= a {
+                continue;
+            }
+            let d0 = depth;
+            let integrand = |t: f64| {
+                let s = scalar(t);
+                let c = self.transfer.color(self.normalise(s));
+                let e = self.tau(s) * (-(d0 + gauss3(|q| self.tau(scalar(q)), a, t))).exp();
+                [0, 1, 2].map(|k| (scale_c * c[k] + offset_c) * e)
+            };
+            let i = integrate(&integrand, a, b, self.tolerance);
+            (0..3).for_each(|k| color[k] += i[k]);
+            depth += gauss3(|q| self.tau(scalar(q)), a, b);
+        }
+        (color, depth)
+    }
+
+    /// [`Reference::bunyk`] with lighting (isosurfaces are not part of the paper's model).
+    fn bunyk_with(&self, pieces: &[Piece], ray: &Ray) -> [f64; 4] {
+        let Some(lighting) = &self.lighting else { return self.bunyk(pieces) };
+        let (mut cc_acc, mut oc_acc) = ([0.0; 3], 0.0);
+        for p in pieces {
+            let (a, b) = self.light_factors(lighting, p.cell, ray);
+            let (u0, u1) = (self.normalise(p.s0), self.normalise(p.s1));
+            let (c_c, c_n) = (self.transfer.color(u0).map(|c| a * c + b), self.transfer.color(u1).map(|c| a * c + b));
+            let (o_c, o_n) =
+                (self.transfer.opacity(u0) / self.unit_distance, self.transfer.opacity(u1) / self.unit_distance);
+            let next = bunyk_update(cc_acc, oc_acc, p.t1 - p.t0, c_c, c_n, o_c, o_n);
+            cc_acc = next.0;
+            oc_acc = next.1;
+        }
+        [cc_acc[0], cc_acc[1], cc_acc[2], oc_acc]
     }
 
     /// `∫ c τ exp(-∫τ)` over the pieces by adaptive quadrature, with the optical depth carried across.
