@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::ImageSize;
 use tetray::image::Background;
+use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
 use tetray::integrate::IntegratorKind;
 use tetray::render::{DegenerateFix, RenderControl, RenderOptions, TileReport};
 use tetray::transfer::TransferFunction;
@@ -20,6 +21,8 @@ pub enum IntegratorArg {
     Exact,
     /// The seed paper's section 2.5 formula, as printed.
     Bunyk,
+    /// Maximum intensity projection (exact per cell).
+    Mip,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -96,6 +99,17 @@ pub struct RenderArgs {
     /// Stop each ray once its opacity reaches T (default 0.999 when given without a value).
     #[arg(long, value_name = "T", num_args = 0..=1, default_missing_value = "0.999")]
     pub early_termination: Option<f64>,
+    /// An isosurface VALUE[:R,G,B[:OPACITY]] (data units; colour in [0, 1], default white; opacity in [0, 1],
+    /// default 0.5), shaded with the cell gradient and composited in depth order with the volume. Repeatable.
+    #[arg(long, value_name = "SPEC", value_parser = parse_iso, allow_negative_numbers = true)]
+    pub iso: Vec<Isosurface>,
+    /// Gradient lighting of the volume with a headlight (shaded volume rendering).
+    #[arg(long)]
+    pub shade: bool,
+    /// A clipping plane PX,PY,PZ:NX,NY,NZ (a point and a normal, world coordinates); the side the normal
+    /// points to is kept. Repeatable.
+    #[arg(long, value_name = "PLANE", value_parser = parse_plane, allow_negative_numbers = true)]
+    pub clip: Vec<ClipPlane>,
     /// The seed paper's remedies for degenerate pixels, for comparison only (tetray needs none).
     #[arg(long, value_enum, default_value_t = DegenerateArg::None)]
     pub degenerate_fix: DegenerateArg,
@@ -140,6 +154,43 @@ fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
     let p =
         |t: &str| t.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or(format!("'{t}' is not a finite number"));
     Ok([p(x)?, p(y)?, p(z)?])
+}
+
+fn parse_iso(s: &str) -> Result<Isosurface, String> {
+    let parts: Vec<&str> = s.split(':').collect();
+    if parts.is_empty() || parts.len() > 3 {
+        return Err(format!("'{s}' is not VALUE[:R,G,B[:OPACITY]]"));
+    }
+    let value = parts[0]
+        .trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or(format!("'{}' is not a finite iso-value", parts[0]))?;
+    let rgb = match parts.get(1) {
+        Some(c) => parse_vec3(c)?,
+        None => [1.0; 3],
+    };
+    if rgb.iter().any(|c| !(0.0..=1.0).contains(c)) {
+        return Err(format!("isosurface colour in '{s}' must have components in [0, 1]"));
+    }
+    let opacity = match parts.get(2) {
+        Some(o) => o.trim().parse::<f64>().map_err(|_| format!("'{o}' is not a number"))?,
+        None => 0.5,
+    };
+    if !(0.0..=1.0).contains(&opacity) {
+        return Err(format!("isosurface opacity {opacity} must be in [0, 1]"));
+    }
+    Ok(Isosurface { value, rgb, opacity })
+}
+
+fn parse_plane(s: &str) -> Result<ClipPlane, String> {
+    let Some((point, normal)) = s.split_once(':') else { return Err(format!("'{s}' is not PX,PY,PZ:NX,NY,NZ")) };
+    let (point, normal) = (parse_vec3(point)?, parse_vec3(normal)?);
+    if normal == [0.0; 3] {
+        return Err(format!("clip plane '{s}' has a zero normal"));
+    }
+    Ok(ClipPlane { point, normal })
 }
 
 fn parse_background(s: &str) -> Result<Background, String> {
@@ -193,6 +244,9 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         if !(t > 0.0 && t <= 1.0) {
             return Err(fail(format!("--early-termination {t} must be in (0, 1]")));
         }
+    }
+    if matches!(args.integrator, IntegratorArg::Mip) && !args.iso.is_empty() {
+        return Err(fail("--iso composites surfaces with the volume; it does not combine with --integrator mip"));
     }
     if args.position.is_some() != args.focal.is_some() {
         return Err(fail("--position and --focal go together"));
@@ -265,7 +319,11 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             integrator: match args.integrator {
                 IntegratorArg::Exact => IntegratorKind::Exact,
                 IntegratorArg::Bunyk => IntegratorKind::Bunyk,
+                IntegratorArg::Mip => IntegratorKind::Mip,
             },
+            isosurfaces: args.iso.clone(),
+            lighting: args.shade.then(Lighting::default),
+            clip_planes: args.clip.clone(),
             early_termination: args.early_termination,
             progressive: args.progressive,
             degenerate_fix: match args.degenerate_fix {
@@ -328,6 +386,14 @@ mod tests {
         assert!(parse_vec3("1,2").is_err());
         assert!(parse_vec3("1,2,nan").is_err());
         assert_eq!(parse_background("transparent").unwrap(), Background::Transparent);
+        assert_eq!(parse_iso("0.5").unwrap(), Isosurface { value: 0.5, rgb: [1.0; 3], opacity: 0.5 });
+        assert_eq!(parse_iso("-2:1,0,0:1").unwrap(), Isosurface { value: -2.0, rgb: [1.0, 0.0, 0.0], opacity: 1.0 });
+        assert!(parse_iso("1:2,0,0").is_err() && parse_iso("1:1,0,0:1.5").is_err() && parse_iso("x").is_err());
+        assert_eq!(
+            parse_plane("0,0,1:0,0,-1").unwrap(),
+            ClipPlane { point: [0.0, 0.0, 1.0], normal: [0.0, 0.0, -1.0] }
+        );
+        assert!(parse_plane("0,0,1").is_err() && parse_plane("0,0,1:0,0,0").is_err());
         assert!(parse_background("2,0,0").is_err());
     }
 
