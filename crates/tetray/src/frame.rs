@@ -76,11 +76,12 @@ pub(crate) fn edge_side<R: ViewRay>(
     b: u32,
     counts: &mut PredicateCounts,
 ) -> Side {
-    if a < b {
-        ray.side(points[a as usize], points[b as usize], counts)
-    } else {
-        -ray.side(points[b as usize], points[a as usize], counts)
-    }
+    // Branch-free: which end is lower is data-dependent and would be mispredicted half the time.
+    let swap = a > b;
+    let (lo, hi) = (a.min(b), a.max(b));
+    let s = ray.side(points[lo as usize], points[hi as usize], counts);
+    let flip = 1 - 2 * swap as i8;
+    Side { value: s.value * flip as f64, sign: s.sign * flip }
 }
 
 /// Sides of the three edges of a triangle, in winding order: (v0 v1, v1 v2, v2 v0).

@@ -330,26 +330,29 @@ fn exit_face<R: ViewRay>(
     points: &[[f64; 3]],
     counts: &mut PredicateCounts,
 ) -> Option<(usize, [u32; 3], [Side; 3])> {
-    let apex_local = (0..4).find(|&l| !entry.contains(&tet[l]))?;
-    let apex = tet[apex_local];
+    // Local indices of the entry vertices (branch-free), and of the apex: the locals sum to 0+1+2+3.
+    let local_of = |v: u32| (tet[1] == v) as usize + 2 * (tet[2] == v) as usize + 3 * (tet[3] == v) as usize;
     let [v0, v1, v2] = entry;
+    let (l0, l1, l2) = (local_of(v0), local_of(v1), local_of(v2));
+    let apex_local = 6usize.checked_sub(l0 + l1 + l2).filter(|&l| l < 4)?;
+    let apex = tet[apex_local];
     let [s01, s12, s20] = sides;
     let a0 = edge_side(ray, points, apex, v0, counts);
     let a1 = edge_side(ray, points, apex, v1, counts);
     let a2 = edge_side(ray, points, apex, v2, counts);
     // Candidate faces (apex, vi, vj) with edges apex->vi, vi->vj, vj->apex; each is opposite the entry
-    // vertex it leaves out.
+    // vertex it leaves out. Exactly one is crossed; it is picked by index rather than by branches, since
+    // which one is as good as random.
     let candidates = [
-        ([apex, v0, v1], [a0, s01, -a1], v2),
-        ([apex, v1, v2], [a1, s12, -a2], v0),
-        ([apex, v2, v0], [a2, s20, -a0], v1),
+        ([apex, v0, v1], [a0, s01, -a1], l2),
+        ([apex, v1, v2], [a1, s12, -a2], l0),
+        ([apex, v2, v0], [a2, s20, -a0], l1),
     ];
-    for (verts, s, left_out) in candidates {
-        if crosses(s[0], s[1], s[2]) {
-            let local = (0..4).find(|&l| tet[l] == left_out)?;
-            debug_assert!(FACE_VERTICES[local].iter().all(|&k| verts.contains(&tet[k])));
-            return Some((local, verts, s));
-        }
+    let crossed = candidates.map(|(_, s, _)| crosses(s[0], s[1], s[2]));
+    if crossed.iter().filter(|&&c| c).count() != 1 {
+        return None;
     }
-    None
+    let (verts, s, local) = candidates[crossed[1] as usize + 2 * crossed[2] as usize];
+    debug_assert!(FACE_VERTICES[local].iter().all(|&k| verts.contains(&tet[k])));
+    Some((local, verts, s))
 }
