@@ -1,0 +1,573 @@
+//! # tetray-py: the native module `tetray._tetray`
+//!
+//! Thin PyO3 bindings of the engine (`tetray`) and the readers (`tetray-io`). The public Python API is the
+//! pure-Python package `tetray` (in `python/tetray`), which wraps these classes and functions; this module
+//! only converts NumPy arrays to and from the engine's types, maps errors onto Python exceptions with the
+//! command line's messages, and runs renders with the GIL released.
+//!
+//! Policy that the command line applies on top of the engine is reproduced here, so that an image from
+//! Python equals the CLI's bit for bit: the field `density` is the default when the mesh has one, error
+//! messages about a mesh read from a file start with the file's name.
+
+mod arrays;
+mod errors;
+mod render;
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tetray::camera::{Camera as EngineCamera, Orbit, Projection};
+use tetray::mesh::Bounds;
+use tetray::transfer::{ColorNode, OpacityNode, TransferFunction as EngineTransfer};
+use tetray::{Association, Field, Mesh as EngineMesh, MeshError, Scene};
+
+pub(crate) fn value_error(message: impl Into<String>) -> PyErr {
+    PyValueError::new_err(message.into())
+}
+
+/// A validated tetrahedral mesh with its face connectivity (Prep I is done on construction).
+///
+/// Built by `Mesh.from_arrays`, `read_mesh` or `Mesh.default_dataset`; the Python class `tetray.Mesh`
+/// wraps it.
+#[pyclass(frozen, module = "tetray._tetray")]
+pub struct Mesh {
+    /// Renders in flight hold their own `Arc`; `add_field` swaps in a new scene (same topology).
+    scene: Mutex<Arc<Scene>>,
+    /// What error messages call the mesh (the file name, as the CLI does), if anything.
+    name: Option<String>,
+    read_time: Duration,
+}
+
+impl Mesh {
+    pub(crate) fn scene(&self) -> Arc<Scene> {
+        self.scene.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// `NAME: message` for meshes with a name, as the CLI prefixes errors with the file.
+    pub(crate) fn prefixed(&self, message: impl std::fmt::Display) -> String {
+        match &self.name {
+            Some(name) => format!("{name}: {message}"),
+            None => message.to_string(),
+        }
+    }
+
+    fn build(py: Python<'_>, mesh: EngineMesh, name: Option<String>, read_time: Duration) -> PyResult<Mesh> {
+        let scene = py.detach(|| Scene::new(mesh));
+        let scene = scene.map_err(|e| {
+            value_error(match &name {
+                Some(n) => format!("{n}: {e}"),
+                None => e.to_string(),
+            })
+        })?;
+        Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time })
+    }
+}
+
+/// A field name not used yet: the array's own, else with the association or a number appended (the
+/// readers' rule, `tetray_io::grid`).
+fn unique_name(name: &str, association: Association, names: &mut HashSet<String>) -> String {
+    let base = if name.is_empty() { "unnamed" } else { name };
+    let suffix = if association == Association::Point { "point" } else { "cell" };
+    let mut candidate = base.to_string();
+    let mut n = 1;
+    while names.contains(&candidate) {
+        candidate = if n == 1 { format!("{base}_{suffix}") } else { format!("{base}_{suffix}{n}") };
+        n += 1;
+    }
+    names.insert(candidate.clone());
+    candidate
+}
+
+fn parse_association(s: &str) -> PyResult<Association> {
+    match s {
+        "point" => Ok(Association::Point),
+        "cell" => Ok(Association::Cell),
+        _ => Err(value_error(format!("association must be 'point' or 'cell', not '{s}'"))),
+    }
+}
+
+/// Adds one array as the readers do: one component becomes a field, three (a vector) its magnitude under
+/// the name plus `NAME_x`, `NAME_y`, `NAME_z`.
+fn add_array(
+    mesh: &mut EngineMesh,
+    name: &str,
+    association: Association,
+    values: arrays::FieldValues,
+    names: &mut HashSet<String>,
+) -> Result<(), MeshError> {
+    let make = |name: String, values: Vec<f64>| Field { name, association, values };
+    match values {
+        arrays::FieldValues::Scalar(v) => mesh.add_field(make(unique_name(name, association, names), v)),
+        arrays::FieldValues::Vector(v) => {
+            let magnitude = v.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).collect();
+            mesh.add_field(make(unique_name(name, association, names), magnitude))?;
+            for (axis, suffix) in ["x", "y", "z"].iter().enumerate() {
+                let values = v.iter().map(|v| v[axis]).collect();
+                mesh.add_field(make(unique_name(&format!("{name}_{suffix}"), association, names), values))?;
+            }
+            Ok(())
+        }
+    }
+}
+
+#[pymethods]
+impl Mesh {
+    /// Builds a mesh from NumPy arrays: `points` (n, 3) float64 or float32, `cells` (m, 4) of int32,
+    /// int64, uint32 or uint64 (any strides), and `fields` a list of `(name, "point" | "cell", values)`
+    /// with values of shape (k,) or (k, 3) (a vector: magnitude plus `_x`, `_y`, `_z`). Raises ValueError
+    /// with the engine's message for invalid input.
+    #[staticmethod]
+    #[pyo3(signature = (points, cells, fields = Vec::new(), name = None))]
+    fn from_arrays(
+        py: Python<'_>,
+        points: &Bound<'_, PyAny>,
+        cells: &Bound<'_, PyAny>,
+        fields: Vec<(String, String, Bound<'_, PyAny>)>,
+        name: Option<String>,
+    ) -> PyResult<Mesh> {
+        let points = arrays::points(points)?;
+        let tets = arrays::tets(cells, points.len())?;
+        let mut converted = Vec::with_capacity(fields.len());
+        for (field_name, association, values) in &fields {
+            converted.push((field_name.clone(), parse_association(association)?, arrays::field_values(values)?));
+        }
+        let mesh = py.detach(move || -> Result<EngineMesh, MeshError> {
+            let mut mesh = EngineMesh::new(points, tets)?;
+            let mut names = HashSet::new();
+            for (field_name, association, values) in converted {
+                add_array(&mut mesh, &field_name, association, values, &mut names)?;
+            }
+            Ok(mesh)
+        });
+        let mesh = mesh.map_err(|e| value_error(e.to_string()))?;
+        Mesh::build(py, mesh, name, Duration::ZERO)
+    }
+
+    /// The CLI's built-in default dataset (a twisted half annulus with `density` and `radius`), named
+    /// "default dataset"; `dims` (points per direction) makes it smaller or larger.
+    #[staticmethod]
+    #[pyo3(signature = (dims = None))]
+    fn default_dataset(py: Python<'_>, dims: Option<[usize; 3]>) -> PyResult<Mesh> {
+        if let Some(d) = dims {
+            if d.iter().any(|&n| n < 2) {
+                return Err(value_error(format!("dims {d:?} must be at least 2 in each direction")));
+            }
+        }
+        let start = Instant::now();
+        let mesh = py.detach(|| match dims {
+            None => tetray::structured::default_dataset(),
+            Some(d) => tetray::structured::default_dataset_with_size(d),
+        });
+        let elapsed = start.elapsed();
+        Mesh::build(py, mesh, Some("default dataset".to_string()), elapsed)
+    }
+
+    /// The name error messages use (the file for a mesh that was read), or None.
+    #[getter]
+    fn name(&self) -> Option<String> {
+        self.name.clone()
+    }
+
+    #[getter]
+    fn n_points(&self) -> usize {
+        self.scene().mesh.points().len()
+    }
+
+    #[getter]
+    fn n_cells(&self) -> usize {
+        self.scene().mesh.tets().len()
+    }
+
+    /// Number of boundary faces (faces with one cell).
+    #[getter]
+    fn n_boundary_faces(&self) -> usize {
+        self.scene().topology.boundary_faces().len()
+    }
+
+    /// Seconds spent reading the file (0 for meshes built from arrays).
+    #[getter]
+    fn read_s(&self) -> f64 {
+        self.read_time.as_secs_f64()
+    }
+
+    /// Seconds spent building the face connectivity (Prep I without reading).
+    #[getter]
+    fn connectivity_s(&self) -> f64 {
+        self.scene().connectivity_time.as_secs_f64()
+    }
+
+    /// Bytes per tetrahedron of the engine's per-mesh structures.
+    #[getter]
+    fn bytes_per_tet(&self) -> f64 {
+        self.scene().bytes_per_tet()
+    }
+
+    /// The points as a new (n, 3) float64 array.
+    fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let scene = self.scene();
+        let flat: Vec<f64> = scene.mesh.points().iter().flatten().copied().collect();
+        PyArray1::from_vec(py, flat).reshape([scene.mesh.points().len(), 3])
+    }
+
+    /// The tetrahedra as a new (m, 4) int64 array of point indices.
+    fn cells<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        let scene = self.scene();
+        let flat: Vec<i64> = scene.mesh.tets().iter().flatten().map(|&v| v as i64).collect();
+        PyArray1::from_vec(py, flat).reshape([scene.mesh.tets().len(), 4])
+    }
+
+    /// Field names, in order.
+    fn field_names(&self) -> Vec<String> {
+        self.scene().mesh.fields().iter().map(|f| f.name.clone()).collect()
+    }
+
+    /// `(association, values)` of the field `name` ("point" or "cell", a new float64 array); KeyError
+    /// with the engine's message when there is none.
+    fn field<'py>(&self, py: Python<'py>, name: &str) -> PyResult<(&'static str, Bound<'py, PyArray1<f64>>)> {
+        let scene = self.scene();
+        let field = scene.mesh.field(name).map_err(|e| pyo3::exceptions::PyKeyError::new_err(e.to_string()))?;
+        let association = match field.association {
+            Association::Point => "point",
+            Association::Cell => "cell",
+        };
+        Ok((association, PyArray1::from_slice(py, &field.values)))
+    }
+
+    /// Adds (or replaces) a field of one value per point or per cell; values of shape (k, 3) add a vector
+    /// (`name` its magnitude, `name_x`, `name_y`, `name_z`). The connectivity is kept.
+    fn add_field(&self, name: String, association: &str, values: &Bound<'_, PyAny>) -> PyResult<()> {
+        let association = parse_association(association)?;
+        let values = arrays::field_values(values)?;
+        // Only Python threads holding the GIL take this lock (renders hold their own Arc), so holding it
+        // without releasing the GIL cannot deadlock.
+        let mut guard = self.scene.lock().unwrap_or_else(|e| e.into_inner());
+        let mut mesh = guard.mesh.clone();
+        let make = |name: String, values: Vec<f64>| Field { name, association, values };
+        let result = match values {
+            arrays::FieldValues::Scalar(v) => mesh.add_field(make(name, v)),
+            arrays::FieldValues::Vector(v) => {
+                let magnitude = v.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).collect();
+                mesh.add_field(make(name.clone(), magnitude)).and_then(|()| {
+                    (0..3).try_for_each(|axis| {
+                        let suffix = ["x", "y", "z"][axis];
+                        mesh.add_field(make(format!("{name}_{suffix}"), v.iter().map(|v| v[axis]).collect()))
+                    })
+                })
+            }
+        };
+        result.map_err(|e| value_error(self.prefixed(e)))?;
+        // A render in flight keeps the scene it started with; the topology does not change.
+        let scene = Scene { mesh, topology: guard.topology.clone(), connectivity_time: guard.connectivity_time };
+        *guard = Arc::new(scene);
+        Ok(())
+    }
+
+    /// `((xmin, ymin, zmin), (xmax, ymax, zmax))` of the points the cells use.
+    fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let b = self.scene().mesh.bounds();
+        (b.min, b.max)
+    }
+
+    /// The length of the bounding-box diagonal (100 opacity unit distances by default).
+    fn diagonal(&self) -> f64 {
+        self.scene().mesh.bounds().diagonal()
+    }
+}
+
+/// Reads a mesh file through `tetray-io` (legacy VTK, VTU, PLOT3D with `q`, OFF). Raises `ReadError`
+/// (an OSError) with the CLI's message; for a file that cannot be opened its `errno` is set, and for a
+/// format `tetray-io` does not recognise its attribute `unrecognised` is True.
+#[pyfunction]
+#[pyo3(signature = (path, q = None))]
+fn read_mesh(py: Python<'_>, path: PathBuf, q: Option<PathBuf>) -> PyResult<Mesh> {
+    let start = Instant::now();
+    let options = tetray_io::ReadOptions { q_file: q.clone() };
+    let result = py.detach(|| tetray_io::read(&path, &options));
+    let elapsed = start.elapsed();
+    match result {
+        Ok(mesh) => Mesh::build(py, mesh, Some(path.display().to_string()), elapsed),
+        Err(e) => Err(errors::read_error(py, &e, &path, q.as_deref())),
+    }
+}
+
+/// A camera in world coordinates (the engine's `tetray::camera::Camera`).
+#[pyclass(frozen, module = "tetray._tetray")]
+#[derive(Clone)]
+pub struct Camera {
+    pub(crate) inner: EngineCamera,
+}
+
+fn camera_error(e: tetray::camera::CameraError) -> PyErr {
+    value_error(e.to_string())
+}
+
+#[pymethods]
+impl Camera {
+    /// Places a camera on an orbit about the centre of the bounds (`tetray::camera::Camera::orbit`).
+    #[staticmethod]
+    #[pyo3(signature = (bounds_min, bounds_max, azimuth = 30.0, elevation = 20.0, roll = 0.0, zoom = 1.0, orthographic = false, view_angle = 30.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn orbit(
+        bounds_min: [f64; 3],
+        bounds_max: [f64; 3],
+        azimuth: f64,
+        elevation: f64,
+        roll: f64,
+        zoom: f64,
+        orthographic: bool,
+        view_angle: f64,
+    ) -> PyResult<Camera> {
+        let bounds = Bounds { min: bounds_min, max: bounds_max };
+        let orbit = Orbit {
+            azimuth_deg: azimuth,
+            elevation_deg: elevation,
+            roll_deg: roll,
+            zoom,
+            orthographic,
+            view_angle_deg: view_angle,
+        };
+        EngineCamera::orbit(&bounds, &orbit).map(|inner| Camera { inner }).map_err(camera_error)
+    }
+
+    /// A camera at `position` looking at `focal_point`: perspective with `view_angle` degrees, or
+    /// orthographic with `parallel_scale` (half the image height in world units) when that is given.
+    #[staticmethod]
+    #[pyo3(signature = (position, focal_point, view_up = [0.0, 1.0, 0.0], view_angle = 30.0, parallel_scale = None))]
+    fn look_at(
+        position: [f64; 3],
+        focal_point: [f64; 3],
+        view_up: [f64; 3],
+        view_angle: f64,
+        parallel_scale: Option<f64>,
+    ) -> PyResult<Camera> {
+        let projection = match parallel_scale {
+            Some(parallel_scale) => Projection::Orthographic { parallel_scale },
+            None => Projection::Perspective { view_angle_deg: view_angle },
+        };
+        EngineCamera::look_at(position, focal_point, view_up, projection)
+            .map(|inner| Camera { inner })
+            .map_err(camera_error)
+    }
+
+    #[getter]
+    fn position(&self) -> [f64; 3] {
+        self.inner.position
+    }
+    #[getter]
+    fn focal_point(&self) -> [f64; 3] {
+        self.inner.focal_point
+    }
+    #[getter]
+    fn view_up(&self) -> [f64; 3] {
+        self.inner.view_up
+    }
+    /// "perspective" or "orthographic".
+    #[getter]
+    fn projection(&self) -> &'static str {
+        match self.inner.projection {
+            Projection::Perspective { .. } => "perspective",
+            Projection::Orthographic { .. } => "orthographic",
+        }
+    }
+    /// Full vertical view angle in degrees (perspective), else None.
+    #[getter]
+    fn view_angle(&self) -> Option<f64> {
+        match self.inner.projection {
+            Projection::Perspective { view_angle_deg } => Some(view_angle_deg),
+            Projection::Orthographic { .. } => None,
+        }
+    }
+    /// Half the image height in world units (orthographic), else None.
+    #[getter]
+    fn parallel_scale(&self) -> Option<f64> {
+        match self.inner.projection {
+            Projection::Perspective { .. } => None,
+            Projection::Orthographic { parallel_scale } => Some(parallel_scale),
+        }
+    }
+    /// The orthonormal view basis `(right, up, forward)`.
+    fn basis(&self) -> [[f64; 3]; 3] {
+        self.inner.basis()
+    }
+    fn __eq__(&self, other: &Camera) -> bool {
+        self.inner == other.inner
+    }
+}
+
+/// A piecewise-linear transfer function (the engine's `tetray::transfer::TransferFunction`).
+#[pyclass(frozen, module = "tetray._tetray")]
+#[derive(Clone)]
+pub struct TransferFunction {
+    pub(crate) inner: EngineTransfer,
+}
+
+#[pymethods]
+impl TransferFunction {
+    /// From nodes: `color` a list of `(u, r, g, b)`, `opacity` a list of `(u, opacity)`, `u` in
+    /// normalised scalar units (0 at the range's low end, 1 at its high end).
+    #[new]
+    fn new(color: Vec<(f64, f64, f64, f64)>, opacity: Vec<(f64, f64)>) -> PyResult<Self> {
+        let color = color.into_iter().map(|(u, r, g, b)| ColorNode { u, rgb: [r, g, b] }).collect();
+        let opacity = opacity.into_iter().map(|(u, opacity)| OpacityNode { u, opacity }).collect();
+        EngineTransfer::new(color, opacity)
+            .map(|inner| TransferFunction { inner })
+            .map_err(|e| value_error(e.to_string()))
+    }
+
+    /// Parses the paper's format (`scalar r g b opacity` per line, scalar in 0..255); `source` names the
+    /// text in error messages.
+    #[staticmethod]
+    #[pyo3(signature = (text, source = None))]
+    fn parse(text: &str, source: Option<&str>) -> PyResult<Self> {
+        EngineTransfer::parse_paper_format(text).map(|inner| TransferFunction { inner }).map_err(|e| {
+            value_error(match source {
+                Some(s) => format!("{s}: {e}"),
+                None => e.to_string(),
+            })
+        })
+    }
+
+    /// Reads a file in the paper's format, with the CLI's messages (`--tf FILE`).
+    #[staticmethod]
+    fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| errors::os_error(py, &e, format!("cannot read transfer function {}: {e}", path.display())))?;
+        Self::parse(&text, Some(&path.display().to_string()))
+    }
+
+    /// The built-in default (viridis with an opacity ramp), the CLI's default.
+    #[staticmethod]
+    fn default() -> Self {
+        TransferFunction { inner: EngineTransfer::default_viridis() }
+    }
+
+    #[getter]
+    fn color_nodes(&self) -> Vec<(f64, f64, f64, f64)> {
+        self.inner.color_nodes().iter().map(|n| (n.u, n.rgb[0], n.rgb[1], n.rgb[2])).collect()
+    }
+    #[getter]
+    fn opacity_nodes(&self) -> Vec<(f64, f64)> {
+        self.inner.opacity_nodes().iter().map(|n| (n.u, n.opacity)).collect()
+    }
+    /// Node positions of both lists, sorted, without repeats.
+    #[getter]
+    fn breakpoints(&self) -> Vec<f64> {
+        self.inner.breakpoints().to_vec()
+    }
+    /// The paper's format (colour and opacity at every breakpoint).
+    fn to_paper_format(&self) -> String {
+        self.inner.to_paper_format()
+    }
+    /// `(r, g, b, opacity)` at each normalised scalar `u` (end values hold outside the nodes), as a new
+    /// (k, 4) float64 array.
+    fn sample<'py>(&self, py: Python<'py>, u: Vec<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let flat: Vec<f64> = u
+            .iter()
+            .flat_map(|&u| {
+                let (rgb, o) = self.inner.sample(u, true);
+                [rgb[0], rgb[1], rgb[2], o]
+            })
+            .collect();
+        PyArray1::from_vec(py, flat).reshape([u.len(), 4])
+    }
+    fn __eq__(&self, other: &TransferFunction) -> bool {
+        self.inner == other.inner
+    }
+}
+
+/// A flag that stops a render at its next tile when set, from any thread.
+///
+/// ```python
+/// token = CancelToken(); threading.Timer(1.0, token.cancel).start(); render(..., cancel=token)
+/// ```
+#[pyclass(frozen, module = "tetray._tetray")]
+pub struct CancelToken {
+    pub(crate) flag: Arc<AtomicBool>,
+}
+
+#[pymethods]
+impl CancelToken {
+    #[new]
+    fn new() -> Self {
+        CancelToken { flag: Arc::new(AtomicBool::new(false)) }
+    }
+    /// Asks the render using this token to stop (it raises `Cancelled`).
+    fn cancel(&self) {
+        self.flag.store(true, Ordering::Relaxed);
+    }
+    /// Clears the flag so the token can be used again.
+    fn reset(&self) {
+        self.flag.store(false, Ordering::Relaxed);
+    }
+    #[getter]
+    fn cancelled(&self) -> bool {
+        self.flag.load(Ordering::Relaxed)
+    }
+}
+
+/// The 8-bit PNG of a premultiplied float image (h, w, 4), composited as `Image::encode_png` does.
+#[pyfunction]
+fn encode_png<'py>(
+    py: Python<'py>,
+    rgba: &Bound<'py, PyAny>,
+    background: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyBytes>> {
+    let background = arrays::background(background)?;
+    let image = arrays::image(rgba)?;
+    let bytes = py.detach(|| image.encode_png(background));
+    Ok(PyBytes::new(py, &bytes))
+}
+
+/// The 8-bit RGBA pixels (h, w, 4) uint8 that the PNG holds.
+#[pyfunction]
+fn to_rgba8<'py>(
+    py: Python<'py>,
+    rgba: &Bound<'py, PyAny>,
+    background: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+    let background = arrays::background(background)?;
+    let image = arrays::image(rgba)?;
+    let bytes = image.to_rgba8(background);
+    PyArray1::from_vec(py, bytes).reshape([image.height as usize, image.width as usize, 4])
+}
+
+/// Writes an image with the engine's `Image::save` (`.png`, `.npy` or `.pfm`, written aside and renamed
+/// into place). Raises an OSError subclass with the CLI's message.
+#[pyfunction]
+fn save_image(py: Python<'_>, path: PathBuf, rgba: &Bound<'_, PyAny>, background: &Bound<'_, PyAny>) -> PyResult<()> {
+    let background = arrays::background(background)?;
+    let image = arrays::image(rgba)?;
+    let result = py.detach(|| image.save(Path::new(&path), background));
+    result.map_err(|e| errors::os_error(py, &e.source, e.to_string()))
+}
+
+/// Worker threads rendering uses (rayon's global pool: all cores unless RAYON_NUM_THREADS says otherwise).
+#[pyfunction]
+fn num_threads() -> usize {
+    rayon::current_num_threads()
+}
+
+#[pymodule]
+fn _tetray(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<Mesh>()?;
+    m.add_class::<Camera>()?;
+    m.add_class::<TransferFunction>()?;
+    m.add_class::<CancelToken>()?;
+    m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(render::render, m)?)?;
+    m.add_function(wrap_pyfunction!(encode_png, m)?)?;
+    m.add_function(wrap_pyfunction!(to_rgba8, m)?)?;
+    m.add_function(wrap_pyfunction!(save_image, m)?)?;
+    m.add_function(wrap_pyfunction!(num_threads, m)?)?;
+    m.add("ReadError", py.get_type::<errors::ReadError>())?;
+    m.add("Cancelled", py.get_type::<errors::Cancelled>())?;
+    Ok(())
+}

@@ -1,0 +1,164 @@
+"""Meshes from NumPy: dtypes, layouts, validation, fields."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import tetray
+
+TET_POINTS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=np.float64)
+TET_CELLS = np.array([[0, 1, 2, 3], [1, 2, 3, 4]])
+
+
+def reference_image(mesh: tetray.Mesh) -> np.ndarray:
+    return tetray.render(mesh, "density", size=(40, 32)).rgba
+
+
+@pytest.fixture(scope="module")
+def reference(small):
+    return small.points, small.cells, small.point_data["density"], reference_image(small)
+
+
+@pytest.mark.parametrize("point_dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("cell_dtype", [np.int32, np.int64, np.uint32, np.uint64, np.int16, np.uint16])
+@pytest.mark.parametrize("order", ["C", "F"])
+def test_dtype_and_order_round_trip(reference, point_dtype, cell_dtype, order):
+    points, cells, density, image = reference
+    if cell_dtype in (np.int16, np.uint16) and cells.max() > np.iinfo(cell_dtype).max:
+        pytest.skip("indices do not fit")
+    p = np.asarray(points, dtype=point_dtype, order=order)
+    c = np.asarray(cells, dtype=cell_dtype, order=order)
+    mesh = tetray.Mesh(p, c, point_data={"density": density.astype(point_dtype)})
+    assert mesh.points.dtype == np.float64 and mesh.cells.dtype == np.int64
+    np.testing.assert_array_equal(mesh.points, points)
+    np.testing.assert_array_equal(mesh.cells, cells)
+    if point_dtype == np.float64:
+        np.testing.assert_array_equal(reference_image(mesh), image)
+    else:  # float32 density differs from the float64 one; the geometry is the same
+        np.testing.assert_array_equal(mesh.point_data["density"], density.astype(np.float32))
+
+
+def test_non_contiguous_views(reference):
+    points, cells, density, image = reference
+    # Every other row of a bigger array, columns reversed twice, a transposed copy: strides of all kinds.
+    wide = np.zeros((2 * len(points), 5))
+    wide[::2, 1:4] = points
+    p = wide[::2, 1:4]
+    assert not p.flags.c_contiguous and not p.flags.f_contiguous
+    c = np.ascontiguousarray(cells[:, ::-1])[:, ::-1]
+    assert not c.flags.c_contiguous
+    d = np.repeat(density, 2)[::2]
+    assert not d.flags.c_contiguous or d.strides[0] != 8
+    mesh = tetray.Mesh(p, c, point_data={"density": d})
+    np.testing.assert_array_equal(mesh.points, points)
+    np.testing.assert_array_equal(mesh.cells, cells)
+    np.testing.assert_array_equal(reference_image(mesh), image)
+    big_endian = tetray.Mesh(points.astype(">f8"), cells.astype(">i4"), point_data={"density": density.astype(">f8")})
+    np.testing.assert_array_equal(reference_image(big_endian), image)
+
+
+def test_lists_and_integer_points():
+    mesh = tetray.Mesh(TET_POINTS.astype(int).tolist(), TET_CELLS.tolist(), point_data={"t": [0, 1, 2, 3, 4]})
+    np.testing.assert_array_equal(mesh.points, TET_POINTS)
+    assert mesh.point_data["t"].tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert (mesh.n_points, mesh.n_cells, mesh.n_boundary_faces) == (5, 2, 6)
+    assert mesh.bounds == ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    assert mesh.diagonal == pytest.approx(3 ** 0.5)
+
+
+@pytest.mark.parametrize(
+    "points, cells, message",
+    [
+        (np.zeros((5, 2)), TET_CELLS, r"points must have shape \(n, 3\), got \(5, 2\)"),
+        (np.zeros(15), TET_CELLS, r"points must have shape \(n, 3\), got \(15,\)"),
+        (TET_POINTS.astype(complex), TET_CELLS, "points must be a real"),
+        (TET_POINTS, TET_CELLS[:, :3], r"cells must have shape \(m, 4\) \(tetrahedra\), got \(2, 3\)"),
+        (TET_POINTS, TET_CELLS.ravel(), r"cells must have shape \(m, 4\)"),
+        (TET_POINTS, TET_CELLS.astype(float), "cells must be an integer array of point indices, got dtype float64"),
+        (TET_POINTS, np.empty((0, 4), dtype=int), "the mesh has no cells"),
+        (TET_POINTS, [[0, 1, 2, 5]], "cell 0 refers to point 5, but there are only 5 points"),
+        (TET_POINTS, [[0, 1, 2, 3], [0, 1, 2, -1]], "cell 1 refers to point -1, but point indices cannot be negative"),
+        (TET_POINTS, np.array([[0, 1, 2, 2**40]]), f"cell 0 refers to point {2**40}, but there are only 5 points"),
+        (TET_POINTS, np.array([[0, 1, 2, 2**63 + 5]], dtype=np.uint64), f"cell 0 refers to point {2**63 + 5}, but"),
+        (TET_POINTS, [[0, 1, 1, 3]], r"cell 0 uses the same point twice: \[0, 1, 1, 3\]"),
+        (np.where(np.arange(15).reshape(5, 3) == 7, np.nan, TET_POINTS), TET_CELLS, r"point 2 has a non-finite coordinate \[0.0, NaN, 0.0\]"),
+        (np.where(np.arange(15).reshape(5, 3) == 0, np.inf, TET_POINTS), TET_CELLS, "point 0 has a non-finite coordinate"),
+    ],
+)
+def test_invalid_meshes_are_rejected_with_the_engines_message(points, cells, message):
+    with pytest.raises(ValueError, match=message):
+        tetray.Mesh(points, cells)
+
+
+def test_non_manifold_face():
+    points = np.vstack([TET_POINTS, [[-1, -1, -1]]])
+    with pytest.raises(ValueError, match=r"face \(1, 2, 3\) is shared by 3 cells \(0, 1, 2\); a face can be shared by at most two"):
+        tetray.Mesh(points, [[0, 1, 2, 3], [1, 2, 3, 4], [1, 2, 3, 5]])
+
+
+def test_fields_vectors_and_names():
+    v = np.arange(15, dtype=np.float64).reshape(5, 3)
+    mesh = tetray.Mesh(TET_POINTS, TET_CELLS, point_data={"v": v, "s": np.ones(5)}, cell_data={"v": [10, 20], "c": np.ones((2, 1))})
+    assert mesh.fields == ["v", "v_x", "v_y", "v_z", "s", "v_cell", "c"]
+    np.testing.assert_array_equal(mesh.field("v"), np.sqrt((v * v).sum(axis=1)))
+    np.testing.assert_array_equal(mesh.field("v_y"), v[:, 1])
+    assert mesh.association("v_cell") == "cell"
+    assert list(mesh.cell_data) == ["v_cell", "c"]
+    with pytest.raises(KeyError, match="no field named 'w'; the mesh has v, v_x, v_y, v_z, s, v_cell, c"):
+        mesh.field("w")
+
+
+@pytest.mark.parametrize(
+    "point_data, cell_data, message",
+    [
+        ({"t": np.ones(4)}, None, "field 't' has 4 values, but the mesh has 5 points"),
+        (None, {"c": np.ones(5)}, "field 'c' has 5 values, but the mesh has 2 cells"),
+        ({"t": np.ones((5, 2))}, None, r"point_data\['t'\] must have shape \(k,\) or \(k, 3\)"),
+        ({"t": np.array(["a"] * 5)}, None, r"point_data\['t'\] must be a real array"),
+    ],
+)
+def test_bad_fields(point_data, cell_data, message):
+    with pytest.raises(ValueError, match=message):
+        tetray.Mesh(TET_POINTS, TET_CELLS, point_data=point_data, cell_data=cell_data)
+
+
+def test_add_field_keeps_connectivity_and_renders(small):
+    mesh = tetray.Mesh(small.points, small.cells, point_data={"density": small.point_data["density"]})
+    before = tetray.render(mesh, size=24).rgba
+    mesh.add_field("x", mesh.points[:, 0])
+    mesh.add_field("id", np.arange(mesh.n_cells))
+    assert mesh.fields == ["density", "x", "id"]
+    assert mesh.association("id") == "cell"
+    np.testing.assert_array_equal(tetray.render(mesh, size=24).rgba, before)  # density is still the default
+    assert tetray.render(mesh, "id", size=24).stats["scalar"] == "id"
+    mesh.add_field("x", -mesh.points[:, 0])  # replaces
+    assert mesh.fields == ["density", "id", "x"]
+    with pytest.raises(ValueError, match="field 'x' has 3 values, but the mesh has"):
+        mesh.add_field("x", [1, 2, 3])
+    with pytest.raises(ValueError, match="field 'y' has 3 values, but the mesh has 960 points"):
+        mesh.add_field("y", [1, 2, 3], association="point")
+
+
+def test_vtk_style_cells():
+    types = np.full(2, 10, dtype=np.uint8)
+    connectivity = TET_CELLS.ravel()
+    for offsets in (np.array([0, 4, 8]), np.array([4, 8])):  # VTK 9 / PyVista, and VTU end offsets
+        mesh = tetray.Mesh(TET_POINTS, (types, offsets, connectivity))
+        np.testing.assert_array_equal(mesh.cells, TET_CELLS)
+    with pytest.raises(ValueError, match=r"cell 1 is a hexahedron \(VTK type 12\): this cell type is not supported yet; only tetrahedra \(VTK type 10\) are supported for now"):
+        tetray.Mesh(TET_POINTS, (np.array([10, 12]), np.array([0, 4, 12]), np.arange(12) % 5))
+    with pytest.raises(ValueError, match=r"cell 0 is a triangle \(VTK type 5\): this cell type is not supported yet"):
+        tetray.Mesh(TET_POINTS, (np.array([5, 10]), np.array([0, 3, 7]), np.arange(7) % 5))
+    with pytest.raises(ValueError, match="cell 1 is a tetrahedron, which has 4 points, but it lists 3"):
+        tetray.Mesh(TET_POINTS, (np.array([10, 10]), np.array([0, 4, 7]), np.arange(7) % 5))
+    with pytest.raises(ValueError, match="3 offsets for 1 cells"):
+        tetray.Mesh(TET_POINTS, (np.array([10]), np.array([0, 4, 8]), np.arange(8) % 5))
+
+
+def test_repr_and_default_dataset():
+    mesh = tetray.Mesh.default_dataset(dims=(4, 4, 4))
+    assert repr(mesh) == "<tetray.Mesh: default dataset, 64 points, 135 tetrahedra, fields: density (point), radius (point)>"
+    assert mesh.name == "default dataset"
+    with pytest.raises(ValueError, match="must be at least 2"):
+        tetray.Mesh.default_dataset(dims=(1, 4, 4))
