@@ -76,7 +76,7 @@ impl FrameRow {
 
     pub fn table_line(&self) -> String {
         format!(
-            "{:<28} {:>9} {:>8} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.1} {:>6} {:>6} {:>6} {:>6} {:>11} {:>8.2}",
+            "{:<28} {:>9} {:>8} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.1} {:>6} {:>6} {:>6} {:>6} {:>8} {:>11} {:>8.2}",
             truncate(&self.dataset, 28),
             format!("{}x{}", self.width, self.height),
             self.active_pixels,
@@ -89,6 +89,7 @@ impl FrameRow {
             self.exact_rays,
             self.planar_rays,
             self.failed_rays,
+            self.nan_segments,
             self.cell_steps,
             self.steps_per_second_per_core() / 1e6,
         )
@@ -106,7 +107,7 @@ fn truncate(s: &str, n: usize) -> String {
 
 pub fn header() -> String {
     format!(
-        "{:<28} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>6} {:>6} {:>6} {:>6} {:>11} {:>8}\n{}",
+        "{:<28} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>6} {:>6} {:>6} {:>6} {:>8} {:>11} {:>8}\n{}",
         "dataset",
         "res",
         "active",
@@ -119,9 +120,11 @@ pub fn header() -> String {
         "exact",
         "planar",
         "failed",
+        "nan",
         "cell steps",
         "Msteps/s",
-        "(prep I = read + connectivity; ties/exact/planar/failed count rays; Msteps/s is per thread)"
+        "(prep I = read + connectivity; ties/exact/planar/failed count rays; nan counts cell segments skipped \
+         (transparent) for a NaN scalar; Msteps/s is per thread)"
     )
 }
 

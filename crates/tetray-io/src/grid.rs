@@ -1,13 +1,16 @@
 //! An unstructured grid as VTK files store it (points, cells of any VTK type, named arrays), and its
 //! conversion to a tetrahedral [`Mesh`]: the one place that decides which cell types become tetrahedra
-//! and how arrays become fields, shared by the legacy VTK and the VTU readers.
+//! (through [`tetray::cells::tetrahedralize`]) and how arrays become fields, shared by every reader of
+//! unstructured cells (legacy VTK, VTU, Gmsh, TetGen).
 
 use crate::error::{Location, ReadError};
-use std::collections::{BTreeMap, HashSet};
+use crate::ReadReport;
+use std::collections::HashSet;
+use tetray::cells::tetrahedralize;
 use tetray::{Association, Field, Mesh, MeshError};
 
-pub const VTK_TETRA: u8 = 10;
-pub const VTK_QUADRATIC_TETRA: u8 = 24;
+pub const VTK_TETRA: u8 = tetray::cells::vtk::TETRA;
+pub const VTK_QUADRATIC_TETRA: u8 = tetray::cells::vtk::QUADRATIC_TETRA;
 
 /// A named array with `components` values per point or per cell, tuple after tuple.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,79 +34,40 @@ pub struct UnstructuredGrid {
     pub cell_data: Vec<DataArray>,
 }
 
-/// VTK's name of a cell type and its dimension, or `None` for a number VTK does not define.
+/// VTK's name of a cell type and its dimension, or `None` for a number VTK does not define (the table is
+/// [`tetray::cells::cell_type_info`]'s).
 pub fn cell_type_info(cell_type: u8) -> Option<(&'static str, u8)> {
-    Some(match cell_type {
-        0 => ("empty cell", 0),
-        1 => ("vertex", 0),
-        2 => ("poly-vertex", 0),
-        3 => ("line", 1),
-        4 => ("poly-line", 1),
-        5 => ("triangle", 2),
-        6 => ("triangle strip", 2),
-        7 => ("polygon", 2),
-        8 => ("pixel", 2),
-        9 => ("quad", 2),
-        10 => ("tetrahedron", 3),
-        11 => ("voxel", 3),
-        12 => ("hexahedron", 3),
-        13 => ("wedge", 3),
-        14 => ("pyramid", 3),
-        15 => ("pentagonal prism", 3),
-        16 => ("hexagonal prism", 3),
-        21 => ("quadratic edge", 1),
-        22 => ("quadratic triangle", 2),
-        23 => ("quadratic quad", 2),
-        24 => ("quadratic tetrahedron", 3),
-        25 => ("quadratic hexahedron", 3),
-        26 => ("quadratic wedge", 3),
-        27 => ("quadratic pyramid", 3),
-        28 => ("biquadratic quad", 2),
-        29 => ("triquadratic hexahedron", 3),
-        30 => ("quadratic-linear quad", 2),
-        31 => ("quadratic-linear wedge", 3),
-        32 => ("biquadratic-quadratic wedge", 3),
-        33 => ("biquadratic-quadratic hexahedron", 3),
-        34 => ("biquadratic triangle", 2),
-        35 => ("cubic line", 1),
-        36 => ("quadratic polygon", 2),
-        37 => ("triquadratic pyramid", 3),
-        41 => ("convex point set", 3),
-        42 => ("polyhedron", 3),
-        51 => ("parametric curve", 1),
-        52 => ("parametric surface", 2),
-        53 => ("parametric tri-surface", 2),
-        54 => ("parametric quad-surface", 2),
-        55 => ("parametric tetrahedron", 3),
-        56 => ("parametric hexahedron", 3),
-        60 => ("higher-order edge", 1),
-        61 => ("higher-order triangle", 2),
-        62 => ("higher-order quad", 2),
-        63 => ("higher-order polygon", 2),
-        64 => ("higher-order tetrahedron", 3),
-        65 => ("higher-order wedge", 3),
-        66 => ("higher-order pyramid", 3),
-        67 => ("higher-order hexahedron", 3),
-        68 => ("Lagrange curve", 1),
-        69 => ("Lagrange triangle", 2),
-        70 => ("Lagrange quadrilateral", 2),
-        71 => ("Lagrange tetrahedron", 3),
-        72 => ("Lagrange hexahedron", 3),
-        73 => ("Lagrange wedge", 3),
-        74 => ("Lagrange pyramid", 3),
-        75 => ("Bezier curve", 1),
-        76 => ("Bezier triangle", 2),
-        77 => ("Bezier quadrilateral", 2),
-        78 => ("Bezier tetrahedron", 3),
-        79 => ("Bezier hexahedron", 3),
-        80 => ("Bezier wedge", 3),
-        81 => ("Bezier pyramid", 3),
-        _ => return None,
-    })
+    tetray::cells::cell_type_info(cell_type)
 }
 
-pub(crate) fn warn(file: &str, message: &str) {
-    eprintln!("warning: {file}: {message}");
+/// `n` cells of a VTK type, named for a message: "1 hexahedron", "2 hexahedra", "3 wedges".
+pub(crate) fn count_name(n: usize, name: &str) -> String {
+    if n == 1 {
+        return format!("1 {name}");
+    }
+    let plural = if let Some(stem) = name.strip_suffix("hedron") {
+        format!("{stem}hedra")
+    } else if let Some(stem) = name.strip_suffix("vertex") {
+        format!("{stem}vertices")
+    } else {
+        format!("{name}s")
+    };
+    format!("{n} {plural}")
+}
+
+fn summary(counts: &[(u8, usize)]) -> String {
+    counts
+        .iter()
+        .map(|&(t, n)| count_name(n, cell_type_info(t).map_or("cell of unknown type", |(name, _)| name)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Prints a reader's warnings the way [`crate::read`] always has: `warning: FILE: MESSAGE` on stderr.
+pub(crate) fn print_warnings(file: &str, report: &ReadReport) {
+    for message in &report.warnings {
+        eprintln!("warning: {file}: {message}");
+    }
 }
 
 impl UnstructuredGrid {
@@ -116,124 +80,100 @@ impl UnstructuredGrid {
         (self.cell_types[i], &self.connectivity[self.cell_offsets[i]..self.cell_offsets[i + 1]])
     }
 
-    /// Converts to a tetrahedral mesh (see [`crate`] for which cells are kept); `file` names the file in
-    /// errors and warnings.
+    /// Converts to a tetrahedral mesh (see [`crate`] for which cells are kept and how they are split);
+    /// `file` names the file in errors and in the warnings printed on stderr.
     pub fn into_mesh(self, file: &str) -> Result<Mesh, ReadError> {
-        self.into_mesh_located(file, &|_| None)
+        let (mesh, report) = self.into_mesh_with_report(file)?;
+        print_warnings(file, &report);
+        Ok(mesh)
     }
 
-    /// As [`Self::into_mesh`], with `locate(i)` saying where in the file cell `i` is.
+    /// As [`Self::into_mesh`], returning the warnings and the cell counts instead of printing them.
+    pub fn into_mesh_with_report(self, file: &str) -> Result<(Mesh, ReadReport), ReadError> {
+        let mut report = ReadReport::default();
+        let mesh = self.into_mesh_located(file, &|_| None, &mut report)?;
+        Ok((mesh, report))
+    }
+
+    /// As [`Self::into_mesh`], with `locate(i)` saying where in the file cell `i` is. Warnings go to
+    /// `report`, and so do the cell counts unless the reader gave its own (in its format's names).
     pub(crate) fn into_mesh_located(
         self,
         file: &str,
         locate: &dyn Fn(usize) -> Option<Location>,
+        report: &mut ReadReport,
     ) -> Result<Mesh, ReadError> {
         let n_cells = self.num_cells();
-        if self.cell_offsets.len() != n_cells + 1 {
-            return Err(ReadError::new(
-                file,
-                None,
-                format!("{} cell offsets for {n_cells} cells (expected {})", self.cell_offsets.len(), n_cells + 1),
-            ));
+        let split = tetrahedralize(&self.cell_types, &self.cell_offsets, &self.connectivity)
+            .map_err(|e| ReadError::new(file, e.cell().and_then(locate), e.to_string()))?;
+        if report.cell_counts.is_empty() {
+            report.cell_counts = split
+                .cell_counts
+                .iter()
+                .map(|&(t, n)| (cell_type_info(t).map_or("?", |(name, _)| name).to_string(), n))
+                .collect();
         }
-        let mut tets = Vec::with_capacity(n_cells);
-        let mut kept = Vec::with_capacity(n_cells);
-        let mut quadratic = 0usize;
-        let mut skipped: BTreeMap<u8, usize> = BTreeMap::new();
-        for i in 0..n_cells {
-            let (start, end) = (self.cell_offsets[i], self.cell_offsets[i + 1]);
-            let Some(nodes) = (start <= end).then(|| self.connectivity.get(start..end)).flatten() else {
-                return Err(ReadError::new(
-                    file,
-                    locate(i),
-                    format!("cell {i} has an invalid offset range {start}..{end}"),
-                ));
-            };
-            let cell_type = self.cell_types[i];
-            let Some((type_name, dimension)) = cell_type_info(cell_type) else {
-                return Err(ReadError::new(
-                    file,
-                    locate(i),
-                    format!("cell {i} has cell type {cell_type}, which is not a VTK cell type"),
-                ));
-            };
-            let needed = match cell_type {
-                VTK_TETRA => 4,
-                VTK_QUADRATIC_TETRA => 10,
-                _ if dimension == 3 => {
-                    return Err(ReadError::new(
-                        file,
-                        locate(i),
-                        format!(
-                            "cell {i} is a {type_name} (VTK type {cell_type}): this cell type is not supported yet; \
-                             only tetrahedra (10) and quadratic tetrahedra (24) can be read for now"
-                        ),
-                    ))
-                }
-                _ => {
-                    *skipped.entry(cell_type).or_default() += 1;
-                    continue;
-                }
-            };
-            if nodes.len() != needed {
-                return Err(ReadError::new(
-                    file,
-                    locate(i),
-                    format!("cell {i} is a {type_name}, which has {needed} points, but it lists {}", nodes.len()),
-                ));
-            }
-            let tet = [nodes[0], nodes[1], nodes[2], nodes[3]];
-            if (0..4).any(|a| (a + 1..4).any(|b| tet[a] == tet[b])) {
-                return Err(ReadError::new(
-                    file,
-                    locate(i),
-                    format!("cell {i} ({type_name}) uses the same point twice: {tet:?}"),
-                ));
-            }
-            if cell_type == VTK_QUADRATIC_TETRA {
-                quadratic += 1;
-            }
-            tets.push(tet);
-            kept.push(i);
-        }
-        let skipped_summary = skipped
-            .iter()
-            .map(|(&t, &n)| format!("{n} {}", cell_type_info(t).map_or("?", |(name, _)| name)))
-            .collect::<Vec<_>>()
-            .join(", ");
-        if tets.is_empty() {
+        if split.tets.is_empty() {
             let found = if n_cells == 0 {
                 "the file has no cells".to_string()
+            } else if split.skipped.iter().map(|s| s.1).sum::<usize>() == n_cells {
+                format!("found only {}", summary(&split.skipped))
             } else {
-                format!("found only {skipped_summary} cell(s)")
+                format!(
+                    "found only collapsed cells ({}) that repeat points and have no volume",
+                    summary(&split.cell_counts)
+                )
             };
-            return Err(ReadError::new(file, locate(0), format!("expected 3D cells (tetrahedra), {found}")));
+            return Err(ReadError::new(
+                file,
+                locate(0),
+                format!("expected 3D cells (tetrahedra, hexahedra, wedges, pyramids, ...), {found}"),
+            ));
         }
-        if !skipped.is_empty() {
-            warn(file, &format!("skipped {skipped_summary} cell(s): only 3D cells are rendered"));
+        if !split.skipped.is_empty() {
+            report.warn(format!("skipped {}: only 3D cells are rendered", summary(&split.skipped)));
         }
-        if quadratic > 0 {
-            warn(file, &format!("{quadratic} quadratic tetrahedra rendered through their corner nodes"));
+        if !split.corner_only.is_empty() {
+            let their = if split.corner_only.iter().map(|c| c.1).sum::<usize>() == 1 { "its" } else { "their" };
+            report.warn(format!("{} rendered through {their} corner nodes", summary(&split.corner_only)));
+        }
+        if split.degenerate_tets > 0 {
+            let empty = if split.empty_cells > 0 {
+                format!(", {} of which have no volume at all", split.empty_cells)
+            } else {
+                String::new()
+            };
+            report.warn(format!(
+                "{} collapsed cells (listing a point twice) split without their {} flat tetrahedra{empty}",
+                split.degenerate_cells, split.degenerate_tets
+            ));
         }
 
         let wrap = |e: MeshError, located: Option<Location>| ReadError::new(file, located, e.to_string());
-        let mut mesh = Mesh::new(self.points, tets).map_err(|e| {
+        let cell_of_tet = split.cell_of_tet;
+        let mut mesh = Mesh::new(self.points, split.tets).map_err(|e| {
             let cell = match &e {
-                MeshError::IndexOutOfRange { cell, .. } | MeshError::RepeatedVertex { cell, .. } => Some(kept[*cell]),
+                MeshError::IndexOutOfRange { cell, .. } | MeshError::RepeatedVertex { cell, .. } => {
+                    Some(cell_of_tet[*cell] as usize)
+                }
                 _ => None,
             };
             wrap(e, cell.and_then(locate))
         })?;
         let mut names = HashSet::new();
         for array in self.point_data {
-            add_array(&mut mesh, file, array, Association::Point, &mut names).map_err(|e| wrap(e, None))?;
+            add_array(&mut mesh, array, Association::Point, &mut names, report).map_err(|e| wrap(e, None))?;
         }
+        let identity = cell_of_tet.len() == n_cells && cell_of_tet.iter().enumerate().all(|(t, &c)| c as usize == t);
         for mut array in self.cell_data {
-            if kept.len() != n_cells && array.values.len() == n_cells * array.components {
-                let c = array.components;
-                array.values = kept.iter().flat_map(|&i| array.values[i * c..(i + 1) * c].iter().copied()).collect();
+            let c = array.components;
+            if !identity && array.values.len() == n_cells * c {
+                array.values = cell_of_tet
+                    .iter()
+                    .flat_map(|&i| array.values[i as usize * c..(i as usize + 1) * c].iter().copied())
+                    .collect();
             }
-            add_array(&mut mesh, file, array, Association::Cell, &mut names).map_err(|e| wrap(e, None))?;
+            add_array(&mut mesh, array, Association::Cell, &mut names, report).map_err(|e| wrap(e, None))?;
         }
         Ok(mesh)
     }
@@ -257,10 +197,10 @@ fn unique_name(name: &str, association: Association, names: &mut HashSet<String>
 /// `NAME_x`, `NAME_y`, `NAME_z`; other component counts are skipped with a warning.
 pub(crate) fn add_array(
     mesh: &mut Mesh,
-    file: &str,
     array: DataArray,
     association: Association,
     names: &mut HashSet<String>,
+    report: &mut ReadReport,
 ) -> Result<(), MeshError> {
     let make = |name: String, values: Vec<f64>| Field { name, association, values };
     match array.components {
@@ -276,10 +216,10 @@ pub(crate) fn add_array(
             Ok(())
         }
         n => {
-            warn(
-                file,
-                &format!("array '{}' has {n} components; only scalars (1) and vectors (3) become fields", array.name),
-            );
+            report.warn(format!(
+                "array '{}' has {n} components; only scalars (1) and vectors (3) become fields",
+                array.name
+            ));
             Ok(())
         }
     }
@@ -341,6 +281,52 @@ mod tests {
         assert!(grid.into_mesh("t").unwrap_err().message.contains("same point twice"));
         let mut grid = two_tets();
         grid.cell_types = vec![5, 5, 5];
-        assert!(grid.into_mesh("t").unwrap_err().message.contains("expected 3D cells"));
+        let e = grid.into_mesh("t").unwrap_err();
+        assert!(
+            e.message
+                .contains("expected 3D cells (tetrahedra, hexahedra, wedges, pyramids, ...), found only 3 triangles"),
+            "{e}"
+        );
+        let mut grid = two_tets();
+        grid.cell_types[0] = 42;
+        assert!(grid.into_mesh("t").unwrap_err().message.contains("cell 0 is a polyhedron (VTK type 42)"));
+    }
+
+    #[test]
+    fn hexahedra_and_wedges_are_split_and_reported() {
+        // A unit cube as a hexahedron, and a wedge on its top face; then a collapsed hexahedron (a wedge).
+        let mut points: Vec<[f64; 3]> =
+            (0..8).map(|c| [(c & 1) as f64, ((c >> 1) & 1) as f64, (c >> 2) as f64]).collect();
+        points.extend((0..4).map(|c| [(c & 1) as f64, (c >> 1) as f64, 2.0]));
+        // Points are numbered x fastest, so the VTK hexahedron is 0 1 3 2 4 5 7 6. Above it, the top face is
+        // cut by the rule's diagonal 4-7 into a wedge and a hexahedron collapsed into a wedge.
+        let hex = [0, 1, 3, 2, 4, 5, 7, 6];
+        let wedge = [4, 7, 5, 8, 11, 9];
+        let collapsed = [4, 7, 6, 6, 8, 11, 10, 10];
+        let grid = UnstructuredGrid {
+            points,
+            cell_offsets: vec![0, 8, 14, 22, 25],
+            connectivity: hex.iter().chain(&wedge).chain(&collapsed).chain(&[0, 1, 2]).copied().collect(),
+            cell_types: vec![12, 13, 12, 5],
+            point_data: vec![],
+            cell_data: vec![DataArray { name: "c".into(), components: 1, values: vec![1.0, 2.0, 3.0, 4.0] }],
+        };
+        let (mesh, report) = grid.into_mesh_with_report("t").unwrap();
+        let counts: Vec<(&str, usize)> = report.cell_counts.iter().map(|(n, c)| (n.as_str(), *c)).collect();
+        assert_eq!(counts, [("triangle", 1), ("hexahedron", 2), ("wedge", 1)]);
+        assert!(report.warnings.iter().any(|w| w == "skipped 1 triangle: only 3D cells are rendered"), "{report:?}");
+        assert!(report.warnings.iter().any(|w| w.starts_with("1 collapsed cells")), "{report:?}");
+        let per_cell: Vec<f64> = mesh.field("c").unwrap().values.clone();
+        assert_eq!(per_cell.len(), mesh.tets().len());
+        assert_eq!(per_cell.iter().filter(|&&v| v == 2.0).count(), 3);
+        assert_eq!(per_cell.iter().filter(|&&v| v == 3.0).count(), 3);
+        let volume: f64 = (0..mesh.tets().len()).map(|c| mesh.signed_volume6(c) / 6.0).sum();
+        // The cube (1), the wedge (1/2) and the collapsed hexahedron, also a wedge (1/2); all positive.
+        assert!((volume - 2.0).abs() < 1e-12, "{volume}");
+        assert!((0..mesh.tets().len()).all(|c| mesh.signed_volume6(c) > 0.0));
+        // Conforming: a 1 x 1 x 2 box has 10 unit squares on its boundary, two triangles each.
+        assert_eq!(tetray::topology::Topology::build(&mesh).unwrap().boundary_faces().len(), 20);
+        assert_eq!(count_name(2, "hexahedron"), "2 hexahedra");
+        assert_eq!(count_name(3, "vertex"), "3 vertices");
     }
 }

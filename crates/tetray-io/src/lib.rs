@@ -1,46 +1,57 @@
 //! # tetray-io: mesh files in, a validated [`tetray::Mesh`] out
 //!
 //! The first stage of the pipeline (file -> mesh -> topology -> frame -> rays -> image): this crate reads
-//! the file formats of the irregular-grid volume-rendering literature into the engine's tetrahedral mesh,
-//! and nothing else. It depends on the engine's mesh types only, never on rendering code, and the engine
-//! depends on no file format.
+//! the file formats of the irregular-grid volume-rendering literature and of the meshers scientists use
+//! into the engine's tetrahedral mesh, and nothing else. It depends on the engine's mesh types (and its
+//! cell splitter, [`tetray::cells`]) only, never on rendering code, and the engine depends on no file
+//! format.
 //!
 //! | format | module | files |
 //! |---|---|---|
 //! | legacy VTK, ASCII and BINARY | [`vtk_legacy`] | `.vtk` |
-//! | VTK XML unstructured grid (ascii, base64, appended, zlib) | [`vtu`] | `.vtu` |
+//! | VTK XML unstructured grid (ascii, base64, appended, zlib, LZ4) | [`vtu`] | `.vtu` |
+//! | Gmsh MSH 2.2 and 4.1, ASCII and binary | [`msh`] | `.msh` |
+//! | TetGen node and element files | [`tetgen`] | `.node` + `.ele` |
 //! | PLOT3D binary grid and solution | [`plot3d`] | `.x`, `.xyz`, `.bin`, ... and `.q` |
 //! | Silva et al.'s OFF tetra format | [`off`] | `.off` |
 //!
-//! [`read`] picks the reader from the file's first bytes (`# vtk DataFile`, `<VTKFile`) and otherwise
-//! from its extension. Each module also reads bytes (`read_bytes`), for tests and for callers that hold
-//! the file already.
+//! [`read`] picks the reader from the file's first bytes (`# vtk DataFile`, `<VTKFile`, `$MeshFormat`) and
+//! otherwise from its extension; a TetGen `x.ele` is read with its sibling `x.node` (and `x.node` with
+//! `x.ele`). Each module also reads bytes (`read_bytes`), for tests, fuzzing and callers that hold the
+//! file already. [`read_with_report`] also returns a [`ReadReport`]: the file's cells by type as it stores
+//! them (before splitting) and the warnings, which [`read`] prints on stderr instead.
 //!
 //! ## Cells
-//! The engine renders tetrahedra. VTK_TETRA (10) cells are taken as they are; VTK_QUADRATIC_TETRA (24)
-//! cells through their 4 corner nodes (one warning on stderr says how many); 0D, 1D and 2D cells beside
-//! them are skipped (one warning says how many of which); any other 3D cell type (hexahedron, wedge,
-//! pyramid, voxel, ...) is an error naming the cell and its type, for now. PLOT3D's structured grids are
-//! split into 5 tetrahedra per hexahedron. Cell data follows the cells that are kept.
+//! The engine renders tetrahedra. Tetrahedra are taken as they are; pyramids, wedges, hexahedra, voxels
+//! and pentagonal and hexagonal prisms are split by [`tetray::cells`] into conforming tetrahedra
+//! (Dompierre et al.'s rule: every quad face is cut through its smallest global vertex id, so neighbours
+//! agree); quadratic, Lagrange and Bezier cells through their corner nodes (one warning says how many);
+//! 0D, 1D and 2D cells beside them are skipped (one warning says how many of which); polyhedra and the
+//! other 3D types are an error naming the cell and its type. Cells that repeat a point (collapsed
+//! hexahedra) are split and their flat tets dropped, with a warning. PLOT3D's structured grids are split
+//! into 5 tetrahedra per hexahedron. Cell data is copied to every tetrahedron of its cell.
 //!
 //! ## Fields
 //! A one-component array becomes a field of its name; a three-component one (a vector) becomes its
 //! magnitude under the array's name plus `NAME_x`, `NAME_y`, `NAME_z`. A name already taken gets
-//! `_point` or `_cell` appended.
+//! `_point` or `_cell` appended. NaN values are kept (the renderer treats them as transparent); only
+//! coordinates must be finite.
 //!
 //! ## Errors
 //! Bad input never panics, hangs or makes the reader allocate from a size it has not checked against
 //! the bytes that could hold it: every count read from a header is capped by what the rest of the file
-//! can hold (for zlib blocks, by the most zlib can expand). Every [`ReadError`] names the file, the place
-//! in it ([`Location::Line`] for text, [`Location::Byte`] for binary data) and what was expected there
-//! and what was found instead. Errors from [`tetray::Mesh::new`] and [`tetray::Mesh::add_field`] are passed on
-//! inside a `ReadError` with the file's name.
+//! can hold (for zlib blocks, by the most zlib can expand; for LZ4, by the most LZ4 can). Every
+//! [`ReadError`] names the file, the place in it ([`Location::Line`] for text, [`Location::Byte`] for
+//! binary data) and what was expected there and what was found instead. Errors from [`tetray::Mesh::new`]
+//! and [`tetray::Mesh::add_field`] are passed on inside a `ReadError` with the file's name.
 
 pub mod error;
 pub mod grid;
+pub mod msh;
 mod numeric;
 pub mod off;
 pub mod plot3d;
+pub mod tetgen;
 mod text;
 pub mod vtk_legacy;
 pub mod vtu;
@@ -66,6 +77,40 @@ pub enum Format {
     Vtu,
     Plot3d,
     Off,
+    Msh,
+    TetGen,
+}
+
+impl Format {
+    /// The format's name for people.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::VtkLegacy => "legacy VTK",
+            Format::Vtu => "VTK XML unstructured grid (VTU)",
+            Format::Plot3d => "PLOT3D",
+            Format::Off => "OFF tetrahedra",
+            Format::Msh => "Gmsh MSH",
+            Format::TetGen => "TetGen .node/.ele",
+        }
+    }
+}
+
+/// What reading found besides the mesh.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReadReport {
+    /// The format read, when known (set by [`read_with_report`]).
+    pub format: Option<Format>,
+    /// The cells as the file stores them, before any split into tetrahedra: `(type name, count)` in the
+    /// format's own names (VTK's for VTK files, Gmsh's for MSH files), by ascending type number.
+    pub cell_counts: Vec<(String, usize)>,
+    /// What was skipped, approximated or chosen (one message each, without the file's name).
+    pub warnings: Vec<String>,
+}
+
+impl ReadReport {
+    pub(crate) fn warn(&mut self, message: impl Into<String>) {
+        self.warnings.push(message.into());
+    }
 }
 
 /// Extensions of PLOT3D grid files.
@@ -82,11 +127,16 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
     if head.starts_with(b"<") && head.windows(8).any(|w| w == b"<VTKFile") {
         return Some(Format::Vtu);
     }
+    if head.starts_with(b"$MeshFormat") {
+        return Some(Format::Msh);
+    }
     let extension = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     match extension.as_str() {
         "vtk" => Some(Format::VtkLegacy),
         "vtu" => Some(Format::Vtu),
         "off" => Some(Format::Off),
+        "msh" => Some(Format::Msh),
+        "node" | "ele" => Some(Format::TetGen),
         e if PLOT3D_EXTENSIONS.contains(&e) => Some(Format::Plot3d),
         _ => None,
     }
@@ -98,8 +148,15 @@ pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
 }
 
 /// Reads a mesh file (see the crate documentation for the formats). `options.q_file` is the solution of a
-/// PLOT3D grid and an error for any other format.
+/// PLOT3D grid and an error for any other format. Warnings are printed on stderr (`warning: FILE: ...`).
 pub fn read(path: &Path, options: &ReadOptions) -> Result<Mesh, ReadError> {
+    let (mesh, report) = read_with_report(path, options)?;
+    grid::print_warnings(&path.display().to_string(), &report);
+    Ok(mesh)
+}
+
+/// As [`read`], returning the warnings (instead of printing them) and the file's cell counts.
+pub fn read_with_report(path: &Path, options: &ReadOptions) -> Result<(Mesh, ReadReport), ReadError> {
     let name = path.display().to_string();
     let bytes = read_file(path)?;
     let format = detect_format(path, &bytes);
@@ -110,16 +167,36 @@ pub fn read(path: &Path, options: &ReadOptions) -> Result<Mesh, ReadError> {
             "a solution (q) file was given, but this is not a PLOT3D grid (expected a .x, .xyz or .bin grid file)",
         ));
     }
-    match format {
-        Some(Format::VtkLegacy) => vtk_legacy::read_bytes(&bytes, &name),
-        Some(Format::Vtu) => vtu::read_bytes(&bytes, &name),
-        Some(Format::Off) => off::read_bytes(&bytes, &name),
+    let (mesh, mut report) = match format {
+        Some(Format::VtkLegacy) => vtk_legacy::read_bytes_with_report(&bytes, &name),
+        Some(Format::Vtu) => vtu::read_bytes_with_report(&bytes, &name),
+        Some(Format::Off) => off::read_bytes_with_report(&bytes, &name),
+        Some(Format::Msh) => msh::read_bytes_with_report(&bytes, &name),
+        Some(Format::TetGen) => {
+            let is_ele = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ele"));
+            let sibling = path.with_extension(if is_ele { "node" } else { "ele" });
+            let sibling_bytes = read_file(&sibling).map_err(|mut e| {
+                e.message = format!(
+                    "{} (a TetGen {} file is read with its sibling {})",
+                    e.message,
+                    if is_ele { ".ele" } else { ".node" },
+                    sibling.display()
+                );
+                e
+            })?;
+            let sibling_name = sibling.display().to_string();
+            if is_ele {
+                tetgen::read_bytes_with_report(&sibling_bytes, &sibling_name, &bytes, &name)
+            } else {
+                tetgen::read_bytes_with_report(&bytes, &name, &sibling_bytes, &sibling_name)
+            }
+        }
         Some(Format::Plot3d) => {
             let q = match &options.q_file {
                 Some(q) => Some((read_file(q)?, q.display().to_string())),
                 None => None,
             };
-            plot3d::read_bytes(&bytes, &name, q.as_ref().map(|(b, n)| (b.as_slice(), n.as_str())))
+            plot3d::read_bytes_with_report(&bytes, &name, q.as_ref().map(|(b, n)| (b.as_slice(), n.as_str())))
         }
         None if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("q")) => Err(ReadError::at_byte(
             &name,
@@ -129,8 +206,11 @@ pub fn read(path: &Path, options: &ReadOptions) -> Result<Mesh, ReadError> {
         None => Err(ReadError::at_byte(
             &name,
             0,
-            "unrecognised file format: expected a legacy VTK file (`# vtk DataFile`), a VTU file (`<VTKFile`), an OFF \
-             tetra file (.off) or a PLOT3D grid (.x, .xyz, .bin)",
+            "unrecognised file format: expected a legacy VTK file (`# vtk DataFile`), a VTU file (`<VTKFile`), a Gmsh \
+             file (`$MeshFormat`, .msh), a TetGen .node/.ele pair, an OFF tetra file (.off) or a PLOT3D grid (.x, \
+             .xyz, .bin)",
         )),
-    }
+    }?;
+    report.format = format;
+    Ok((mesh, report))
 }

@@ -8,10 +8,16 @@
 use crate::error::ReadError;
 use crate::numeric::{parse_ascii, parse_count, vertex_index, ScalarType};
 use crate::text::{show, Cursor};
+use crate::ReadReport;
 use tetray::{Field, Mesh};
 
 /// Reads an OFF tetra file's bytes; `name` names it in errors.
 pub fn read_bytes(bytes: &[u8], name: &str) -> Result<Mesh, ReadError> {
+    Ok(read_bytes_with_report(bytes, name)?.0)
+}
+
+/// As [`read_bytes`], with the cell count (OFF files give no warnings).
+pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadReport), ReadError> {
     let mut c = Cursor::new(bytes, name);
     let count = |c: &mut Cursor, what: &str| -> Result<(usize, u64), ReadError> {
         match c.token() {
@@ -77,7 +83,9 @@ pub fn read_bytes(bytes: &[u8], name: &str) -> Result<Mesh, ReadError> {
         return Err(c.error(pos, format!("expected the end of the file after {n_tets} tetrahedra, found {}", show(t))));
     }
     let wrap = |e: tetray::MeshError| c.error(0, e.to_string());
-    Mesh::new(points, tets).map_err(wrap)?.with_field(Field::point("scalar", scalar)).map_err(wrap)
+    let report = ReadReport { cell_counts: vec![("tetrahedron".to_string(), tets.len())], ..Default::default() };
+    let mesh = Mesh::new(points, tets).map_err(wrap)?.with_field(Field::point("scalar", scalar)).map_err(wrap)?;
+    Ok((mesh, report))
 }
 
 #[cfg(test)]

@@ -18,6 +18,7 @@
 
 use crate::error::ReadError;
 use crate::numeric::{decode, ByteOrder, ScalarType};
+use crate::ReadReport;
 use std::path::Path;
 use tetray::structured::structured_tets;
 use tetray::{Field, Mesh};
@@ -38,6 +39,16 @@ pub fn read_plot3d(xyz: &Path, q: Option<&Path>) -> Result<Mesh, ReadError> {
 
 /// Reads a grid's bytes and optionally a solution's (`(bytes, name)`); names are used in errors.
 pub fn read_bytes(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Result<Mesh, ReadError> {
+    Ok(read_bytes_with_report(xyz, xyz_name, q)?.0)
+}
+
+/// As [`read_bytes`], with the count of hexahedra kept (each split into 5 tetrahedra; IBLANK may have
+/// removed others).
+pub fn read_bytes_with_report(
+    xyz: &[u8],
+    xyz_name: &str,
+    q: Option<(&[u8], &str)>,
+) -> Result<(Mesh, ReadReport), ReadError> {
     let layout = detect_grid(xyz, xyz_name)?;
     let n = layout.points();
     let [ni, nj, nk] = layout.dims;
@@ -91,13 +102,15 @@ pub fn read_bytes(xyz: &[u8], xyz_name: &str, q: Option<(&[u8], &str)>) -> Resul
             "IBLANK removes every hexahedron of the grid",
         ));
     }
+    let mut report = ReadReport::default();
+    report.cell_counts.push(("hexahedron".to_string(), tets.len() / 5));
     let mut mesh = Mesh::new(points, tets).map_err(|e| ReadError::at_byte(xyz_name, 0, e.to_string()))?;
     if let Some((q_bytes, q_name)) = q {
         for field in read_solution(q_bytes, q_name, &layout)? {
             mesh.add_field(field).map_err(|e| ReadError::at_byte(q_name, 0, e.to_string()))?;
         }
     }
-    Ok(mesh)
+    Ok((mesh, report))
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -12,13 +12,21 @@
 //! (skipped in ASCII ones), and `long` is taken as 8 bytes (what VTK writes on 64-bit Linux and macOS).
 
 use crate::error::{Location, ReadError};
-use crate::grid::{DataArray, UnstructuredGrid};
+use crate::grid::{print_warnings, DataArray, UnstructuredGrid};
 use crate::numeric::{decode, parse_ascii, parse_count, vertex_index, ByteOrder, ScalarType};
 use crate::text::{line_of, show, tokens, Cursor};
+use crate::ReadReport;
 use tetray::Mesh;
 
-/// Reads a legacy VTK file's bytes; `name` names it in errors.
+/// Reads a legacy VTK file's bytes; `name` names it in errors and in the warnings printed on stderr.
 pub fn read_bytes(bytes: &[u8], name: &str) -> Result<Mesh, ReadError> {
+    let (mesh, report) = read_bytes_with_report(bytes, name)?;
+    print_warnings(name, &report);
+    Ok(mesh)
+}
+
+/// As [`read_bytes`], returning the warnings and cell counts instead of printing them.
+pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadReport), ReadError> {
     let parsed = parse(bytes, name)?;
     let cursor = Cursor { bytes, pos: 0, name, binary: parsed.binary };
     let locate = |i: usize| -> Option<Location> {
@@ -28,7 +36,9 @@ pub fn read_bytes(bytes: &[u8], name: &str) -> Result<Mesh, ReadError> {
             Location::Line(line_of(bytes, cursor.token_position(parsed.types_start, i)))
         })
     };
-    parsed.grid.into_mesh_located(name, &locate)
+    let mut report = ReadReport::default();
+    let mesh = parsed.grid.into_mesh_located(name, &locate, &mut report)?;
+    Ok((mesh, report))
 }
 
 /// Reads the cells as the file stores them, without converting them to tetrahedra.
@@ -570,6 +580,6 @@ mod tests {
         let bad = ASCII_5X.replace("CELL_TYPES 2\n10\n10", "CELL_TYPES 2\n10\n12");
         let e = read_bytes(bad.as_bytes(), "t.vtk").unwrap_err();
         assert_eq!(e.location, Some(Location::Line(14)), "{e}");
-        assert!(e.message.contains("cell 1 is a hexahedron"), "{e}");
+        assert!(e.message.contains("cell 1 is a hexahedron, which has 8 points, but it lists 4"), "{e}");
     }
 }

@@ -2,8 +2,9 @@
 //!
 //! Supported: `DataArray`s with `format="ascii"`, `"binary"` (base64, with its UInt32 or UInt64 size
 //! header) and `"appended"` (`<AppendedData encoding="raw">` or `"base64"`); `header_type` UInt32/UInt64;
-//! `byte_order` LittleEndian/BigEndian; `compressor="vtkZLibDataCompressor"` (the header is `[blocks,
-//! block size, last block size, compressed sizes...]`, each block a zlib stream); types Int8 .. UInt64,
+//! `byte_order` LittleEndian/BigEndian; `compressor="vtkZLibDataCompressor"` or `"vtkLZ4DataCompressor"`
+//! (the header is `[blocks, block size, last block size, compressed sizes...]`, each block a zlib stream
+//! or a raw LZ4 block, as VTK's `LZ4_compress_fast` writes it); types Int8 .. UInt64,
 //! Float32, Float64; several `<Piece>`s (concatenated). `PointData`/`CellData` arrays become fields (see
 //! [`crate::grid`]).
 //!
@@ -11,36 +12,65 @@
 //! `<AppendedData>` start tag, closed by hand and parsed; the data is then read from the file's bytes
 //! after the `_`. Offsets in errors are byte offsets in the file (for data) or lines (for the XML).
 //!
-//! Not supported: LZ4 and LZMA compressors, `String` arrays (skipped with a warning), polyhedron faces,
+//! Not supported: the LZMA compressor, `String` arrays (skipped with a warning), polyhedron faces,
 //! other dataset types (`PolyData`, `ImageData`, the parallel `P*` files).
 
 use crate::error::{Location, ReadError};
-use crate::grid::{warn, DataArray, UnstructuredGrid};
+use crate::grid::{print_warnings, DataArray, UnstructuredGrid};
 use crate::numeric::{decode, decode_base64, parse_ascii, parse_count, vertex_index, ByteOrder, ScalarType};
 use crate::text::{line_of, show};
+use crate::ReadReport;
 use flate2::read::ZlibDecoder;
 use roxmltree::{Document, Node};
 use std::borrow::Cow;
 use std::io::Read;
 use tetray::Mesh;
 
-/// Reads a VTU file's bytes; `name` names it in errors.
+/// Reads a VTU file's bytes; `name` names it in errors and in the warnings printed on stderr.
 pub fn read_bytes(bytes: &[u8], name: &str) -> Result<Mesh, ReadError> {
-    let (grid, pieces) = parse(bytes, name)?;
+    let (mesh, report) = read_bytes_with_report(bytes, name)?;
+    print_warnings(name, &report);
+    Ok(mesh)
+}
+
+/// As [`read_bytes`], returning the warnings and cell counts instead of printing them.
+pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadReport), ReadError> {
+    let mut report = ReadReport::default();
+    let (grid, pieces) = parse(bytes, name, &mut report)?;
     // Cell errors point at the `types` array of the piece the cell is in.
     let locate =
         |cell: usize| pieces.iter().rev().find(|(first, _)| *first <= cell).map(|&(_, line)| Location::Line(line));
-    grid.into_mesh_located(name, &locate)
+    let mesh = grid.into_mesh_located(name, &locate, &mut report)?;
+    Ok((mesh, report))
 }
 
 /// Reads the cells as the file stores them, without converting them to tetrahedra.
 pub fn read_grid(bytes: &[u8], name: &str) -> Result<UnstructuredGrid, ReadError> {
-    Ok(parse(bytes, name)?.0)
+    Ok(parse(bytes, name, &mut ReadReport::default())?.0)
 }
 
 /// The most a zlib stream can expand (deflate's limit is about 1032:1), used to refuse a size claim the
 /// compressed bytes cannot possibly hold before allocating for it.
 const MAX_ZLIB_RATIO: u64 = 1100;
+/// The most an LZ4 block can expand: each extra byte of a match length adds 255.
+const MAX_LZ4_RATIO: u64 = 256;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Compressor {
+    None,
+    Zlib,
+    Lz4,
+}
+
+impl Compressor {
+    fn name(self) -> &'static str {
+        match self {
+            Compressor::None => "none",
+            Compressor::Zlib => "zlib",
+            Compressor::Lz4 => "LZ4",
+        }
+    }
+}
 
 enum Appended {
     None,
@@ -61,7 +91,7 @@ struct Vtu<'a> {
     xml: &'a str,
     order: ByteOrder,
     header: usize,
-    compressed: bool,
+    compressor: Compressor,
     appended: Appended,
     /// Sorted offsets of all appended arrays, to find where a base64 array ends.
     appended_offsets: Vec<u64>,
@@ -119,7 +149,11 @@ fn data_arrays<'a, 'i>(node: Node<'a, 'i>) -> impl Iterator<Item = Node<'a, 'i>>
     node.children().filter(|n| n.has_tag_name("DataArray"))
 }
 
-fn parse(bytes: &[u8], name: &str) -> Result<(UnstructuredGrid, Vec<(usize, usize)>), ReadError> {
+fn parse(
+    bytes: &[u8],
+    name: &str,
+    report: &mut ReadReport,
+) -> Result<(UnstructuredGrid, Vec<(usize, usize)>), ReadError> {
     let (xml, data_start) = split_appended(bytes, name)?;
     let options = roxmltree::ParsingOptions { allow_dtd: false, ..Default::default() };
     let doc = Document::parse_with_options(&xml, options)
@@ -150,14 +184,13 @@ fn parse(bytes: &[u8], name: &str) -> Result<(UnstructuredGrid, Vec<(usize, usiz
         "UInt64" => 8,
         other => return Err(err(root, format!("expected header_type UInt32 or UInt64, found {other:?}"))),
     };
-    let compressed = match root.attribute("compressor").unwrap_or("") {
-        "" => false,
-        "vtkZLibDataCompressor" => true,
+    let compressor = match root.attribute("compressor").unwrap_or("") {
+        "" => Compressor::None,
+        "vtkZLibDataCompressor" => Compressor::Zlib,
+        "vtkLZ4DataCompressor" => Compressor::Lz4,
         other => {
-            return Err(err(
-                root,
-                format!("compressor {other:?} is not supported: expected vtkZLibDataCompressor or none"),
-            ))
+            let supported = "expected vtkZLibDataCompressor, vtkLZ4DataCompressor or none";
+            return Err(err(root, format!("compressor {other:?} is not supported: {supported}")));
         }
     };
     let appended = match (data_start, child(root, "AppendedData")) {
@@ -178,7 +211,7 @@ fn parse(bytes: &[u8], name: &str) -> Result<(UnstructuredGrid, Vec<(usize, usiz
         .collect();
     appended_offsets.sort_unstable();
     appended_offsets.dedup();
-    let vtu = Vtu { name, file: bytes, xml: &xml, order, header, compressed, appended, appended_offsets };
+    let vtu = Vtu { name, file: bytes, xml: &xml, order, header, compressor, appended, appended_offsets };
 
     let grid_node =
         child(root, "UnstructuredGrid").ok_or_else(|| err(root, "expected an <UnstructuredGrid> element".into()))?;
@@ -187,12 +220,12 @@ fn parse(bytes: &[u8], name: &str) -> Result<(UnstructuredGrid, Vec<(usize, usiz
     let mut piece_arrays: Vec<PieceArrays> = Vec::new();
     for piece in grid_node.children().filter(|n| n.has_tag_name("Piece")) {
         piece_types.push((grid.num_cells(), line(piece)));
-        piece_arrays.push(vtu.piece(piece, &mut grid, &mut piece_types)?);
+        piece_arrays.push(vtu.piece(piece, &mut grid, &mut piece_types, report)?);
     }
     if piece_arrays.is_empty() {
         return Err(err(grid_node, "expected a <Piece> element in <UnstructuredGrid>".into()));
     }
-    (grid.point_data, grid.cell_data) = merge_piece_arrays(name, piece_arrays);
+    (grid.point_data, grid.cell_data) = merge_piece_arrays(piece_arrays, report);
     Ok((grid, piece_types))
 }
 
@@ -200,11 +233,11 @@ fn parse(bytes: &[u8], name: &str) -> Result<(UnstructuredGrid, Vec<(usize, usiz
 type PieceArrays = (Vec<DataArray>, Vec<DataArray>);
 
 /// One piece's arrays as the mesh's; with several pieces, only arrays every piece has are kept.
-fn merge_piece_arrays(name: &str, mut pieces: Vec<PieceArrays>) -> PieceArrays {
+fn merge_piece_arrays(mut pieces: Vec<PieceArrays>, report: &mut ReadReport) -> PieceArrays {
     if pieces.len() == 1 {
         return pieces.pop().expect("one piece, checked above");
     }
-    let merge = |select: &dyn Fn(&PieceArrays) -> &Vec<DataArray>| -> Vec<DataArray> {
+    let mut merge = |select: &dyn Fn(&PieceArrays) -> &Vec<DataArray>| -> Vec<DataArray> {
         let mut out = Vec::new();
         for first in select(&pieces[0]) {
             let matching: Vec<&DataArray> = pieces
@@ -215,7 +248,7 @@ fn merge_piece_arrays(name: &str, mut pieces: Vec<PieceArrays>) -> PieceArrays {
                 let values = matching.iter().flat_map(|a| a.values.iter().copied()).collect();
                 out.push(DataArray { name: first.name.clone(), components: first.components, values });
             } else {
-                warn(name, &format!("array '{}' is missing from some pieces and was dropped", first.name));
+                report.warn(format!("array '{}' is missing from some pieces and was dropped", first.name));
             }
         }
         out
@@ -253,6 +286,7 @@ impl<'a> Vtu<'a> {
         piece: Node,
         grid: &mut UnstructuredGrid,
         piece_types: &mut [(usize, usize)],
+        report: &mut ReadReport,
     ) -> Result<PieceArrays, ReadError> {
         let n_points = self.count_attribute(piece, "NumberOfPoints")?;
         let n_cells = self.count_attribute(piece, "NumberOfCells")?;
@@ -332,7 +366,7 @@ impl<'a> Vtu<'a> {
             for (k, node) in data_arrays(section).enumerate() {
                 let name = node.attribute("Name").map_or_else(|| format!("{tag}{k}"), str::to_string);
                 if node.attribute("type") == Some("String") {
-                    warn(self.name, &format!("string array '{name}' skipped"));
+                    report.warn(format!("string array '{name}' skipped"));
                     continue;
                 }
                 let components = self.components(node)?;
@@ -490,7 +524,7 @@ impl<'a> Vtu<'a> {
     fn unpack<'d>(&self, data: &'d [u8], expected: u64, label: &str, at: usize) -> Result<Cow<'d, [u8]>, ReadError> {
         let err = |message: String| ReadError::at_byte(self.name, at as u64, format!("{label}: {message}"));
         let h = self.header;
-        if !self.compressed {
+        if self.compressor == Compressor::None {
             let size = self
                 .header_word(data, 0)
                 .ok_or_else(|| err(format!("expected a {h}-byte size header, found {} bytes", data.len())))?;
@@ -530,7 +564,13 @@ impl<'a> Vtu<'a> {
                 "expected {expected} bytes of data, the compression header says {blocks} blocks of {block_size} (last {last})"
             )));
         }
-        let mut out = Vec::new();
+        // Check every block's claims before allocating anything for the whole array: the blocks must lie
+        // in the data, and none may claim more than its codec can expand its bytes to.
+        let (ratio, codec) = match self.compressor {
+            Compressor::Lz4 => (MAX_LZ4_RATIO, self.compressor.name()),
+            _ => (MAX_ZLIB_RATIO, self.compressor.name()),
+        };
+        let mut spans = Vec::with_capacity(blocks);
         let mut position = header_len;
         for b in 0..blocks {
             let compressed = word(3 + b)?;
@@ -542,30 +582,41 @@ impl<'a> Vtu<'a> {
                         data.len() - position
                     ))
                 })? as usize;
-            if size > compressed.saturating_mul(MAX_ZLIB_RATIO).saturating_add(64) {
+            if size > compressed.saturating_mul(ratio).saturating_add(64) {
                 return Err(err(format!(
-                    "block {b} claims {size} bytes from {compressed} compressed bytes, more than zlib can expand to"
+                    "block {b} claims {size} bytes from {compressed} compressed bytes, more than {codec} can expand to"
                 )));
             }
-            if out.is_empty() {
-                out.reserve(expected as usize);
-            }
+            spans.push((position, end, size));
+            position = end;
+        }
+        let mut out = Vec::with_capacity(expected as usize);
+        for (b, &(position, end, size)) in spans.iter().enumerate() {
             let before = out.len();
-            ZlibDecoder::new(&data[position..end]).take(size + 1).read_to_end(&mut out).map_err(|e| {
-                ReadError::at_byte(
-                    self.name,
-                    (at + position) as u64,
-                    format!("{label}: corrupt zlib data in block {b}: {e}"),
-                )
-            })?;
-            if (out.len() - before) as u64 != size {
+            let at_block = (at + position) as u64;
+            let block = &data[position..end];
+            let produced = match self.compressor {
+                Compressor::Lz4 => {
+                    out.resize(before + size as usize, 0);
+                    lz4_flex::block::decompress_into(block, &mut out[before..]).map_err(|e| {
+                        ReadError::at_byte(self.name, at_block, format!("{label}: corrupt LZ4 data in block {b}: {e}"))
+                    })?
+                }
+                _ => {
+                    ZlibDecoder::new(block).take(size + 1).read_to_end(&mut out).map_err(|e| {
+                        ReadError::at_byte(self.name, at_block, format!("{label}: corrupt zlib data in block {b}: {e}"))
+                    })?;
+                    out.len() - before
+                }
+            };
+            if produced as u64 != size {
                 return Err(ReadError::at_byte(
                     self.name,
-                    (at + position) as u64,
-                    format!("{label}: block {b} expands to {} bytes, expected {size}", out.len() - before),
+                    at_block,
+                    format!("{label}: block {b} expands to {produced} bytes, expected {size}"),
                 ));
             }
-            position = end;
+            out.truncate(before + produced);
         }
         Ok(Cow::Owned(out))
     }

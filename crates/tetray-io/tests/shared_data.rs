@@ -119,7 +119,10 @@ fn tetrahedron_vtu_appended_raw_uint64_header() {
 
 #[test]
 fn fea_bracket_vtu_zlib_quadratic_tets_cell_data() {
-    let Some(mesh) = open("fea_bracket_quadtets/dataset.vtu") else { return };
+    let Some(file) = data("fea_bracket_quadtets/dataset.vtu") else { return };
+    let (mesh, report) = tetray_io::read_with_report(&file, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(report.cell_counts, vec![("quadratic tetrahedron".to_string(), 56786)]);
+    assert_eq!(report.warnings, vec!["56786 quadratic tetrahedra rendered through their corner nodes".to_string()]);
     assert_eq!((mesh.points().len(), mesh.tets().len()), (102578, 56786));
     let name = "Equivalent (von-Mises) Stress (psi)";
     assert_eq!(names(&mesh), [name]);
@@ -129,23 +132,44 @@ fn fea_bracket_vtu_zlib_quadratic_tets_cell_data() {
 }
 
 #[test]
-fn fire_vtu_hexahedra_are_refused_but_decode() {
+fn fire_vtu_hexahedra_are_split_conformingly() {
     let Some(file) = data("fire_ug_hex/fire_ug.vtu") else { return };
-    let e = read(&file, &ReadOptions::default()).unwrap_err();
-    assert!(e.to_string().contains("fire_ug.vtu: line "), "{e}");
-    assert!(e.message.contains("cell 0 is a hexahedron (VTK type 12): this cell type is not supported yet"), "{e}");
-    // The appended base64 + zlib arrays themselves decode to the values VTK reads.
+    let (mesh, report) = tetray_io::read_with_report(&file, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(report.cell_counts, vec![("hexahedron".to_string(), 10462)]);
+    assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+    let tets = mesh.tets().len();
+    assert_eq!(mesh.points().len(), 12323);
+    assert!((5 * 10462..=6 * 10462).contains(&tets), "{tets} tets");
+    assert_bounds(&mesh, [0.0; 3], [6.0, 2.5, 2.4]);
+    // The file's hexahedra are all mirrored (VTK's convention turned inside out), consistently, so every
+    // tet is negative; they fill the room less its obstacles.
+    let volume: f64 = (0..tets).map(|c| mesh.signed_volume6(c) / 6.0).sum();
+    assert!((volume + 35.547498).abs() < 1e-5, "volume {volume}");
+    assert!((0..tets).all(|c| mesh.signed_volume6(c) < 0.0));
+    // Conforming: the tets' boundary is the hexahedra's boundary quads, two triangles each.
     let grid = tetray_io::vtu::read_grid(&std::fs::read(&file).unwrap(), "fire_ug.vtu").unwrap();
-    assert_eq!((grid.points.len(), grid.num_cells()), (12323, 10462));
-    assert!(grid.cell_types.iter().all(|&t| t == 12));
-    let range = |name: &str| {
-        let a = grid.point_data.iter().find(|a| a.name == name).unwrap();
-        let values: Vec<f64> = match a.components {
-            1 => a.values.clone(),
-            _ => a.values.chunks(3).map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).collect(),
-        };
-        values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)))
-    };
+    let mut quads: Vec<[u32; 4]> = Vec::new();
+    for i in 0..grid.num_cells() {
+        let (_, v) = grid.cell(i);
+        for f in [[0, 4, 7, 3], [1, 2, 6, 5], [0, 1, 5, 4], [3, 7, 6, 2], [0, 3, 2, 1], [4, 5, 6, 7]] {
+            let mut key = f.map(|k| v[k]);
+            key.sort_unstable();
+            quads.push(key);
+        }
+    }
+    quads.sort_unstable();
+    let mut boundary_quads = 0;
+    let mut i = 0;
+    while i < quads.len() {
+        let j = (i..quads.len()).find(|&j| quads[j] != quads[i]).unwrap_or(quads.len());
+        assert!(j - i <= 2, "quad {:?} is shared by {} hexahedra", quads[i], j - i);
+        boundary_quads += (j - i == 1) as usize;
+        i = j;
+    }
+    let topology = tetray::topology::Topology::build(&mesh).unwrap();
+    assert_eq!(topology.boundary_faces().len(), 2 * boundary_quads);
+    assert_eq!(topology.connected_pieces(), 1);
+    assert_eq!(names(&mesh), ["t", "uvw", "uvw_x", "uvw_y", "uvw_z", "u", "v", "w", "mfrac"]);
     for (name, lo, hi) in [
         ("t", 298.381, 692.24),
         ("uvw", 0.0099, 3.8223),
@@ -154,10 +178,43 @@ fn fire_vtu_hexahedra_are_refused_but_decode() {
         ("w", -1.18166, 2.04785),
         ("mfrac", 0.0, 0.51559),
     ] {
-        let (a, b) = range(name);
+        let (a, b) = mesh.field(name).unwrap().finite_range().unwrap();
         // `uvw`'s minimum is given to two digits only.
         let lo_ok = if name == "uvw" { (a - lo).abs() < 1e-4 } else { close(a, lo) };
         assert!(lo_ok && close(b, hi), "{name}: [{a}, {b}], expected [{lo}, {hi}]");
+    }
+}
+
+/// Renders a small view of `mesh` (the orbit of the command line's defaults): no NaN anywhere in the
+/// image, no failed ray, something drawn.
+fn renders(mesh: Mesh, field: &str, label: &str) {
+    use tetray::camera::{Camera, Orbit};
+    use tetray::frame::ImageSize;
+    let scene = tetray::Scene::new(mesh).unwrap_or_else(|e| panic!("{label}: {e}"));
+    let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit::default()).unwrap();
+    let mut settings = tetray::RenderSettings::new(camera, ImageSize { width: 48, height: 40 });
+    settings.field = Some(field.to_string());
+    let rendered = scene.render(&settings, Default::default()).unwrap_or_else(|e| panic!("{label}: {e}"));
+    assert_eq!(rendered.stats.rays.failed_rays, 0, "{label}");
+    assert!(rendered.stats.rays.active_pixels > 200, "{label}: {:?}", rendered.stats.rays);
+    assert!(rendered.image.pixels.iter().flatten().all(|v| v.is_finite()), "{label}: NaN or inf in the image");
+    assert!(rendered.image.pixels.iter().any(|p| p[3] > 0.01), "{label}: nothing drawn");
+}
+
+#[test]
+fn every_unstructured_shared_dataset_opens_and_renders() {
+    for (path, field) in [
+        ("vtk_small_tets/tetraMesh.vtk", "scalars"),
+        ("vtk_small_tets/Tetrahedron.vtu", "Polynomial"),
+        ("vtk_cylinder_tets/CylinderLinear.vtk", "vel_norm"),
+        ("vtk_post_pressure_tets/post.vtk", "Pressure"),
+        ("spx/spx.vtk", "scalars"),
+        ("spx/SPX.OFF", "scalar"),
+        ("fea_bracket_quadtets/dataset.vtu", "Equivalent (von-Mises) Stress (psi)"),
+        ("fire_ug_hex/fire_ug.vtu", "t"),
+    ] {
+        let Some(mesh) = open(path) else { continue };
+        renders(mesh, field, path);
     }
 }
 

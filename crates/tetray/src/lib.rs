@@ -7,6 +7,7 @@
 //! | stage | module | paper |
 //! |---|---|---|
 //! | points, cells, fields | [`mesh`], [`structured`] | input |
+//! | pyramids, wedges, hexahedra -> conforming tetrahedra | [`cells`] | input |
 //! | face connectivity (Prep I) | [`topology`] | 2.1 |
 //! | camera and rays | [`camera`] | 2.2 |
 //! | view-space points, per-pixel entry lists (Prep II) | [`frame`] | 2.2, 2.3 |
@@ -32,6 +33,7 @@
 //! ```
 
 pub mod camera;
+pub mod cells;
 pub mod error;
 pub mod frame;
 pub mod image;

@@ -163,6 +163,8 @@ pub struct Vtu {
     pub format: Format,
     pub wide_header: bool,
     pub compressed: bool,
+    /// With `compressed`: LZ4 blocks (vtkLZ4DataCompressor) instead of zlib.
+    pub lz4: bool,
     pub big_endian: bool,
     pub doubles: bool,
 }
@@ -219,9 +221,13 @@ impl Vtu {
         header.extend(self.header_word(if data.len() % block == 0 { 0 } else { data.len() % block }));
         let mut body = Vec::new();
         for chunk in &chunks {
-            let mut encoder = ZlibEncoder::new(Vec::new(), flate2::Compression::default());
-            encoder.write_all(chunk).unwrap();
-            let compressed = encoder.finish().unwrap();
+            let compressed = if self.lz4 {
+                lz4_flex::block::compress(chunk)
+            } else {
+                let mut encoder = ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+                encoder.write_all(chunk).unwrap();
+                encoder.finish().unwrap()
+            };
             header.extend(self.header_word(compressed.len()));
             body.extend(compressed);
         }
@@ -255,7 +261,11 @@ impl Vtu {
         let mut xml = String::new();
         let order = if self.big_endian { "BigEndian" } else { "LittleEndian" };
         let header = if self.wide_header { "UInt64" } else { "UInt32" };
-        let compressor = if self.compressed { " compressor=\"vtkZLibDataCompressor\"" } else { "" };
+        let compressor = match (self.compressed, self.lz4) {
+            (false, _) => "",
+            (true, false) => " compressor=\"vtkZLibDataCompressor\"",
+            (true, true) => " compressor=\"vtkLZ4DataCompressor\"",
+        };
         xml += &format!("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"{order}\" header_type=\"{header}\"{compressor}>\n");
         xml += "<UnstructuredGrid>\n<Piece NumberOfPoints=\"5\" NumberOfCells=\"2\">\n";
         for group in ["PointData", "CellData", "Points", "Cells"] {
@@ -327,18 +337,230 @@ pub fn all_encodings() -> Vec<(String, Vec<u8>)> {
     }
     for format in [Format::Ascii, Format::Binary, Format::AppendedRaw, Format::AppendedBase64] {
         for wide_header in [false, true] {
-            for compressed in [false, true] {
+            for (compressed, lz4) in [(false, false), (true, false), (true, true)] {
                 for big_endian in [false, true] {
                     for doubles in [false, true] {
                         if format == Format::Ascii && (wide_header || compressed || big_endian) {
                             continue;
                         }
-                        let v = Vtu { format, wide_header, compressed, big_endian, doubles };
+                        let v = Vtu { format, wide_header, compressed, lz4, big_endian, doubles };
                         out.push((format!("{v:?}.vtu"), v.write()));
                     }
                 }
             }
         }
     }
+    for v4 in [false, true] {
+        for (binary, big_endian) in [(false, false), (true, false), (true, true)] {
+            out.push((format!("msh v4={v4} binary={binary} big_endian={big_endian}.msh"), msh(v4, binary, big_endian)));
+        }
+    }
     out
+}
+
+// ---- Gmsh MSH ---------------------------------------------------------------------------------------
+
+/// The two-tet mesh as MSH 2.2 or 4.1, ASCII or binary: sparse node tags (10, 20, ...), a boundary
+/// triangle (skipped by the reader), physical names, a comment, in 4.1 an `$Entities` section, and
+/// the three views (temperature, velocity on nodes, pressure on the two tets), temperature given for
+/// two time steps (the last wins).
+pub fn msh(v4: bool, binary: bool, big_endian: bool) -> Vec<u8> {
+    let mut out = Vec::new();
+    let put = |out: &mut Vec<u8>, s: &str| out.extend_from_slice(s.as_bytes());
+    macro_rules! b {
+        ($x:expr) => {
+            if big_endian {
+                $x.to_be_bytes().to_vec()
+            } else {
+                $x.to_le_bytes().to_vec()
+            }
+        };
+    }
+    // A "size_t" in 4.1 and an "int" in 2.2, as binary bytes or as text.
+    let tag = |out: &mut Vec<u8>, v: u64| {
+        if !binary {
+            out.extend(format!("{v} ").as_bytes());
+        } else if v4 {
+            out.extend(b!(v));
+        } else {
+            out.extend(b!(v as i32));
+        }
+    };
+    let int = |out: &mut Vec<u8>, v: i32| {
+        if binary {
+            out.extend(b!(v));
+        } else {
+            out.extend(format!("{v} ").as_bytes());
+        }
+    };
+    let double = |out: &mut Vec<u8>, v: f64| {
+        if binary {
+            out.extend(b!(v));
+        } else {
+            out.extend(format!("{v} ").as_bytes());
+        }
+    };
+    // Binary sections hold no line breaks but the one before their `$End` line.
+    let nl = |out: &mut Vec<u8>| {
+        if !binary {
+            out.push(b'\n')
+        }
+    };
+    let end = |out: &mut Vec<u8>, section: &str| {
+        if binary {
+            out.push(b'\n');
+        }
+        out.extend(format!("$End{section}\n").as_bytes());
+    };
+    put(&mut out, &format!("$MeshFormat\n{} {} 8\n", if v4 { "4.1" } else { "2.2" }, binary as u8));
+    if binary {
+        out.extend(b!(1i32));
+        out.push(b'\n');
+    }
+    put(&mut out, "$EndMeshFormat\n$PhysicalNames\n1\n3 1 \"solid\"\n$EndPhysicalNames\n");
+    put(&mut out, "$Comments\nwritten by the tetray-io tests\n$EndComments\n");
+    let node_tag = |i: usize| 10 * (i as u64 + 1);
+    if v4 {
+        // One volume with physical tag 1 bounded by surface 1; one surface.
+        put(&mut out, "$Entities\n");
+        for n in [0u64, 0, 1, 1] {
+            tag(&mut out, n);
+        }
+        nl(&mut out);
+        for (d, bounded) in [(2, false), (3, true)] {
+            int(&mut out, 1);
+            for v in [0.0, 0.0, 0.0, 1.0, 1.0, 1.0] {
+                double(&mut out, v);
+            }
+            tag(&mut out, if d == 3 { 1 } else { 0 });
+            if d == 3 {
+                int(&mut out, 1);
+            }
+            tag(&mut out, bounded as u64);
+            if bounded {
+                int(&mut out, -1);
+            }
+            nl(&mut out);
+        }
+        end(&mut out, "Entities");
+        put(&mut out, "$Nodes\n");
+        for v in [1, 5, 10, 50] {
+            tag(&mut out, v);
+        }
+        nl(&mut out);
+        for v in [3, 1, 0] {
+            int(&mut out, v);
+        }
+        tag(&mut out, 5);
+        nl(&mut out);
+        for i in 0..5 {
+            tag(&mut out, node_tag(i));
+            nl(&mut out);
+        }
+        for p in POINTS {
+            p.iter().for_each(|&x| double(&mut out, x));
+            nl(&mut out);
+        }
+        end(&mut out, "Nodes");
+        put(&mut out, "$Elements\n");
+        for v in [2, 3, 1, 3] {
+            tag(&mut out, v);
+        }
+        nl(&mut out);
+        for v in [2, 1, 2] {
+            int(&mut out, v);
+        }
+        tag(&mut out, 1);
+        nl(&mut out);
+        [3u64, 10, 20, 30].iter().for_each(|&v| tag(&mut out, v));
+        nl(&mut out);
+        for v in [3, 1, 4] {
+            int(&mut out, v);
+        }
+        tag(&mut out, 2);
+        nl(&mut out);
+        for (e, t) in TETS.iter().enumerate() {
+            tag(&mut out, e as u64 + 1);
+            t.iter().for_each(|&v| tag(&mut out, node_tag(v as usize)));
+            nl(&mut out);
+        }
+        end(&mut out, "Elements");
+    } else {
+        put(&mut out, "$Nodes\n5\n");
+        for (i, p) in POINTS.iter().enumerate() {
+            tag(&mut out, node_tag(i));
+            p.iter().for_each(|&x| double(&mut out, x));
+            nl(&mut out);
+        }
+        end(&mut out, "Nodes");
+        put(&mut out, "$Elements\n3\n");
+        let element = |out: &mut Vec<u8>, number: i32, ty: i32, nodes: &[u64]| {
+            if binary {
+                // A block of one element with 2 tags.
+                for v in [ty, 1, 2] {
+                    out.extend(b!(v));
+                }
+            }
+            int(out, number);
+            if !binary {
+                int(out, ty);
+                int(out, 2);
+            }
+            int(out, 1);
+            int(out, 1);
+            nodes.iter().for_each(|&v| tag(out, v));
+            if !binary {
+                out.push(b'\n');
+            }
+        };
+        element(&mut out, 3, 2, &[10, 20, 30]);
+        for (e, t) in TETS.iter().enumerate() {
+            element(&mut out, e as i32 + 1, 4, &t.map(|v| node_tag(v as usize)));
+        }
+        end(&mut out, "Elements");
+    }
+    let view = |out: &mut Vec<u8>, section: &str, name: &str, step: i32, comps: usize, entries: &[(u64, Vec<f64>)]| {
+        put(
+            out,
+            &format!("${section}\n1\n\"{name}\"\n1\n{}\n3\n{step}\n{comps}\n{}\n", step as f64 * 0.5, entries.len()),
+        );
+        for (t, values) in entries {
+            if binary {
+                out.extend(b!(*t as i32));
+            } else {
+                out.extend(format!("{t} ").as_bytes());
+            }
+            values.iter().for_each(|&v| double(out, v));
+            if !binary {
+                out.push(b'\n');
+            }
+        }
+        if binary {
+            out.push(b'\n');
+        }
+        put(out, &format!("$End{section}\n"));
+    };
+    let temperature = |scale: f64| (0..5).map(|i| (node_tag(i), vec![TEMPERATURE[i] * scale])).collect::<Vec<_>>();
+    view(&mut out, "NodeData", "temperature", 0, 1, &temperature(7.0));
+    view(&mut out, "NodeData", "temperature", 1, 1, &temperature(1.0));
+    let velocity: Vec<(u64, Vec<f64>)> = (0..5).map(|i| (node_tag(i), VELOCITY[i].to_vec())).collect();
+    view(&mut out, "NodeData", "velocity", 0, 3, &velocity);
+    view(&mut out, "ElementData", "pressure", 0, 1, &[(1, vec![PRESSURE[0]]), (2, vec![PRESSURE[1]])]);
+    out
+}
+
+// ---- TetGen -----------------------------------------------------------------------------------------
+
+/// The two-tet mesh as a TetGen pair, 1-based, the temperature as a point attribute, the pressure as the
+/// region attribute, with comments.
+pub fn tetgen() -> (Vec<u8>, Vec<u8>) {
+    let mut node = String::from("# Node count, 3 dim, 1 attribute, 1 boundary marker\n5 3 1 1\n");
+    for (i, (p, t)) in POINTS.iter().zip(TEMPERATURE).enumerate() {
+        node += &format!("{} {} {} {} {t} {}\n", i + 1, p[0], p[1], p[2], i % 2);
+    }
+    let mut ele = String::from("2 4 1\n");
+    for (i, (t, p)) in TETS.iter().zip(PRESSURE).enumerate() {
+        ele += &format!("  {}  {} {} {} {}  {p} # tet\n", i + 1, t[0] + 1, t[1] + 1, t[2] + 1, t[3] + 1);
+    }
+    (node.into_bytes(), ele.into_bytes())
 }

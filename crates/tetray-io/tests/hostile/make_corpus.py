@@ -43,11 +43,10 @@ write("vtk_huge_field_tuples.vtk", HEAD + "FIELD FieldData 1\nt 4294967296 42949
 write("vtk_garbage_token.vtk", GOOD.replace("1 1 1\n", "1 1abc 1\n"))
 write("vtk_unknown_cell_type.vtk", GOOD.replace("CELL_TYPES 2\n10\n10\n", "CELL_TYPES 2\n10\n99\n"))
 write("vtk_negative_cell_type.vtk", GOOD.replace("CELL_TYPES 2\n10\n10\n", "CELL_TYPES 2\n-1\n10\n"))
-write(
-    "vtk_hexahedron.vtk",
-    HEAD + "POINTS 8 float\n0 0 0 1 0 0 1 1 0 0 1 0 0 0 1 1 0 1 1 1 1 0 1 1\n"
-    "CELLS 1 9\n8 0 1 2 3 4 5 6 7\nCELL_TYPES 1\n12\n",
-)
+HEX_POINTS = "POINTS 8 float\n0 0 0 1 0 0 1 1 0 0 1 0 0 0 1 1 0 1 1 1 1 0 1 1\n"
+write("vtk_hexahedron_seven_points.vtk", HEAD + HEX_POINTS + "CELLS 1 8\n7 0 1 2 3 4 5 6\nCELL_TYPES 1\n12\n")
+write("vtk_polyhedron.vtk", HEAD + HEX_POINTS + "CELLS 1 9\n8 0 1 2 3 4 5 6 7\nCELL_TYPES 1\n42\n")
+write("vtk_collapsed_only.vtk", HEAD + HEX_POINTS + "CELLS 1 9\n8 0 0 0 0 1 1 1 1\nCELL_TYPES 1\n12\n")
 write("vtk_only_triangles.vtk", HEAD + POINTS + "CELLS 2 8\n3 0 1 2\n3 1 2 3\nCELL_TYPES 2\n5\n5\n")
 write("vtk_wrong_node_count.vtk", GOOD.replace("CELLS 2 10\n4 0 1 2 3\n", "CELLS 2 9\n3 0 1 2\n"))
 write("vtk_repeated_vertex.vtk", GOOD.replace("4 0 1 2 3\n", "4 0 1 1 3\n"))
@@ -131,7 +130,7 @@ write("vtu_nan_point.vtu", vtu().replace(b"0 0 0 1 0 0 0 1 0", b"0 0 0 1 0 0 0 N
 write("vtu_unknown_cell_type.vtu", vtu(types="10 200"))
 write("vtu_wedge.vtu", vtu(types="10 13"))
 write("vtu_missing_cells.vtu", vtu().replace(b"<Cells>", b"<Cellx>").replace(b"</Cells>", b"</Cellx>"))
-write("vtu_lz4.vtu", vtu(compressor=' compressor="vtkLZ4DataCompressor"'))
+write("vtu_lzma.vtu", vtu(compressor=' compressor="vtkLZMADataCompressor"'))
 write("vtu_non_utf8.vtu", vtu().replace(b'<PointData>', b'<PointData>\xff\xfe'))
 write("vtu_bad_base64.vtu", vtu(points_array=points_b64("!!!!" + b64(struct.pack("<I", 60) + COORDS)[4:])))
 write("vtu_base64_wrong_length.vtu", vtu(points_array=points_b64(b64(struct.pack("<I", 60) + COORDS)[:-1])))
@@ -147,6 +146,39 @@ write(
     "vtu_zlib_impossible_ratio.vtu",
     vtu(n_points=10**9, compressor=ZLIB, points_array=points_b64(b64(struct.pack("<4Q", 1, 12 * 10**9, 12 * 10**9, 4)) + b64(b"abcd")))
     .replace(b'header_type="UInt32"', b'header_type="UInt64"'),
+)
+LZ4 = ' compressor="vtkLZ4DataCompressor"'
+
+
+def lz4_literals(data):
+    """An LZ4 block of literals only (a valid block: one sequence, no match)."""
+    n = len(data)
+    if n < 15:
+        return bytes([n << 4]) + data
+    out = bytes([0xF0])
+    n -= 15
+    while n >= 255:
+        out += b"\xff"
+        n -= 255
+    return out + bytes([n]) + data
+
+
+good_lz4 = lz4_literals(COORDS)
+bad_lz4 = b"\x1fA\x00\x00" + b"\x00" * 8  # one literal, then a match at offset 0
+write("vtu_lz4_corrupt.vtu", vtu(compressor=LZ4, points_array=points_b64(b64(struct.pack("<4I", 1, 60, 60, len(bad_lz4))) + b64(bad_lz4))))
+short_lz4 = lz4_literals(COORDS[:40])
+write("vtu_lz4_short_block.vtu", vtu(compressor=LZ4, points_array=points_b64(b64(struct.pack("<4I", 1, 60, 60, len(short_lz4))) + b64(short_lz4))))
+write("vtu_lz4_truncated_block.vtu", vtu(compressor=LZ4, points_array=points_b64(b64(struct.pack("<4I", 1, 60, 60, len(good_lz4))) + b64(good_lz4[:-8]))))
+write(
+    "vtu_lz4_impossible_ratio.vtu",
+    vtu(n_points=10**9, compressor=LZ4, points_array=points_b64(b64(struct.pack("<4Q", 1, 12 * 10**9, 12 * 10**9, 4)) + b64(b"abcd")))
+    .replace(b'header_type="UInt32"', b'header_type="UInt64"'),
+)
+# Many blocks whose sizes together (33 GB) are far more than the file could hold: refused before allocating
+# for the array, not after block 0 passed its own check.
+write(
+    "vtu_zlib_many_blocks.vtu",
+    vtu(n_points=2750 * 10**6, compressor=ZLIB, points_array=points_b64(b64(struct.pack("<3I", 3000, 11 * 10**6, 11 * 10**6) + struct.pack("<I", 10000) * 3000) + b64(b"\0" * 10000))),
 )
 appended_points = '<DataArray type="Float32" NumberOfComponents="3" format="appended" offset="0"/>'
 write("vtu_truncated_appended.vtu", vtu(points_array=appended_points, appended=struct.pack("<I", 60) + COORDS)[: -60])
@@ -207,3 +239,106 @@ record = struct.pack(">i", 12) + struct.pack(">3i", 2, 2, 3) + struct.pack(">i",
 write("p3d_bad_markers.x", record + struct.pack(">i", 144) + good[12:] + struct.pack(">i", 144))
 write("p3d_q_mismatch.x", good)
 write("p3d_q_mismatch.q", struct.pack(">3i", 3, 3, 3) + struct.pack(">4f", 0, 0, 0, 0) + struct.pack(">135f", *([1.0] * 135)))
+
+# ---- Gmsh MSH -----------------------------------------------------------------------------------------
+MSH_NODES = "$Nodes\n5\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n5 1 1 1\n$EndNodes\n"
+MSH_ELEMENTS = "$Elements\n2\n1 4 2 0 1 1 2 3 4\n2 4 2 0 1 2 3 4 5\n$EndElements\n"
+MSH_VIEW = "$NodeData\n1\n\"T\"\n1\n0.0\n3\n0\n1\n5\n1 1\n2 2\n3 3\n4 4\n5 5\n$EndNodeData\n"
+MSH = "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n" + MSH_NODES + MSH_ELEMENTS + MSH_VIEW
+
+write("msh_empty.msh", "")
+write("msh_no_header.msh", MSH_NODES + MSH_ELEMENTS)
+write("msh_version_4_0.msh", MSH.replace("2.2 0 8", "4 0 8"))
+write("msh_version_3.msh", MSH.replace("2.2 0 8", "3.0 0 8"))
+write("msh_bad_file_type.msh", MSH.replace("2.2 0 8", "2.2 7 8"))
+write("msh_truncated_nodes.msh", MSH[: MSH.index("4 0 0 1")])
+write("msh_nodes_end_early.msh", MSH.replace("4 0 0 1\n5 1 1 1\n$EndNodes", "$EndNodes\n" + "\n" * 40))
+write("msh_huge_node_count.msh", MSH.replace("$Nodes\n5\n", "$Nodes\n1000000000000\n"))
+write("msh_negative_node_tag.msh", MSH.replace("3 0 1 0\n", "-3 0 1 0\n"))
+write("msh_missing_node.msh", MSH.replace("2 4 2 0 1 2 3 4 5", "2 4 2 0 1 2 3 4 9"))
+write("msh_unknown_element_type.msh", MSH.replace("2 4 2 0 1 2 3 4 5", "2 99 2 0 1 2 3 4 5"))
+write("msh_nan_coordinate.msh", MSH.replace("3 0 1 0\n", "3 0 nan 0\n"))
+write("msh_duplicate_node_tag.msh", MSH.replace("3 0 1 0\n", "2 0 1 0\n"))
+write("msh_elements_before_nodes.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n" + MSH_ELEMENTS + MSH_NODES)
+write("msh_missing_end.msh", MSH.replace("$EndNodes\n", ""))
+write("msh_only_triangles.msh", MSH.replace("1 4 2 0 1 1 2 3 4\n2 4 2 0 1 2 3 4 5", "1 2 2 0 1 1 2 3\n2 2 2 0 1 2 3 4"))
+write("msh_no_elements.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n" + MSH_NODES)
+write("msh_repeated_vertex.msh", MSH.replace("1 4 2 0 1 1 2 3 4", "1 4 2 0 1 1 2 2 4"))
+write("msh_unclosed_section.msh", MSH + "$Comments\nhello\n")
+write("msh_too_many_element_tags.msh", MSH.replace("1 4 2 0 1 1 2 3 4", "1 4 1000 0 1 1 2 3 4"))
+write("msh_view_unknown_node.msh", MSH.replace("5 5\n$EndNodeData", "9 5\n$EndNodeData"))
+write("msh_view_too_many_entries.msh", MSH.replace("3\n0\n1\n5\n1 1", "3\n0\n1\n6\n1 1"))
+write("msh_view_duplicate_entry.msh", MSH.replace("3 3\n", "2 3\n"))
+write("msh_view_no_integer_tags.msh", MSH.replace("3\n0\n1\n5\n1 1", "1\n0\n1 1"))
+
+
+def msh22_binary(order="<", one=1, nodes=None, cut=None, data_size=8):
+    out = b"$MeshFormat\n2.2 1 %d\n" % data_size + struct.pack(order + "i", one) + b"\n$EndMeshFormat\n"
+    coords = nodes or [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 1)]
+    out += b"$Nodes\n5\n" + b"".join(struct.pack(order + "i3d", i + 1, *p) for i, p in enumerate(coords)) + b"\n$EndNodes\n"
+    out += b"$Elements\n2\n" + struct.pack(order + "3i", 4, 2, 2)
+    out += struct.pack(order + "7i", 1, 0, 1, 1, 2, 3, 4) + struct.pack(order + "7i", 2, 0, 1, 2, 3, 4, 5) + b"\n$EndElements\n"
+    return out if cut is None else out[:cut]
+
+
+write("msh22_binary_bad_byte_order.msh", msh22_binary(one=0x01020304))
+write("msh22_binary_truncated.msh", msh22_binary(cut=120))
+write("msh22_binary_inf_coordinate.msh", msh22_binary(nodes=[(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, float("inf")), (1, 1, 1)]))
+write("msh22_binary_huge_block.msh", msh22_binary().replace(struct.pack("<3i", 4, 2, 2), struct.pack("<3i", 4, 10**9, 2)))
+write("msh22_binary_bad_data_size.msh", msh22_binary(data_size=4))
+
+
+def msh41_binary(num_nodes=5, block_nodes=5, cut=None, data_size=8, entities=None):
+    q = "<Q" if data_size == 8 else "<I"
+    size = lambda *v: b"".join(struct.pack(q, x) for x in v)
+    out = b"$MeshFormat\n4.1 1 %d\n" % data_size + struct.pack("<i", 1) + b"\n$EndMeshFormat\n"
+    if entities is not None:
+        out += b"$Entities\n" + size(*entities) + b"\n$EndEntities\n"
+    out += b"$Nodes\n" + size(1, num_nodes, 1, 5) + struct.pack("<3i", 3, 1, 0) + size(block_nodes)
+    out += size(*range(1, block_nodes + 1))
+    coords = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 1), (2, 2, 2)][:block_nodes]
+    out += b"".join(struct.pack("<3d", *p) for p in coords) + b"\n$EndNodes\n"
+    out += b"$Elements\n" + size(1, 2, 1, 2) + struct.pack("<3i", 3, 1, 4) + size(2)
+    out += size(1, 1, 2, 3, 4) + size(2, 2, 3, 4, 5) + b"\n$EndElements\n"
+    return out if cut is None else out[:cut]
+
+
+write("msh41_binary_huge_nodes.msh", msh41_binary(num_nodes=2**40))
+write("msh41_binary_block_overflow.msh", msh41_binary(block_nodes=6))
+write("msh41_binary_truncated.msh", msh41_binary(cut=200))
+write("msh41_binary_bad_data_size.msh", msh41_binary().replace(b"4.1 1 8", b"4.1 1 2"))
+write("msh41_binary_huge_entities.msh", msh41_binary(entities=(2**40, 0, 0, 0)))
+MSH41 = (
+    "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 5 1 5\n3 1 0 5\n1\n2\n3\n4\n5\n"
+    "0 0 0\n1 0 0\n0 1 0\n0 0 1\n1 1 1\n$EndNodes\n$Elements\n1 2 1 2\n3 1 4 2\n1 1 2 3 4\n2 2 3 4 5\n$EndElements\n"
+)
+write("msh41_ascii_count_mismatch.msh", MSH41.replace("$Nodes\n1 5 1 5\n3 1 0 5", "$Nodes\n1 6 1 6\n3 1 0 5"))
+write("msh41_ascii_negative_count.msh", MSH41.replace("3 1 4 2\n", "3 1 4 -2\n"))
+
+# ---- TetGen (x.ele is read with its sibling x.node; the .node files are not entries of their own) -------
+NODE = "5 3 0 0\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n5 1 1 1\n"
+ELE = "2 4 0\n1 1 2 3 4\n2 2 3 4 5\n"
+
+
+def tetgen(name, node=NODE, ele=ELE):
+    write(name + ".node", node)
+    write(name + ".ele", ele)
+
+
+tetgen("tetgen_empty", ele="")
+tetgen("tetgen_empty_node", node="")
+tetgen("tetgen_first_index", node=NODE.replace("1 0 0 0\n2", "5 0 0 0\n2"))
+tetgen("tetgen_gap", node=NODE.replace("3 0 1 0", "4 0 1 0"))
+tetgen("tetgen_out_of_range", ele=ELE.replace("2 3 4 5", "2 3 4 6"))
+tetgen("tetgen_negative_index", ele=ELE.replace("2 3 4 5", "2 3 -2 5"))
+tetgen("tetgen_nan", node=NODE.replace("3 0 1 0", "3 0 nan 0"))
+tetgen("tetgen_huge_count", ele=ELE.replace("2 4 0", "1000000000000 4 0"))
+tetgen("tetgen_2d", node="5 2 0 0\n1 0 0\n2 1 0\n3 0 1\n4 1 1\n5 2 2\n")
+tetgen("tetgen_three_nodes", ele="2 3 0\n1 1 2 3\n2 2 3 4\n")
+tetgen("tetgen_float_index", ele=ELE.replace("2 3 4 5", "2 3.5 4 5"))
+tetgen("tetgen_repeated_vertex", ele=ELE.replace("2 3 4 5", "2 3 3 5"))
+tetgen("tetgen_trailing", ele=ELE + "3 1 2 3 5\n")
+tetgen("tetgen_truncated", ele=ELE[: ELE.index("2 2 3")])
+tetgen("tetgen_truncated_padded", ele=ELE[: ELE.index("2 2 3")] + "# padding comment\n" * 4)
+tetgen("tetgen_extra_value", ele=ELE.replace("1 1 2 3 4", "1 1 2 3 4 9"))
+tetgen("tetgen_no_tets", ele="0 4 0\n")
