@@ -7,6 +7,8 @@
 mod info;
 mod render;
 mod stats;
+mod tf;
+mod tf_args;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -24,6 +26,8 @@ enum Command {
     Render(Box<render::RenderArgs>),
     /// Describe a mesh: counts, bounds, fields, boundary and cell quality.
     Info(info::InfoArgs),
+    /// Transfer functions: make one from a histogram (auto), convert between formats, list colour maps.
+    Tf(tf::TfArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +35,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => render::run(&args),
         Command::Info(args) => info::run(&args),
+        Command::Tf(args) => tf::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,18 +1,19 @@
 //! `tetray render`.
 
 use crate::stats::{self, FrameRow};
+use crate::tf_args::{choose_field, TransferArgs};
 use crate::{fail, CliError};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
+use tetray::annotate;
 use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::ImageSize;
 use tetray::image::Background;
 use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
 use tetray::integrate::IntegratorKind;
 use tetray::render::{DegenerateFix, RenderControl, RenderOptions, TileReport};
-use tetray::transfer::TransferFunction;
 use tetray::{Mesh, RenderSettings, Scene};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -84,12 +85,8 @@ pub struct RenderArgs {
     /// Explicit view-up vector X,Y,Z (default 0,1,0).
     #[arg(long, value_parser = parse_vec3, allow_negative_numbers = true)]
     pub up: Option<[f64; 3]>,
-    /// Transfer function file in the paper's format (`scalar r g b opacity` per line, scalar in 0..255).
-    #[arg(long, value_name = "FILE")]
-    pub tf: Option<PathBuf>,
-    /// Scalar range mapped onto the transfer function's 0..255 (default: the field's range).
-    #[arg(long, num_args = 2, value_names = ["LO", "HI"], allow_negative_numbers = true)]
-    pub range: Option<Vec<f64>>,
+    #[command(flatten)]
+    pub transfer: TransferArgs,
     /// Opacity unit distance in world units (default: bounding-box diagonal / 100).
     #[arg(long)]
     pub unit_distance: Option<f64>,
@@ -110,6 +107,12 @@ pub struct RenderArgs {
     /// points to is kept. Repeatable.
     #[arg(long, value_name = "PLANE", value_parser = parse_plane, allow_negative_numbers = true)]
     pub clip: Vec<ClipPlane>,
+    /// Draw a colour bar with the scalar range and the field's name into the PNG.
+    #[arg(long)]
+    pub colorbar: bool,
+    /// Draw the mesh's bounding box into the PNG.
+    #[arg(long)]
+    pub outline: bool,
     /// The seed paper's remedies for degenerate pixels, for comparison only (tetray needs none).
     #[arg(long, value_enum, default_value_t = DegenerateArg::None)]
     pub degenerate_fix: DegenerateArg,
@@ -256,14 +259,12 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             return Err(fail(format!("output directory {} does not exist", dir.display())));
         }
     }
-    let transfer = match &args.tf {
-        None => TransferFunction::default_viridis(),
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| fail(format!("cannot read transfer function {}: {e}", path.display())))?;
-            TransferFunction::parse_paper_format(&text).map_err(|e| fail(format!("{}: {e}", path.display())))?
-        }
-    };
+    let png_output = args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if (args.colorbar || args.outline) && !png_output {
+        return Err(fail("--colorbar and --outline draw into a PNG: give -o a .png file"));
+    }
+    // A bad transfer-function file fails before the mesh is read.
+    args.transfer.load()?;
     if let Some(n) = args.threads {
         if n == 0 {
             return Err(fail("--threads must be at least 1"));
@@ -275,16 +276,9 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     }
 
     let (mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
-    if mesh.fields().is_empty() {
-        return Err(fail(format!(
-            "{name}: the mesh has no scalar field to render (a PLOT3D grid needs its solution file: --q FILE)"
-        )));
-    }
-    let field = match &args.scalar {
-        Some(s) => Some(s.clone()),
-        None if mesh.fields().iter().any(|f| f.name == "density") => Some("density".to_string()),
-        None => None,
-    };
+    let field = choose_field(&mesh, args.scalar.as_deref(), &name)?;
+    let built = args.transfer.build(field)?;
+    let field = field.name.clone();
     let scene = Scene::new(mesh).map_err(|e| fail(format!("{name}: {e}")))?;
     let bounds = scene.mesh.bounds();
     let mut rows = Vec::new();
@@ -311,9 +305,9 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             }
         };
         let mut settings = RenderSettings::new(camera, args.size);
-        settings.field = field.clone();
-        settings.transfer = transfer.clone();
-        settings.range = args.range.as_ref().map(|r| (r[0], r[1]));
+        settings.field = Some(field.clone());
+        settings.transfer = built.engine.clone();
+        settings.range = Some(built.range);
         settings.unit_distance = args.unit_distance;
         settings.options = RenderOptions {
             integrator: match args.integrator {
@@ -348,7 +342,19 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             eprintln!();
         }
         let out = numbered(&args.output, frame, args.frames);
-        rendered.image.save(&out, args.background)?;
+        if args.colorbar || args.outline {
+            let ImageSize { width, height } = args.size;
+            let mut rgba = rendered.image.to_rgba8(args.background);
+            if args.outline {
+                annotate::draw_bounds(&mut rgba, width, height, &settings.camera, &bounds, [255, 255, 255, 160]);
+            }
+            if args.colorbar {
+                annotate::draw_colorbar(&mut rgba, width, height, &built.display, built.range, built.log, &field);
+            }
+            annotate::write_png(&out, &rgba, width, height)?;
+        } else {
+            rendered.image.save(&out, args.background)?;
+        }
         if let Some(float_out) = &args.float_output {
             rendered.image.save(&numbered(float_out, frame, args.frames), args.background)?;
         }

@@ -17,6 +17,9 @@
 //! | integrators (exact and the paper's) | [`integrate`] | 2.5 |
 //! | tiles, threads, progress, cancel | [`render`] | 4 (future work there) |
 //! | image files | [`image`] | - |
+//! | colour maps, ParaView presets, transfer-function files | [`presets`] | - |
+//! | histograms, log ranges, automatic transfer functions | [`histogram`] | - |
+//! | colour bar, box outline, text on 8-bit images | [`annotate`] | - |
 //!
 //! The engine depends on no file format (see the `tetray-io` crate) and on no user interface.
 //!
@@ -32,15 +35,18 @@
 //! assert_eq!(rendered.stats.rays.failed_rays, 0);
 //! ```
 
+pub mod annotate;
 pub mod camera;
 pub mod cells;
 pub mod error;
 pub mod frame;
+pub mod histogram;
 pub mod image;
 pub mod integrate;
 pub mod memory;
 pub mod mesh;
 pub mod predicates;
+pub mod presets;
 pub mod render;
 pub mod structured;
 pub mod topology;

@@ -187,8 +187,12 @@ impl TransferFunction {
     pub fn to_paper_format(&self) -> String {
         let mut out = String::from("# tetray transfer function: scalar(0..255) r g b opacity\n");
         for &u in &self.breakpoints {
-            let c = self.color_at(u);
-            out += &format!("{} {} {} {} {}\n", u * 255.0, c[0], c[1], c[2], self.opacity_at(u));
+            // A step has two values at one position: write the side below, then the side above.
+            let (below, above) = (self.sample(u, false), self.sample(u, true));
+            let sides = if below == above { vec![above] } else { vec![below, above] };
+            for (c, o) in sides {
+                out += &format!("{} {} {} {} {}\n", u * 255.0, c[0], c[1], c[2], o);
+            }
         }
         out
     }
@@ -335,6 +339,15 @@ mod tests {
         let e = TransferFunction::parse_paper_format("0 0 0 0 -1\n").unwrap_err();
         assert!(e.to_string().contains(">= 0"), "{e}");
         assert!(TransferFunction::parse_paper_format("# nothing\n").is_err());
+    }
+
+    #[test]
+    fn steps_survive_a_round_trip() {
+        let tf = TransferFunction::parse_paper_format("0 0 0 0 0\n100 0 0 0 0.5\n100 1 1 1 2\n255 1 1 1 1\n").unwrap();
+        let again = TransferFunction::parse_paper_format(&tf.to_paper_format()).unwrap();
+        for u in [0.2, 99.9 / 255.0, 100.1 / 255.0, 0.9] {
+            assert_eq!(again.sample(u, true), tf.sample(u, true), "at {u}");
+        }
     }
 
     #[test]
