@@ -180,7 +180,7 @@ impl UnstructuredGrid {
 }
 
 /// A field name not used yet: the array's own, else with the association or a number appended.
-fn unique_name(name: &str, association: Association, names: &mut HashSet<String>) -> String {
+pub fn unique_name(name: &str, association: Association, names: &mut HashSet<String>) -> String {
     let base = if name.is_empty() { "unnamed" } else { name };
     let suffix = if association == Association::Point { "point" } else { "cell" };
     let mut candidate = base.to_string();

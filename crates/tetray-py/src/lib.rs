@@ -26,6 +26,7 @@ use tetray::camera::{Camera as EngineCamera, Orbit, Projection};
 use tetray::mesh::Bounds;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction as EngineTransfer};
 use tetray::{Association, Field, Mesh as EngineMesh, MeshError, Scene};
+use tetray_io::grid::unique_name;
 
 pub(crate) fn value_error(message: impl Into<String>) -> PyErr {
     PyValueError::new_err(message.into())
@@ -67,21 +68,6 @@ impl Mesh {
         })?;
         Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time })
     }
-}
-
-/// A field name not used yet: the array's own, else with the association or a number appended (the
-/// readers' rule, `tetray_io::grid`).
-fn unique_name(name: &str, association: Association, names: &mut HashSet<String>) -> String {
-    let base = if name.is_empty() { "unnamed" } else { name };
-    let suffix = if association == Association::Point { "point" } else { "cell" };
-    let mut candidate = base.to_string();
-    let mut n = 1;
-    while names.contains(&candidate) {
-        candidate = if n == 1 { format!("{base}_{suffix}") } else { format!("{base}_{suffix}{n}") };
-        n += 1;
-    }
-    names.insert(candidate.clone());
-    candidate
 }
 
 fn parse_association(s: &str) -> PyResult<Association> {

@@ -7,16 +7,15 @@
 
 mod reference;
 
-use reference::{meshes, pixel_ray, Ray, RefTransfer};
+use reference::{engine_light, meshes, pixel_ray, Ray, RefTransfer};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use tetray::camera::{Camera, Orbit, Projection};
-use tetray::frame::{Frame, ImageSize};
-use tetray::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, Shading};
+use tetray::frame::ImageSize;
+use tetray::integrate::{IntegratorKind, PixelLight};
 use tetray::render::{RenderControl, RenderOptions, TileReport};
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
-use tetray::walk::{walk_pixel, Flow};
 use tetray::{Field, Mesh, RenderError, RenderSettings, Rendered, Scene};
 
 fn tf(color: &[(f64, [f64; 3])], opacity: &[(f64, f64)]) -> TransferFunction {
@@ -33,25 +32,6 @@ fn settings(camera: Camera, w: u32, h: u32, field: &str, transfer: TransferFunct
     s.transfer = transfer;
     s.options.early_termination = None;
     s
-}
-
-/// The engine's per-pixel light in f64: the walk's segments through the settings' integrator.
-fn engine_light(scene: &Scene, s: &RenderSettings) -> Vec<PixelLight> {
-    let (scalars, mapping) = scene.mapping(s).expect("mapping");
-    let frame = Frame::new(&scene.mesh, &scene.topology, &s.camera, s.size);
-    let shading = Shading { transfer: &s.transfer, mapping };
-    let integrator = AnyIntegrator::new(s.options.integrator, shading);
-    (0..(s.size.width * s.size.height) as usize)
-        .map(|p| {
-            let mut light = PixelLight::default();
-            let report = walk_pixel(&frame, scalars, p, |seg| {
-                integrator.add_segment(&mut light, seg);
-                Flow::Continue
-            });
-            assert!(!report.failed, "pixel {p}: the walk failed");
-            light
-        })
-        .collect()
 }
 
 /// Renders, and checks the float image is the f64 light rounded to f32, channel by channel.

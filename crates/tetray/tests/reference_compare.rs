@@ -7,13 +7,12 @@
 mod reference;
 
 use reference::meshes;
-use reference::{compare, Diff, Reference, V3};
+use reference::{compare, engine_light, Diff, Reference, V3};
 use tetray::camera::{Camera, Orbit, Projection};
-use tetray::frame::{Frame, ImageSize};
-use tetray::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, Shading};
+use tetray::frame::ImageSize;
+use tetray::integrate::IntegratorKind;
 use tetray::render::RenderOptions;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
-use tetray::walk::{walk_pixel, Flow};
 use tetray::{Mesh, RenderSettings, Scene};
 
 /// Per pixel and channel, engine (f32) against reference (f64).
@@ -61,24 +60,6 @@ fn tf_faint() -> TransferFunction {
 
 thread_local! {
     static F64_WORST: std::cell::Cell<f64> = const { std::cell::Cell::new(0.0) };
-}
-
-/// The engine's per-pixel light in f64: the walk's segments through the settings' integrator.
-fn engine_light(scene: &Scene, s: &RenderSettings) -> Vec<PixelLight> {
-    let (scalars, mapping) = scene.mapping(s).expect("mapping");
-    let frame = Frame::new(&scene.mesh, &scene.topology, &s.camera, s.size);
-    let shading = Shading { transfer: &s.transfer, mapping };
-    let integrator = AnyIntegrator::new(s.options.integrator, shading);
-    (0..(s.size.width * s.size.height) as usize)
-        .map(|p| {
-            let mut light = PixelLight::default();
-            walk_pixel(&frame, scalars, p, |seg| {
-                integrator.add_segment(&mut light, seg);
-                Flow::Continue
-            });
-            light
-        })
-        .collect()
 }
 
 /// The field's range widened by 1% on each side, so that no cell value maps exactly onto an end node.

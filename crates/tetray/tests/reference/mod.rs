@@ -796,3 +796,25 @@ pub fn compare(engine: &tetray::image::Image, reference: &[[f64; 4]]) -> Diff {
     }
     d
 }
+
+/// The engine's per-pixel light in f64: the walk's segments through the settings' integrator.
+pub fn engine_light(scene: &tetray::Scene, s: &RenderSettings) -> Vec<tetray::integrate::PixelLight> {
+    use tetray::frame::Frame;
+    use tetray::integrate::{AnyIntegrator, Integrator, PixelLight, Shading};
+    use tetray::walk::{walk_pixel, Flow};
+    let (scalars, mapping) = scene.mapping(s).expect("mapping");
+    let frame = Frame::new(&scene.mesh, &scene.topology, &s.camera, s.size);
+    let shading = Shading { transfer: &s.transfer, mapping };
+    let integrator = AnyIntegrator::new(s.options.integrator, shading);
+    (0..(s.size.width * s.size.height) as usize)
+        .map(|p| {
+            let mut light = PixelLight::default();
+            let report = walk_pixel(&frame, scalars, p, |seg| {
+                integrator.add_segment(&mut light, seg);
+                Flow::Continue
+            });
+            assert!(!report.failed, "pixel {p}: the walk failed");
+            light
+        })
+        .collect()
+}
