@@ -277,7 +277,8 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
 
     let (mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let field = choose_field(&mesh, args.scalar.as_deref(), &name)?;
-    let built = args.transfer.build(field)?;
+    // Errors name the mesh, as the engine's do once it renders.
+    let built = args.transfer.build(field).map_err(|e| fail(format!("{name}: {e}")))?;
     let field = field.name.clone();
     let scene = Scene::new(mesh).map_err(|e| fail(format!("{name}: {e}")))?;
     let bounds = scene.mesh.bounds();

@@ -259,7 +259,7 @@ fn convert(args: &ConvertArgs) -> Result<(), CliError> {
     if let Some((lo, hi)) = file.range {
         if !(lo.is_finite() && hi.is_finite() && lo < hi) || (file.log && lo <= 0.0) {
             return Err(fail(format!(
-                "range [{lo}, {hi}] must be finite with LO < HI{}",
+                "range [{lo}, {hi}] must be finite with low < high{}",
                 if file.log { " and positive for a logarithmic mapping" } else { "" }
             )));
         }

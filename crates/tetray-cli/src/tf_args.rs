@@ -112,7 +112,7 @@ pub fn resolve_range(given: Option<(f64, f64)>, log: bool, field: &Field) -> Res
     let (lo, hi) = match given {
         Some((lo, hi)) => {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(fail(format!("scalar range [{lo}, {hi}] must be finite with LO < HI")));
+                return Err(fail(format!("scalar range [{lo}, {hi}] must be finite with low < high")));
             }
             (lo, hi)
         }

@@ -147,7 +147,7 @@ fn auto_options_and_errors() {
         (&["--depth", "0", "-o", "x.txt"][..], "--depth"),
         (&["--scalar", "nope", "-o", "x.txt"][..], "nope"),
         (&["-o", "missing/x.txt"][..], "does not exist"),
-        (&["--range", "2", "1", "-o", "x.txt"][..], "LO < HI"),
+        (&["--range", "2", "1", "-o", "x.txt"][..], "low < high"),
     ] {
         let out = auto(args);
         assert!(!out.status.success(), "{args:?}");
