@@ -141,18 +141,6 @@ impl RayStats {
     }
 }
 
-/// Walks and integrates one pixel's ray with a plain integrator (no surfaces, lighting or clipping).
-pub fn shade_pixel(
-    frame: &Frame<'_>,
-    scalars: Scalars<'_>,
-    integrator: &dyn Integrator,
-    early_termination: Option<f64>,
-    pixel: usize,
-) -> ([f32; 4], RayReport, u64) {
-    let options = RenderOptions { early_termination, ..RenderOptions::default() };
-    RayShader::new(frame, scalars, integrator, &options).shade_pixel(pixel)
-}
-
 /// Everything between the walk and the integrator, per segment: NaN cells skipped, clipping, isosurfaces,
 /// lighting, early termination.
 pub struct RayShader<'a> {
