@@ -48,6 +48,8 @@ pub struct Frame<'a> {
     pub view_points: Vec<[f64; 3]>,
     /// Size of a pixel on the plane z = 1 (perspective) or in world units (orthographic).
     pixel_size: f64,
+    /// The largest magnitude of any view-space coordinate: bounds the fast edge filter's error.
+    point_bound: f64,
     /// `entries[entry_offsets[p]..entry_offsets[p + 1]]` is pixel `p`'s list, sorted by `t`.
     entry_offsets: Vec<u32>,
     entries: Vec<Entry>,
@@ -128,11 +130,14 @@ impl<'a> Frame<'a> {
             }
             Projection::Orthographic { parallel_scale } => 2.0 * parallel_scale / size.height as f64,
         };
+        let point_bound =
+            view_points.par_iter().map(|p| p[0].abs().max(p[1].abs()).max(p[2].abs())).reduce(|| 0.0, f64::max);
         let mut frame = Frame {
             mesh,
             topology,
             camera: *camera,
             size,
+            point_bound,
             view_points,
             pixel_size,
             entry_offsets: Vec::new(),
@@ -160,7 +165,9 @@ impl<'a> Frame<'a> {
         let x = (px - 0.5 * self.size.width as f64) * self.pixel_size;
         let y = (0.5 * self.size.height as f64 - py) * self.pixel_size;
         match self.camera.projection {
-            Projection::Perspective { .. } => AnyRay::Perspective(PerspectiveRay::new(x, y)),
+            Projection::Perspective { .. } => {
+                AnyRay::Perspective(PerspectiveRay::new(x, y).with_point_bound(self.point_bound))
+            }
             Projection::Orthographic { .. } => AnyRay::Ortho(OrthoRay { x, y }),
         }
     }

@@ -67,6 +67,17 @@ pub trait ViewRay: Copy + Send + Sync {
     fn ahead(&self, a: [f64; 3], b: [f64; 3], c: [f64; 3], sign: i8) -> bool;
     /// Where the ray starts: 0 at the eye, or minus infinity for an orthographic line.
     fn start(&self) -> f64;
+    /// The sides of the three edges `apex -> v[k]` (the walk's only new edges per cell), by a cheaper
+    /// formula and filter than [`ViewRay::side`], or `None` when that filter cannot certify all three
+    /// signs (the caller then uses [`ViewRay::side`]). Every sign returned is the exact one, so the fast
+    /// and the careful paths always agree; the values may differ from [`ViewRay::side`]'s by rounding.
+    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[Side; 3]>;
+}
+
+/// A side whose value's sign is known to be exact and non-zero.
+#[inline]
+fn certain(value: f64) -> Side {
+    Side { value, sign: if value > 0.0 { 1 } else { -1 } }
 }
 
 #[inline]
@@ -132,6 +143,20 @@ impl ViewRay for OrthoRay {
     fn start(&self) -> f64 {
         f64::NEG_INFINITY
     }
+    #[inline]
+    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[Side; 3]> {
+        // The same formula and filter as `side`, with the apex's translation shared by the three edges.
+        let (ax, ay) = (apex[0] - self.x, apex[1] - self.y);
+        let mut out = [Side { value: 0.0, sign: 0 }; 3];
+        let mut ok = true;
+        for (o, p) in out.iter_mut().zip(v) {
+            let (l, r) = (ax * (p[1] - self.y), ay * (p[0] - self.x));
+            let det = l - r;
+            ok &= det.abs() > ORIENT2D_BOUND * (l.abs() + r.abs());
+            *o = certain(det);
+        }
+        ok.then_some(out)
+    }
 }
 
 /// A perspective ray from the eye (the view-space origin) along `d = (x, y, 1)`.
@@ -141,11 +166,30 @@ pub struct PerspectiveRay {
     pub y: f64,
     /// `|d|`, to turn the view depth of a point on the ray into a distance.
     pub length: f64,
+    /// Error bound of [`ViewRay::fan_sides`]'s formula for points within the frame's coordinate bound
+    /// (see [`PerspectiveRay::with_point_bound`]); infinite (the fast filter never decides) until set.
+    pub fan_bound: f64,
 }
+
+/// Relative error bound of `(d × a) · b` evaluated in floating point (no fused operations), against the
+/// sum of the six products' magnitudes: `γ2 + γ3 + γ2 γ3 < 5.01 u` with `u = 2^-53`, rounded up well.
+const FAN_RELATIVE_BOUND: f64 = 6.0 * EPS;
 
 impl PerspectiveRay {
     pub fn new(x: f64, y: f64) -> Self {
-        PerspectiveRay { x, y, length: (x * x + y * y + 1.0).sqrt() }
+        PerspectiveRay { x, y, length: (x * x + y * y + 1.0).sqrt(), fan_bound: f64::INFINITY }
+    }
+
+    /// Enables the fast fan filter for points whose view coordinates are all at most `max_abs` in
+    /// magnitude. The six products of `(d × a) · b` are each at most `max(1, |x|, |y|) · max_abs²`, which
+    /// bounds the rounding error of the whole expression (plus a margin for underflow) once per frame,
+    /// instead of per edge as [`ViewRay::side`] does.
+    pub fn with_point_bound(mut self, max_abs: f64) -> Self {
+        let d = self.x.abs().max(self.y.abs()).max(1.0);
+        let bound = FAN_RELATIVE_BOUND * 6.0 * d * max_abs * max_abs;
+        // Below ~1e-290 products may be subnormal and the relative analysis fails: keep the slow path.
+        self.fan_bound = if bound.is_finite() { bound.max(1e-290) } else { f64::INFINITY };
+        self
     }
 }
 
@@ -199,6 +243,15 @@ impl ViewRay for PerspectiveRay {
     #[inline]
     fn start(&self) -> f64 {
         0.0
+    }
+    #[inline]
+    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[Side; 3]> {
+        // det[a, b, d] = b · (d × a): one cross product per apex instead of one per edge, and a bound
+        // that is a per-frame constant instead of a per-edge permanent.
+        let m = [self.y * apex[2] - apex[1], apex[0] - self.x * apex[2], self.x * apex[1] - self.y * apex[0]];
+        let values = v.map(|p| m[0] * p[0] + m[1] * p[1] + m[2] * p[2]);
+        let ok = values.iter().fold(true, |ok, s| ok & (s.abs() > self.fan_bound));
+        ok.then(|| values.map(certain))
     }
 }
 
@@ -289,5 +342,65 @@ mod tests {
         // An edge pointing at the eye stays zero.
         let s = ray.side([0.3, 0.2, 1.0], [0.6, 0.4, 2.0], &mut c);
         assert_eq!(s.sign, 0);
+    }
+
+    /// A small deterministic generator (xorshift), so the test needs no dependency.
+    fn rng(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn fan_sides_agree_with_the_careful_side_wherever_they_decide() {
+        // Generic and near-degenerate fans (the third point on the plane through the ray and the apex, or
+        // on the ray itself, perturbed by a few ulps): every sign the fast filter certifies must be the
+        // exact one, and where it cannot certify it must say so.
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut decided = 0;
+        let mut undecided = 0;
+        for case in 0..20000 {
+            let r = |s: &mut u64| 2.0 * rng(s) - 1.0;
+            let (x, y) = (0.4 * r(&mut state), 0.4 * r(&mut state));
+            let point = |s: &mut u64| [10.0 * r(s), 10.0 * r(s), 20.0 + 10.0 * r(s)];
+            let apex = point(&mut state);
+            let mut v = [point(&mut state), point(&mut state), point(&mut state)];
+            if case % 2 == 1 {
+                // v[2] = apex + λ d (+ a tiny nudge): the edge apex -> v[2] meets the ray's line or nearly.
+                let lambda = 5.0 * r(&mut state);
+                let nudge = [0.0, 1e-15, -3e-16][case % 3];
+                v[2] = [apex[0] + lambda * x + nudge, apex[1] + lambda * y, apex[2] + lambda];
+            }
+            let bound = 45.0;
+            let ray = PerspectiveRay::new(x, y).with_point_bound(bound);
+            let mut counts = PredicateCounts::default();
+            let careful = v.map(|p| ray.side(apex, p, &mut counts));
+            match ray.fan_sides(apex, v) {
+                Some(fast) => {
+                    decided += 1;
+                    for k in 0..3 {
+                        assert_eq!(fast[k].sign, careful[k].sign, "case {case}, edge {k}");
+                        let scale = careful[k].value.abs().max(1e-300);
+                        assert!((fast[k].value - careful[k].value).abs() <= 1e-9 * scale + 1e-12, "case {case}");
+                    }
+                }
+                None => {
+                    undecided += 1;
+                    assert!(careful.iter().any(|c| c.value.abs() <= ray.fan_bound), "case {case} refused needlessly");
+                }
+            }
+            // Orthographic fans use the same filter as `side`: same signs whenever they decide.
+            let ortho = OrthoRay { x: 10.0 * x, y: 10.0 * y };
+            if let Some(fast) = ortho.fan_sides(apex, v) {
+                for k in 0..3 {
+                    assert_eq!(fast[k].sign, ortho.side(apex, v[k], &mut counts).sign, "ortho case {case}");
+                }
+            }
+        }
+        assert!(decided >= 9000 && undecided >= 1000, "decided {decided}, undecided {undecided}");
+        // An unbounded ray never takes the fast path.
+        let ray = PerspectiveRay::new(0.1, 0.2);
+        assert!(ray.fan_sides([1.0, 2.0, 30.0], [[3.0, 1.0, 25.0], [0.0, 1.0, 40.0], [2.0, -1.0, 35.0]]).is_none());
     }
 }

@@ -11,7 +11,7 @@
 use crate::camera::{cross, dot, sub};
 use crate::frame::{crossing, edge_side, face_vertices, triangle_sides, AnyRay, Frame};
 use crate::mesh::{Association, CellId};
-use crate::predicates::{crosses, PredicateCounts, Side, ViewRay};
+use crate::predicates::{barycentric, crosses, PredicateCounts, Side, ViewRay};
 use crate::topology::{Across, FACE_VERTICES};
 
 /// The part of a ray inside one cell. Distances are in world units from the ray's start (the eye for
@@ -110,7 +110,6 @@ pub fn walk_ray_entries<R: ViewRay>(
     mut emit: impl FnMut(&Segment) -> Flow,
 ) -> RayReport {
     let mesh = frame.mesh;
-    let points = &frame.view_points;
     let mut report = RayReport::default();
     // Listed faces a walk has already left through; lists are short, so a small vector does.
     let mut consumed: Vec<u32> = Vec::new();
@@ -133,11 +132,10 @@ pub fn walk_ray_entries<R: ViewRay>(
         }
         walker.report.active = true;
         let bf = frame.topology.boundary_faces()[entry.boundary_face as usize];
-        let face = face_vertices(mesh, bf.cell, bf.face as usize);
-        let sides = triangle_sides(ray, points, face, &mut walker.report.predicates);
-        let w = crossing(ray, points, face, sides).map(|(_, w)| w);
-        let s_in = interpolate(scalars, bf.cell, face, w);
-        match walker.walk_path(bf.cell, face, sides, entry.t, s_in) {
+        let face = walker.face(face_vertices(mesh, bf.cell, bf.face as usize));
+        let w = crossing(ray, &frame.view_points, face.ids, face.sides).map(|(_, w)| w);
+        let s_in = interpolate(scalars, bf.cell, face.ids, w);
+        match walker.walk_path(bf.cell, face, entry.t, s_in) {
             PathEnd::Boundary => {}
             PathEnd::Stopped => return report,
             PathEnd::Failed => {
@@ -159,6 +157,17 @@ enum PathEnd {
     Failed,
 }
 
+/// The face a path is crossing: its vertex ids in winding order, with their view-space points, their
+/// scalars (point data; zeros for cell data) and the three edge sides. Carried from cell to cell so that
+/// each step loads and tests only the new cell's fourth vertex.
+#[derive(Clone, Copy, Debug)]
+struct Face {
+    ids: [u32; 3],
+    points: [[f64; 3]; 3],
+    scalars: [f64; 3],
+    sides: [Side; 3],
+}
+
 /// One ray's walk in progress.
 struct Walker<'w, 'f, R, E> {
     frame: &'w Frame<'f>,
@@ -176,31 +185,33 @@ enum Next {
 }
 
 impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
-    /// Walks from `cell`, entered through `face` (winding order, with its edge sides) at distance `t_in`
-    /// where the scalar is `s_in`, until the ray leaves the mesh.
-    fn walk_path(
-        &mut self,
-        mut cell: CellId,
-        mut face: [u32; 3],
-        mut sides: [Side; 3],
-        mut t_in: f64,
-        mut s_in: f64,
-    ) -> PathEnd {
+    /// The [`Face`] with vertices `ids`, its sides computed edge by edge.
+    fn face(&mut self, ids: [u32; 3]) -> Face {
+        let points = &self.frame.view_points;
+        Face {
+            ids,
+            points: ids.map(|v| points[v as usize]),
+            scalars: ids.map(|v| point_scalar(self.scalars, v)),
+            sides: triangle_sides(self.ray, points, ids, &mut self.report.predicates),
+        }
+    }
+
+    /// Walks from `cell`, entered through `face` at distance `t_in` where the scalar is `s_in`, until the
+    /// ray leaves the mesh.
+    fn walk_path(&mut self, mut cell: CellId, mut face: Face, mut t_in: f64, mut s_in: f64) -> PathEnd {
         let (mesh, points) = (self.frame.mesh, &self.frame.view_points);
         // Each cell is visited at most once per path (see the module doc); more steps mean a bug.
         for _ in 0..=mesh.tets().len() {
             let tet = mesh.tets()[cell as usize];
-            let Some((exit_local, exit, exit_sides)) =
-                exit_face(tet, face, sides, self.ray, points, &mut self.report.predicates)
+            let Some(exit_local) =
+                exit_face(tet, &mut face, self.ray, points, self.scalars, &mut self.report.predicates)
             else {
                 return PathEnd::Failed;
             };
-            let (t_out, s_out) = self.exit_point(cell, exit, exit_sides, t_in, s_in);
+            let (t_out, s_out) = self.exit_point(cell, &face, t_in, s_in);
             match self.step(cell, exit_local, t_in, t_out, s_in, s_out) {
                 Next::Cell(next) => {
                     cell = next;
-                    face = exit;
-                    sides = exit_sides;
                     t_in = t_out;
                     s_in = match self.scalars {
                         Scalars::Cell(values) => values[cell as usize],
@@ -215,10 +226,20 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
 
     /// Distance and scalar where the ray leaves through `exit`. A crossing that is only symbolic (the ray
     /// in the face's plane) is placed where the segment began: its length goes to the next cell.
-    fn exit_point(&mut self, cell: CellId, exit: [u32; 3], sides: [Side; 3], t_in: f64, s_in: f64) -> (f64, f64) {
-        match crossing(self.ray, &self.frame.view_points, exit, sides) {
-            // Clamped so that distances never run backwards (folded cells, rounding at a vertex).
-            Some((t, w)) => (t.max(t_in), interpolate(self.scalars, cell, exit, Some(w))),
+    #[inline]
+    fn exit_point(&mut self, cell: CellId, exit: &Face, t_in: f64, s_in: f64) -> (f64, f64) {
+        let [s01, s12, s20] = exit.sides;
+        match barycentric(s01, s12, s20) {
+            Some(w) => {
+                // The crossing lies on the ray, so its view depth alone gives its distance.
+                let z = w[0] * exit.points[0][2] + w[1] * exit.points[1][2] + w[2] * exit.points[2][2];
+                let s = match self.scalars {
+                    Scalars::Cell(values) => values[cell as usize],
+                    Scalars::Point(_) => w[0] * exit.scalars[0] + w[1] * exit.scalars[1] + w[2] * exit.scalars[2],
+                };
+                // Clamped so that distances never run backwards (folded cells, rounding at a vertex).
+                (self.ray.distance_at_depth(z).max(t_in), s)
+            }
             None => {
                 self.report.planar_crossings += 1;
                 (t_in, interpolate_or(self.scalars, cell, s_in))
@@ -227,6 +248,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
     }
 
     /// Emits the segment through `cell` and moves across its face `exit_local`.
+    #[inline]
     fn step(&mut self, cell: CellId, exit_local: usize, t_in: f64, t_out: f64, s_in: f64, s_out: f64) -> Next {
         self.report.steps += 1;
         if (self.emit)(&Segment { t_in, t_out, s_in, s_out, cell }) == Flow::Stop {
@@ -253,33 +275,42 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
         for &cell in eye_cells {
             let tet = mesh.tets()[cell as usize];
             for (local, verts) in FACE_VERTICES.iter().enumerate() {
-                let face = verts.map(|l| tet[l]);
-                let sides = triangle_sides(self.ray, points, face, &mut self.report.predicates);
-                if !crosses(sides[0], sides[1], sides[2]) {
+                let face = self.face(verts.map(|l| tet[l]));
+                let [s01, s12, s20] = face.sides;
+                if !crosses(s01, s12, s20) {
                     continue;
                 }
-                let [a, b, c] = face.map(|id| points[id as usize]);
-                if !self.ray.ahead(a, b, c, sides[0].sign) {
+                let [a, b, c] = face.points;
+                if !self.ray.ahead(a, b, c, s01.sign) {
                     continue;
                 }
-                let Some((t, w)) = crossing(self.ray, points, face, sides) else { continue };
+                let Some((t, w)) = crossing(self.ray, points, face.ids, face.sides) else { continue };
                 let t = t.max(self.ray.start());
                 self.report.active = true;
                 let s_eye = eye_scalar(self.scalars, cell, tet, points);
-                let s_out = interpolate(self.scalars, cell, face, Some(w));
+                let s_out = interpolate(self.scalars, cell, face.ids, Some(w));
                 return match self.step(cell, local, 0.0, t, s_eye, s_out) {
                     Next::Cell(next) => {
                         let s_in = match self.scalars {
                             Scalars::Cell(values) => values[next as usize],
                             Scalars::Point(_) => s_out,
                         };
-                        self.walk_path(next, face, sides, t, s_in)
+                        self.walk_path(next, face, t, s_in)
                     }
                     Next::End(end) => end,
                 };
             }
         }
         PathEnd::Boundary
+    }
+}
+
+/// Point `v`'s scalar for point data, 0 for cell data (where faces carry no scalars).
+#[inline]
+fn point_scalar(scalars: Scalars<'_>, v: u32) -> f64 {
+    match scalars {
+        Scalars::Point(values) => values[v as usize],
+        Scalars::Cell(_) => 0.0,
     }
 }
 
@@ -318,41 +349,49 @@ fn eye_scalar(scalars: Scalars<'_>, cell: CellId, tet: [u32; 4], points: &[[f64;
     }
 }
 
-/// Chooses the face through which the ray leaves `tet`, having entered through `entry` (global vertex ids
-/// in winding order, with their three edge sides). Returns the exit face's local index, its vertices in
-/// winding order and their sides, or `None` if no face qualifies (impossible with exact, tie-free sides).
+/// Moves `face` from the face through which the ray entered `tet` to the one through which it leaves,
+/// and returns that face's local index, or `None` if no face qualifies (impossible with exact, tie-free
+/// sides and a topology built from the mesh).
+///
+/// The exit face shares two vertices (and the edge between them) with the entry face and replaces the
+/// third by the apex, the cell's fourth vertex: so the face is updated in place, keeping the cyclic
+/// order of its vertices and with it the orientation of the kept edge's side.
 #[inline]
 fn exit_face<R: ViewRay>(
     tet: [u32; 4],
-    entry: [u32; 3],
-    sides: [Side; 3],
+    face: &mut Face,
     ray: &R,
     points: &[[f64; 3]],
+    scalars: Scalars<'_>,
     counts: &mut PredicateCounts,
-) -> Option<(usize, [u32; 3], [Side; 3])> {
-    // Local indices of the entry vertices (branch-free), and of the apex: the locals sum to 0+1+2+3.
-    let local_of = |v: u32| (tet[1] == v) as usize + 2 * (tet[2] == v) as usize + 3 * (tet[3] == v) as usize;
-    let [v0, v1, v2] = entry;
-    let (l0, l1, l2) = (local_of(v0), local_of(v1), local_of(v2));
-    let apex_local = 6usize.checked_sub(l0 + l1 + l2).filter(|&l| l < 4)?;
-    let apex = tet[apex_local];
-    let [s01, s12, s20] = sides;
-    let a0 = edge_side(ray, points, apex, v0, counts);
-    let a1 = edge_side(ray, points, apex, v1, counts);
-    let a2 = edge_side(ray, points, apex, v2, counts);
-    // Candidate faces (apex, vi, vj) with edges apex->vi, vi->vj, vj->apex; each is opposite the entry
-    // vertex it leaves out. Exactly one is crossed; it is picked by index rather than by branches, since
-    // which one is as good as random.
-    let candidates = [
-        ([apex, v0, v1], [a0, s01, -a1], l2),
-        ([apex, v1, v2], [a1, s12, -a2], l0),
-        ([apex, v2, v0], [a2, s20, -a0], l1),
-    ];
-    let crossed = candidates.map(|(_, s, _)| crosses(s[0], s[1], s[2]));
-    if crossed.iter().filter(|&&c| c).count() != 1 {
+) -> Option<usize> {
+    let ids = face.ids;
+    // The apex is the one vertex of the cell not on the face: what is left of xoring all seven ids.
+    let apex = tet[0] ^ tet[1] ^ tet[2] ^ tet[3] ^ ids[0] ^ ids[1] ^ ids[2];
+    let apex_point = *points.get(apex as usize)?;
+    // The sides of apex -> v[k]: the fast filter nearly always decides; otherwise edge by edge, exactly.
+    let a = match ray.fan_sides(apex_point, face.points) {
+        Some(a) => a,
+        None => ids.map(|v| edge_side(ray, points, apex, v, counts)),
+    };
+    // Candidate k is the face (apex, v[k], v[k+1]) with edges apex->v[k], v[k]->v[k+1], v[k+1]->apex,
+    // opposite the entry vertex v[k+2]. Exactly one is crossed; it is picked by index rather than by
+    // branches, since which one is as good as random.
+    let s = face.sides;
+    let crossed = [0, 1, 2].map(|k| crosses(a[k], s[k], -a[(k + 1) % 3]));
+    if crossed[0] as u8 + crossed[1] as u8 + crossed[2] as u8 != 1 {
         return None;
     }
-    let (verts, s, local) = candidates[crossed[1] as usize + 2 * crossed[2] as usize];
-    debug_assert!(FACE_VERTICES[local].iter().all(|&k| verts.contains(&tet[k])));
-    Some((local, verts, s))
+    let k = crossed[1] as usize + 2 * crossed[2] as usize;
+    // The left-out vertex's slot m takes the apex: slots (m, m+1, m+2) then hold (apex, v[k], v[k+1]).
+    let m = (k + 2) % 3;
+    let left_out = ids[m];
+    let local = (tet[1] == left_out) as usize + 2 * (tet[2] == left_out) as usize + 3 * (tet[3] == left_out) as usize;
+    debug_assert!(tet.contains(&apex) && !ids.contains(&apex) && tet.contains(&left_out));
+    face.ids[m] = apex;
+    face.points[m] = apex_point;
+    face.scalars[m] = point_scalar(scalars, apex);
+    face.sides[m] = a[k];
+    face.sides[(m + 2) % 3] = -a[(k + 1) % 3];
+    Some(local)
 }
