@@ -154,6 +154,8 @@ pub struct RayShader<'a> {
     surface_lighting: Lighting,
     /// The clipping planes in view space.
     clip_planes: Vec<ClipPlane>,
+    /// No clipping, isosurfaces or lighting: segments go straight to the integrator.
+    plain: bool,
 }
 
 impl<'a> RayShader<'a> {
@@ -166,7 +168,7 @@ impl<'a> RayShader<'a> {
         let [right, up, forward] = frame.camera.basis();
         let eye = frame.camera.position;
         let to_view = |v: [f64; 3]| [dot(v, right), dot(v, up), dot(v, forward)];
-        let clip_planes = options
+        let clip_planes: Vec<ClipPlane> = options
             .clip_planes
             .iter()
             .map(|p| ClipPlane { point: to_view(sub(p.point, eye)), normal: to_view(p.normal) })
@@ -179,6 +181,7 @@ impl<'a> RayShader<'a> {
             isosurfaces: &options.isosurfaces,
             lighting: options.lighting,
             surface_lighting: options.lighting.unwrap_or_default(),
+            plain: clip_planes.is_empty() && options.isosurfaces.is_empty() && options.lighting.is_none(),
             clip_planes,
         }
     }
@@ -214,6 +217,23 @@ impl<'a> RayShader<'a> {
     ) -> ([f32; 4], RayReport, u64) {
         let mut light = PixelLight::default();
         let mut nan = 0u64;
+        if self.plain {
+            // The common case, kept lean: it runs once per cell step.
+            let report = walk(&mut |seg: &Segment| {
+                if seg.s_in.is_nan() || seg.s_out.is_nan() {
+                    nan += 1;
+                    return Flow::Continue;
+                }
+                self.integrator.add_segment(&mut light, seg);
+                if light.opacity >= self.stop_at {
+                    Flow::Stop
+                } else {
+                    Flow::Continue
+                }
+            });
+            let rgba = self.integrator.finish(&light);
+            return (rgba.map(|c| c as f32), report, nan);
+        }
         let (keep_lo, keep_hi) = if self.clip_planes.is_empty() {
             (f64::NEG_INFINITY, f64::INFINITY)
         } else {
