@@ -162,14 +162,19 @@ impl<'a> Frame<'a> {
     /// The ray through the continuous image point `(x, y)` in pixels from the top-left corner.
     #[inline]
     pub fn ray_at(&self, px: f64, py: f64) -> AnyRay {
-        let x = (px - 0.5 * self.size.width as f64) * self.pixel_size;
-        let y = (0.5 * self.size.height as f64 - py) * self.pixel_size;
+        let (x, y) = self.ray_xy(px, py);
         match self.camera.projection {
             Projection::Perspective { .. } => {
                 AnyRay::Perspective(PerspectiveRay::new(x, y).with_point_bound(self.point_bound))
             }
             Projection::Orthographic { .. } => AnyRay::Ortho(OrthoRay { x, y }),
         }
+    }
+
+    /// The view-plane coordinates of the ray through the image point `(px, py)`.
+    #[inline]
+    fn ray_xy(&self, px: f64, py: f64) -> (f64, f64) {
+        ((px - 0.5 * self.size.width as f64) * self.pixel_size, (0.5 * self.size.height as f64 - py) * self.pixel_size)
     }
 
     /// Pixel `p`'s entry list (row-major pixel index), sorted by distance.
@@ -299,6 +304,11 @@ impl<'a> Frame<'a> {
         let listed: Vec<bool> = bfaces.par_iter().map(|bf| self.faces_camera(bf.cell, bf.face as usize)).collect();
         self.visible_boundary_faces = listed.iter().filter(|&&l| l).count();
         let (w, h) = (self.size.width as usize, self.size.height as usize);
+        // The largest |x| and |y| of any pixel ray, which bounds the raster test's rounding.
+        let ray_bound = {
+            let (x, y) = self.ray_xy(0.0, 0.0);
+            x.abs().max(y.abs())
+        };
         let mut hits: Vec<(u32, f64, u32)> = (0..bfaces.len())
             .into_par_iter()
             .filter(|&f| listed[f])
@@ -319,11 +329,17 @@ impl<'a> Frame<'a> {
                 }
                 let mut out = Vec::new();
                 let mut counts = PredicateCounts::default();
+                let raster = FaceRaster::new(self, v, ray_bound);
                 for py in y0..y1 {
                     for px in x0..x1 {
-                        let t = match self.ray(px as u32, py as u32) {
-                            AnyRay::Ortho(r) => self.entry_distance(&r, v, &mut counts),
-                            AnyRay::Perspective(r) => self.entry_distance(&r, v, &mut counts),
+                        let (x, y) = self.ray_xy(px as f64 + 0.5, py as f64 + 0.5);
+                        let t = match raster.entry(x, y) {
+                            RasterTest::Missed => None,
+                            RasterTest::Entered(t) => Some(t),
+                            RasterTest::Unsure => match self.ray(px as u32, py as u32) {
+                                AnyRay::Ortho(r) => self.entry_distance(&r, v, &mut counts),
+                                AnyRay::Perspective(r) => self.entry_distance(&r, v, &mut counts),
+                            },
                         };
                         if let Some(t) = t {
                             out.push(((py * w + px) as u32, t, f as u32));
@@ -363,5 +379,164 @@ impl<'a> Frame<'a> {
         let [a, b, c] = v.map(|id| self.view_points[id as usize]);
         // Ahead of the eye by the exact test; a crossing a rounding error behind it counts as at the eye.
         ray.ahead(a, b, c, s[0].sign).then_some(t.max(ray.start()))
+    }
+}
+
+/// What the raster test says about a pixel's ray and a face.
+enum RasterTest {
+    /// Certainly not crossed (two edge sides of opposite certain signs).
+    Missed,
+    /// Certainly crossed, ahead of the ray's start, at this distance.
+    Entered(f64),
+    /// The fast test cannot tell: use the exact one.
+    Unsure,
+}
+
+/// A listed boundary face prepared for Prep II's scan over its pixels: each edge's side as a linear
+/// function `n · (x, y, 1)` of the ray's view-plane coordinates, with a bound on its rounding error that
+/// certifies its sign. Certified signs are the exact ones, so the lists agree with the walk's exact
+/// tests; pixels the bound cannot settle (rays through or next to an edge or vertex) take the exact test.
+struct FaceRaster {
+    n: [[f64; 3]; 3],
+    bound: [f64; 3],
+    depth: [f64; 3],
+    perspective: bool,
+    /// Whether a crossing is ahead of the eye, by the sign of the crossed sides (perspective only).
+    ahead_positive: Option<bool>,
+}
+
+impl FaceRaster {
+    /// `ray_bound` is at least `|x|` and `|y|` of every ray tested.
+    fn new(frame: &Frame<'_>, v: [u32; 3], ray_bound: f64) -> FaceRaster {
+        let p = v.map(|id| frame.view_points[id as usize]);
+        let perspective = matches!(frame.camera.projection, Projection::Perspective { .. });
+        let d = ray_bound.max(1.0);
+        // Rounding error of each coefficient and of the sum, against the products' magnitudes:
+        // γ2 + γ3 + γ2 γ3 < 5.01 u, rounded up to 6 u; plus a margin below which products may be subnormal.
+        const REL: f64 = 6.0 * f64::EPSILON * 0.5;
+        let mut n = [[0.0; 3]; 3];
+        let mut bound = [0.0; 3];
+        for k in 0..3 {
+            let (a, b) = (p[k], p[(k + 1) % 3]);
+            let magnitude = if perspective {
+                // det[a, b, d] = d · (a × b)
+                n[k] = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+                d * ((a[1] * b[2]).abs() + (a[2] * b[1]).abs() + (a[2] * b[0]).abs() + (a[0] * b[2]).abs())
+                    + (a[0] * b[1]).abs()
+                    + (a[1] * b[0]).abs()
+            } else {
+                // orient2d(a, b, q) = (a.x b.y - a.y b.x) + q.x (a.y - b.y) + q.y (b.x - a.x)
+                n[k] = [a[1] - b[1], b[0] - a[0], a[0] * b[1] - a[1] * b[0]];
+                d * ((a[1] - b[1]).abs() + (b[0] - a[0]).abs()) + (a[0] * b[1]).abs() + (a[1] * b[0]).abs()
+            };
+            let b = REL * magnitude * (1.0 + 4.0 * f64::EPSILON);
+            bound[k] = if b.is_finite() { b.max(1e-290) } else { f64::INFINITY };
+        }
+        let ahead_positive = perspective.then(|| {
+            let coord = |q: [f64; 3]| robust::Coord3D { x: q[0], y: q[1], z: q[2] };
+            let plane = robust::orient3d(coord(p[0]), coord(p[1]), coord(p[2]), coord([0.0; 3]));
+            // A plane through the eye is never ahead: no sign of the sides matches.
+            (plane != 0.0).then_some(plane > 0.0)
+        });
+        let ahead_positive = match ahead_positive {
+            Some(Some(positive)) => Some(positive),
+            Some(None) => None,
+            None => Some(true),
+        };
+        FaceRaster { n, bound, depth: p.map(|q| q[2]), perspective, ahead_positive }
+    }
+
+    #[inline]
+    fn entry(&self, x: f64, y: f64) -> RasterTest {
+        let s = [0, 1, 2].map(|k| self.n[k][0] * x + self.n[k][1] * y + self.n[k][2]);
+        let pos = [0, 1, 2].map(|k| s[k] > self.bound[k]);
+        let neg = [0, 1, 2].map(|k| s[k] < -self.bound[k]);
+        if pos.iter().any(|&p| p) && neg.iter().any(|&n| n) {
+            return RasterTest::Missed;
+        }
+        let positive = pos.iter().all(|&p| p);
+        if !positive && !neg.iter().all(|&n| n) {
+            return RasterTest::Unsure;
+        }
+        let Some(ahead_positive) = self.ahead_positive else { return RasterTest::Unsure };
+        if self.perspective && ahead_positive != positive {
+            return RasterTest::Missed;
+        }
+        // Barycentric weights: each vertex's is the side of the edge opposite it.
+        let sum = s[0] + s[1] + s[2];
+        let z = (s[1] * self.depth[0] + s[2] * self.depth[1] + s[0] * self.depth[2]) / sum;
+        let t = if self.perspective { z * (x * x + y * y + 1.0).sqrt() } else { z };
+        // Ahead of the eye by the exact test; a crossing a rounding error behind it counts as at the eye.
+        RasterTest::Entered(if self.perspective { t.max(0.0) } else { t })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Orbit;
+    use crate::structured::structured_tets;
+
+    /// The fast raster test of Prep II must list exactly the faces the exact test lists, at the same
+    /// distances up to rounding, including for rays through vertices and along edges.
+    #[test]
+    fn entry_lists_match_the_exact_test_for_every_pixel() {
+        let dims = [6usize, 5, 4];
+        let mut points = Vec::new();
+        for k in 0..=dims[2] {
+            for j in 0..=dims[1] {
+                for i in 0..=dims[0] {
+                    points.push([i as f64, j as f64, k as f64]);
+                }
+            }
+        }
+        let mesh = Mesh::new(points, structured_tets(dims, |_, _, _| true)).unwrap();
+        let topology = Topology::build(&mesh).unwrap();
+        let cameras = [
+            // Orthographic, pixel centres exactly on the grid's vertex columns and edges.
+            Camera::look_at(
+                [2.5, 2.5, 10.0],
+                [2.5, 2.5, 0.0],
+                [0.0, 1.0, 0.0],
+                Projection::Orthographic { parallel_scale: 8.0 },
+            )
+            .unwrap(),
+            // Perspective, the centre ray along a vertex column (odd image size).
+            Camera::look_at(
+                [2.0, 2.0, 10.0],
+                [2.0, 2.0, 0.0],
+                [0.0, 1.0, 0.0],
+                Projection::Perspective { view_angle_deg: 40.0 },
+            )
+            .unwrap(),
+            Camera::orbit(&mesh.bounds(), &Orbit::default()).unwrap(),
+            Camera::orbit(&mesh.bounds(), &Orbit { orthographic: true, ..Orbit::default() }).unwrap(),
+        ];
+        let size = ImageSize { width: 15, height: 15 };
+        let ortho_size = ImageSize { width: 16, height: 16 };
+        let mut listed_total = 0;
+        for (c, camera) in cameras.iter().enumerate() {
+            let size = if c == 0 { ortho_size } else { size };
+            let frame = Frame::new(&mesh, &topology, camera, size);
+            for py in 0..size.height {
+                for px in 0..size.width {
+                    let pixel = (py * size.width + px) as usize;
+                    let fast = frame.entries(pixel);
+                    let exact = frame.entries_for_ray(&frame.ray(px, py));
+                    let faces = |e: &[Entry]| {
+                        let mut f: Vec<u32> = e.iter().map(|e| e.boundary_face).collect();
+                        f.sort_unstable();
+                        f
+                    };
+                    assert_eq!(faces(fast), faces(&exact), "camera {c}, pixel ({px}, {py})");
+                    for e in fast {
+                        let t = exact.iter().find(|x| x.boundary_face == e.boundary_face).unwrap().t;
+                        assert!((e.t - t).abs() <= 1e-12 * (1.0 + t.abs()), "camera {c}, pixel ({px}, {py})");
+                    }
+                    listed_total += fast.len();
+                }
+            }
+        }
+        assert!(listed_total > 400, "only {listed_total} entries");
     }
 }
