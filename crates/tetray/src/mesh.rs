@@ -58,6 +58,8 @@ pub struct Mesh {
     points: Vec<[f64; 3]>,
     tets: Vec<[VertexId; 4]>,
     fields: Vec<Field>,
+    /// Bounds of the points that cells use, computed once (the arrays never change after validation).
+    bounds: Bounds,
 }
 
 /// Axis-aligned bounds of the points.
@@ -104,7 +106,20 @@ impl Mesh {
                 }
             }
         }
-        Ok(Mesh { points, tets, fields: Vec::new() })
+        let bounds = used_bounds(&points, &tets);
+        Ok(Mesh { points, tets, fields: Vec::new(), bounds })
+    }
+
+    /// A mesh from parts already known to be valid (a permutation of a valid mesh).
+    pub(crate) fn from_valid_parts(points: Vec<[f64; 3]>, tets: Vec<[VertexId; 4]>, fields: Vec<Field>) -> Mesh {
+        let bounds = used_bounds(&points, &tets);
+        Mesh { points, tets, fields, bounds }
+    }
+
+    /// The mesh's arrays, for code that rebuilds it.
+    pub(crate) fn into_parts(self) -> (Vec<[f64; 3]>, Vec<[VertexId; 4]>, Vec<Field>) {
+        let Mesh { points, tets, fields, .. } = self;
+        (points, tets, fields)
     }
 
     /// Adds a field, checking that it has one value per point or per cell. A field with the same name
@@ -156,17 +171,7 @@ impl Mesh {
     }
 
     pub fn bounds(&self) -> Bounds {
-        let mut b = Bounds { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
-        for tet in &self.tets {
-            for &v in tet {
-                let p = self.points[v as usize];
-                for i in 0..3 {
-                    b.min[i] = b.min[i].min(p[i]);
-                    b.max[i] = b.max[i].max(p[i]);
-                }
-            }
-        }
-        b
+        self.bounds
     }
 
     /// Six times the signed volume of cell `c` (positive when vertex 3 sees 0, 1, 2 counter-clockwise).
@@ -181,4 +186,23 @@ impl Mesh {
     pub fn memory_bytes(&self) -> usize {
         self.points.len() * 24 + self.tets.len() * 16 + self.fields.iter().map(|f| f.values.len() * 8).sum::<usize>()
     }
+}
+
+/// Bounds of the points used by cells (unused points do not count). Marking used points first keeps the
+/// pass over points sequential, which matters when the cells number their vertices at random.
+fn used_bounds(points: &[[f64; 3]], tets: &[[VertexId; 4]]) -> Bounds {
+    let mut used = vec![false; points.len()];
+    for tet in tets {
+        for &v in tet {
+            used[v as usize] = true;
+        }
+    }
+    let mut b = Bounds { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
+    for (p, _) in points.iter().zip(&used).filter(|(_, &u)| u) {
+        for i in 0..3 {
+            b.min[i] = b.min[i].min(p[i]);
+            b.max[i] = b.max[i].max(p[i]);
+        }
+    }
+    b
 }
