@@ -482,8 +482,8 @@ def run_tetray(args, ds, meta, case, integrator, early_termination, outdir, time
     steady = fr[1:] if len(fr) > 1 else fr
     return {
         "read_s": fr[0]["read_s"],
-        "prep1_s": fr[0]["connectivity_s"],
-        "first_s": fr[0]["connectivity_s"] + per_frame[0],
+        "prep1_s": fr[0].get("reorder_s", 0.0) + fr[0]["connectivity_s"],
+        "first_s": fr[0].get("reorder_s", 0.0) + fr[0]["connectivity_s"] + per_frame[0],
         "frame_s": per_frame[1:] if len(per_frame) > 1 else per_frame,
         "prep2_s": [f["prep2_s"] for f in steady],
         "ray_casting_s": [f["ray_casting_s"] for f in steady],

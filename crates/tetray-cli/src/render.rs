@@ -55,6 +55,10 @@ pub struct RenderArgs {
     /// Image size, WIDTHxHEIGHT or a single number for a square.
     #[arg(long, default_value = "512x512", value_parser = parse_size)]
     pub size: ImageSize,
+    /// Keep the file's point and cell numbering: skips Prep I's spatial reordering, which makes the walk
+    /// faster on meshes numbered without regard to space and never changes the image beyond rounding.
+    #[arg(long)]
+    pub no_reorder: bool,
     /// Render an orbit of N views (azimuth steps of 360/N degrees), doing Prep I once.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub frames: u32,
@@ -280,7 +284,15 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     // Errors name the mesh, as the engine's do once it renders.
     let built = args.transfer.build(field).map_err(|e| fail(format!("{name}: {e}")))?;
     let field = field.name.clone();
-    let scene = Scene::new(mesh).map_err(|e| fail(format!("{name}: {e}")))?;
+    let (scene, reorder_time) = if args.no_reorder {
+        (Scene::new(mesh), std::time::Duration::ZERO)
+    } else {
+        match Scene::new_reordered(mesh) {
+            Ok((scene, reordering)) => (Ok(scene), reordering.time),
+            Err(e) => (Err(e), std::time::Duration::ZERO),
+        }
+    };
+    let scene = scene.map_err(|e| fail(format!("{name}: {e}")))?;
     let bounds = scene.mesh.bounds();
     let mut rows = Vec::new();
     for frame in 0..args.frames {
@@ -359,7 +371,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         if let Some(float_out) = &args.float_output {
             rendered.image.save(&numbered(float_out, frame, args.frames), args.background)?;
         }
-        let row = FrameRow::new(&name, &scene, read_time, &settings, &rendered, &out);
+        let row = FrameRow::new(&name, &scene, read_time, reorder_time, &settings, &rendered, &out);
         if args.stats {
             if frame == 0 {
                 println!("{}", stats::header());

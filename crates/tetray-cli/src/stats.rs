@@ -12,6 +12,8 @@ pub struct FrameRow {
     pub width: u32,
     pub height: u32,
     pub read: Duration,
+    /// Prep I's spatial reordering (zero with --no-reorder).
+    pub reorder: Duration,
     pub connectivity: Duration,
     pub prep2: Duration,
     pub ray_casting: Duration,
@@ -39,6 +41,7 @@ impl FrameRow {
         dataset: &str,
         scene: &Scene,
         read: Duration,
+        reorder: Duration,
         settings: &RenderSettings,
         r: &Rendered,
         output: &Path,
@@ -50,6 +53,7 @@ impl FrameRow {
             width: settings.size.width,
             height: settings.size.height,
             read,
+            reorder,
             connectivity: scene.connectivity_time,
             prep2: s.prep2,
             ray_casting: s.ray_casting,
@@ -81,7 +85,7 @@ impl FrameRow {
             format!("{}x{}", self.width, self.height),
             self.active_pixels,
             secs(self.read),
-            secs(self.connectivity),
+            secs(self.reorder + self.connectivity),
             secs(self.prep2),
             secs(self.ray_casting),
             self.peak_rss.map(|b| b as f64 / 1048576.0).unwrap_or(f64::NAN),
@@ -123,7 +127,7 @@ pub fn header() -> String {
         "nan",
         "cell steps",
         "Msteps/s",
-        "(prep I = read + connectivity; ties/exact/planar/failed count rays; nan counts cell segments skipped \
+        "(prep I = read + reorder + connectivity, the prepI column the last two; ties/exact/planar/failed count rays; nan counts cell segments skipped \
          (transparent) for a NaN scalar; Msteps/s is per thread)"
     )
 }
@@ -166,12 +170,13 @@ pub fn to_json(scene: &Scene, rows: &[FrameRow]) -> String {
         .iter()
         .map(|r| {
             format!(
-                "    {{\"output\": {}, \"width\": {}, \"height\": {}, \"active_pixels\": {}, \"read_s\": {}, \"connectivity_s\": {}, \"prep2_s\": {}, \"ray_casting_s\": {}, \"cell_steps\": {}, \"steps_per_second_per_core\": {}, \"tie_rays\": {}, \"exact_rays\": {}, \"planar_rays\": {}, \"failed_rays\": {}, \"nan_segments\": {}, \"visible_boundary_faces\": {}, \"entries\": {}, \"frame_bytes\": {}, \"peak_rss_bytes\": {}, \"threads\": {}, \"integrator\": {}}}",
+                "    {{\"output\": {}, \"width\": {}, \"height\": {}, \"active_pixels\": {}, \"read_s\": {}, \"reorder_s\": {}, \"connectivity_s\": {}, \"prep2_s\": {}, \"ray_casting_s\": {}, \"cell_steps\": {}, \"steps_per_second_per_core\": {}, \"tie_rays\": {}, \"exact_rays\": {}, \"planar_rays\": {}, \"failed_rays\": {}, \"nan_segments\": {}, \"visible_boundary_faces\": {}, \"entries\": {}, \"frame_bytes\": {}, \"peak_rss_bytes\": {}, \"threads\": {}, \"integrator\": {}}}",
                 json_string(&r.output),
                 r.width,
                 r.height,
                 r.active_pixels,
                 secs(r.read),
+                secs(r.reorder),
                 secs(r.connectivity),
                 secs(r.prep2),
                 secs(r.ray_casting),

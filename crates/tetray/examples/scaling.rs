@@ -219,8 +219,14 @@ fn run_child(kind: Kind, target: u64, image: u32) -> Result<String, Box<dyn std:
         target,
         generate.as_secs_f64()
     );
-    let scene = Scene::new(mesh)?; // Prep I
-    eprintln!("  Prep I {:.2} s", scene.connectivity_time.as_secs_f64());
+    // Prep I, with the spatial reordering unless TETRAY_NO_REORDER is set.
+    let (scene, reorder_s) = if std::env::var_os("TETRAY_NO_REORDER").is_some() {
+        (Scene::new(mesh)?, 0.0)
+    } else {
+        let (scene, reordering) = Scene::new_reordered(mesh)?;
+        (scene, reordering.time.as_secs_f64())
+    };
+    eprintln!("  Prep I: reorder {reorder_s:.2} s, connectivity {:.2} s", scene.connectivity_time.as_secs_f64());
     let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit::default())?;
     let mut settings = RenderSettings::new(camera, ImageSize { width: image, height: image });
     settings.field = Some("density".to_string());
@@ -231,10 +237,10 @@ fn run_child(kind: Kind, target: u64, image: u32) -> Result<String, Box<dyn std:
     let steps_per_core = s.rays.cell_steps as f64 / rc.max(1e-9) / threads as f64;
     let peak = tetray::memory::peak_rss_bytes().unwrap_or(0);
     Ok(format!(
-        "{{\"kind\": \"{}\", \"target_tets\": {target}, \"tets\": {tets}, \"points\": {points}, \"image\": {image}, \"generate_s\": {}, \"prep1_s\": {}, \"bytes_per_tet\": {}, \"mesh_bytes\": {}, \"topology_bytes\": {}, \"boundary_faces\": {}, \"prep2_s\": {}, \"ray_casting_s\": {rc}, \"active_pixels\": {}, \"cell_steps\": {}, \"failed_rays\": {}, \"steps_per_second_per_core\": {steps_per_core}, \"threads\": {threads}, \"frame_bytes\": {}, \"peak_rss_bytes\": {peak}}}",
+        "{{\"kind\": \"{}\", \"target_tets\": {target}, \"tets\": {tets}, \"points\": {points}, \"image\": {image}, \"generate_s\": {}, \"reorder_s\": {reorder_s}, \"prep1_s\": {}, \"bytes_per_tet\": {}, \"mesh_bytes\": {}, \"topology_bytes\": {}, \"boundary_faces\": {}, \"prep2_s\": {}, \"ray_casting_s\": {rc}, \"active_pixels\": {}, \"cell_steps\": {}, \"failed_rays\": {}, \"steps_per_second_per_core\": {steps_per_core}, \"threads\": {threads}, \"frame_bytes\": {}, \"peak_rss_bytes\": {peak}}}",
         kind.name(),
         generate.as_secs_f64(),
-        scene.connectivity_time.as_secs_f64(),
+        reorder_s + scene.connectivity_time.as_secs_f64(),
         scene.bytes_per_tet(),
         scene.mesh.memory_bytes(),
         scene.topology.memory_bytes(),

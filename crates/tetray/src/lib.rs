@@ -48,6 +48,7 @@ pub mod mesh;
 pub mod predicates;
 pub mod presets;
 pub mod render;
+pub mod reorder;
 pub mod structured;
 pub mod topology;
 pub mod transfer;
@@ -145,6 +146,14 @@ impl Scene {
         let start = Instant::now();
         let topology = topology::Topology::build(&mesh)?;
         Ok(Scene { mesh, topology, connectivity_time: start.elapsed() })
+    }
+
+    /// Prep I with the points and cells first renumbered for locality ([`reorder::reorder`]): the walk
+    /// then runs faster on meshes whose file order is not spatial. Point and cell ids change; the
+    /// returned [`reorder::Reordering`] maps them back.
+    pub fn new_reordered(mesh: Mesh) -> Result<(Scene, reorder::Reordering), MeshError> {
+        let (reordered, reordering) = reorder::reorder(mesh);
+        Ok((Scene::new(reordered)?, reordering))
     }
 
     /// Bytes per tetrahedron of the engine's per-mesh structures (mesh arrays and topology).

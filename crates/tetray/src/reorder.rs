@@ -1,0 +1,182 @@
+//! Spatial reordering of points and cells (part of Prep I), for memory locality of the walk.
+//!
+//! A ray visits cells that are neighbours in space. When the file numbers points and cells in an order
+//! unrelated to space (unstructured generators, partitioners, concatenated blocks), consecutive steps
+//! touch memory far apart and the walk waits on cache misses. Renumbering both along a Morton (Z-order)
+//! curve puts cells that are close in space close in memory. The image does not depend on the numbering
+//! (edge signs are exact, and ties are broken from coordinates only), except for rounding in the last
+//! bits of distances and interpolation weights.
+
+use crate::mesh::{Association, Field, Mesh, VertexId};
+use rayon::prelude::*;
+
+/// The renumbering applied: `points[new] = old` and `cells[new] = old`, and the time it took.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Reordering {
+    pub points: Vec<u32>,
+    pub cells: Vec<u32>,
+    pub time: std::time::Duration,
+}
+
+/// Spreads the low 21 bits of `x` to every third bit.
+#[inline]
+fn spread(x: u64) -> u64 {
+    let mut x = x & 0x1f_ffff;
+    x = (x | (x << 32)) & 0x1f00000000ffff;
+    x = (x | (x << 16)) & 0x1f0000ff0000ff;
+    x = (x | (x << 8)) & 0x100f00f00f00f00f;
+    x = (x | (x << 4)) & 0x10c30c30c30c30c3;
+    (x | (x << 2)) & 0x1249249249249249
+}
+
+/// The 63-bit Morton code of `p` in a grid of 2^21 cells per axis over `[min, min + size]`.
+#[inline]
+fn morton(p: [f64; 3], min: [f64; 3], scale: [f64; 3]) -> u64 {
+    let q = |k: usize| (((p[k] - min[k]) * scale[k]).clamp(0.0, 2_097_151.0)) as u64;
+    spread(q(0)) | (spread(q(1)) << 1) | (spread(q(2)) << 2)
+}
+
+/// Sort keys: the top 32 bits of the Morton code above the 32-bit index (8 bytes a key instead of 16; 32
+/// bits of the curve still separate 2^32 positions, far finer than any cache cares about).
+#[inline]
+fn key(code: u64, index: usize) -> u64 {
+    ((code >> 31) << 32) | index as u64
+}
+
+/// The mesh renumbered along a Morton curve: points by their position, cells by their lowest point. Fields
+/// follow their points or cells. Returns the renumbering so that callers can map ids back. Consumes the
+/// mesh so that each old array is freed as soon as its new one exists.
+pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
+    let start = std::time::Instant::now();
+    let bounds = mesh.bounds();
+    let scale: [f64; 3] = [0, 1, 2].map(|k| {
+        let size = bounds.max[k] - bounds.min[k];
+        if size > 0.0 {
+            2_097_151.0 / size
+        } else {
+            0.0
+        }
+    });
+    let (points, tets, fields) = mesh.into_parts();
+    let low_index = |k: u64| (k & 0xffff_ffff) as u32;
+
+    let mut keys: Vec<u64> =
+        points.par_iter().enumerate().map(|(i, &p)| key(morton(p, bounds.min, scale), i)).collect();
+    keys.par_sort_unstable();
+    let point_old: Vec<u32> = keys.par_iter().map(|&k| low_index(k)).collect();
+    drop(keys);
+    let mut point_new = vec![0u32; points.len()];
+    for (new, &old) in point_old.iter().enumerate() {
+        point_new[old as usize] = new as u32;
+    }
+
+    // Cells follow their lowest renumbered vertex: as local as their centroids' curve order, and it reads a
+    // 4-byte table instead of the cells' 24-byte points (this pass is bound by memory latency).
+    let mut keys: Vec<u64> = tets
+        .par_iter()
+        .enumerate()
+        .map(|(c, tet)| (u64::from(tet.iter().map(|&v| point_new[v as usize]).min().unwrap_or(0)) << 32) | c as u64)
+        .collect();
+    keys.par_sort_unstable();
+    let cell_old: Vec<u32> = keys.par_iter().map(|&k| low_index(k)).collect();
+    drop(keys);
+
+    let new_points: Vec<[f64; 3]> = point_old.par_iter().map(|&old| points[old as usize]).collect();
+    drop(points);
+    let new_tets: Vec<[VertexId; 4]> =
+        cell_old.par_iter().map(|&old| tets[old as usize].map(|v| point_new[v as usize])).collect();
+    drop(tets);
+    let fields = fields
+        .into_iter()
+        .map(|f| {
+            let old: &[u32] = match f.association {
+                Association::Point => &point_old,
+                Association::Cell => &cell_old,
+            };
+            let values = old.par_iter().map(|&o| f.values[o as usize]).collect();
+            Field { name: f.name, association: f.association, values }
+        })
+        .collect();
+    // A permutation of a valid mesh is valid: no need to check it again.
+    let reordered = Mesh::from_valid_parts(new_points, new_tets, fields);
+    (reordered, Reordering { points: point_old, cells: cell_old, time: start.elapsed() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn morton_interleaves_bits() {
+        assert_eq!(spread(0b101), 0b1000001);
+        assert_eq!(morton([1.0, 0.0, 0.0], [0.0; 3], [1.0; 3]), 1);
+        assert_eq!(morton([0.0, 1.0, 0.0], [0.0; 3], [1.0; 3]), 2);
+        assert_eq!(morton([0.0, 0.0, 1.0], [0.0; 3], [1.0; 3]), 4);
+        assert_eq!(morton([3.0, 3.0, 3.0], [0.0; 3], [1.0; 3]), 63);
+    }
+
+    #[test]
+    fn reordering_is_a_permutation_that_keeps_cells_and_fields() {
+        // A randomly numbered grid: the reordering must keep every cell (as a set of positions) with its
+        // values, and put spatial neighbours closer in memory than the shuffled order did.
+        let dims = [8usize, 7, 6];
+        let mut points = Vec::new();
+        for k in 0..=dims[2] {
+            for j in 0..=dims[1] {
+                for i in 0..=dims[0] {
+                    points.push([i as f64, j as f64 * 1.5, k as f64 * 0.5]);
+                }
+            }
+        }
+        let tets = crate::structured::structured_tets(dims, |_, _, _| true);
+        // Shuffle point and cell numbering with a fixed permutation.
+        let n = points.len();
+        let perm: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
+        assert_eq!(
+            {
+                let mut p = perm.clone();
+                p.sort();
+                p
+            },
+            (0..n).collect::<Vec<_>>()
+        );
+        let mut inverse = vec![0; n];
+        for (new, &old) in perm.iter().enumerate() {
+            inverse[old] = new;
+        }
+        let shuffled_points: Vec<[f64; 3]> = perm.iter().map(|&old| points[old]).collect();
+        let mut shuffled_tets: Vec<[u32; 4]> = tets.iter().map(|t| t.map(|v| inverse[v as usize] as u32)).collect();
+        shuffled_tets.reverse();
+        let values: Vec<f64> = shuffled_points.iter().map(|p| p[0] + 10.0 * p[1] + 100.0 * p[2]).collect();
+        let cell_values: Vec<f64> = (0..shuffled_tets.len()).map(|c| c as f64).collect();
+        let mesh = Mesh::new(shuffled_points, shuffled_tets)
+            .unwrap()
+            .with_field(Field::point("p", values))
+            .unwrap()
+            .with_field(Field::cell("c", cell_values))
+            .unwrap();
+        let (reordered, map) = reorder(mesh.clone());
+        assert_eq!(reordered.points().len(), mesh.points().len());
+        assert_eq!(reordered.tets().len(), mesh.tets().len());
+        for (new, &old) in map.points.iter().enumerate() {
+            assert_eq!(reordered.points()[new], mesh.points()[old as usize]);
+            assert_eq!(reordered.field("p").unwrap().values[new], mesh.field("p").unwrap().values[old as usize]);
+        }
+        for (new, &old) in map.cells.iter().enumerate() {
+            let positions = |m: &Mesh, c: usize| {
+                let mut p: Vec<[u64; 3]> =
+                    m.tets()[c].iter().map(|&v| m.points()[v as usize].map(f64::to_bits)).collect();
+                p.sort();
+                p
+            };
+            assert_eq!(positions(&reordered, new), positions(&mesh, old as usize));
+            assert_eq!(reordered.field("c").unwrap().values[new], old as f64);
+        }
+        // Locality: the mean index distance between a cell's vertices shrinks.
+        let spread_of = |m: &Mesh| {
+            m.tets().iter().map(|t| (t.iter().max().unwrap() - t.iter().min().unwrap()) as f64).sum::<f64>()
+                / m.tets().len() as f64
+        };
+        assert!(spread_of(&reordered) < 0.75 * spread_of(&mesh), "{} vs {}", spread_of(&reordered), spread_of(&mesh));
+    }
+}
