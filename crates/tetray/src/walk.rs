@@ -349,6 +349,10 @@ fn eye_scalar(scalars: Scalars<'_>, cell: CellId, tet: [u32; 4], points: &[[f64;
     }
 }
 
+/// The next and previous of three cyclic slots.
+const NEXT: [usize; 3] = [1, 2, 0];
+const PREV: [usize; 3] = [2, 0, 1];
+
 /// Moves `face` from the face through which the ray entered `tet` to the one through which it leaves,
 /// and returns that face's local index, or `None` if no face qualifies (impossible with exact, tie-free
 /// sides and a topology built from the mesh).
@@ -370,21 +374,36 @@ fn exit_face<R: ViewRay>(
     let apex = tet[0] ^ tet[1] ^ tet[2] ^ tet[3] ^ ids[0] ^ ids[1] ^ ids[2];
     let apex_point = *points.get(apex as usize)?;
     // The sides of apex -> v[k]: the fast filter nearly always decides; otherwise edge by edge, exactly.
-    let a = match ray.fan_sides(apex_point, face.points) {
-        Some(a) => a,
-        None => ids.map(|v| edge_side(ray, points, apex, v, counts)),
-    };
     // Candidate k is the face (apex, v[k], v[k+1]) with edges apex->v[k], v[k]->v[k+1], v[k+1]->apex,
-    // opposite the entry vertex v[k+2]. Exactly one is crossed; it is picked by index rather than by
-    // branches, since which one is as good as random.
+    // opposite the entry vertex v[k+2]; its middle edge's side has the entry's sign, so it is crossed
+    // when apex->v[k] has that sign too and apex->v[k+1] the other. Exactly one candidate is.
     let s = face.sides;
-    let crossed = [0, 1, 2].map(|k| crosses(a[k], s[k], -a[(k + 1) % 3]));
-    if crossed[0] as u8 + crossed[1] as u8 + crossed[2] as u8 != 1 {
-        return None;
-    }
-    let k = crossed[1] as usize + 2 * crossed[2] as usize;
+    let (a, k) = match ray.fan_sides(apex_point, face.points) {
+        Some(a) => {
+            // All signs are non-zero here: the pattern of "same sign as the entry" bits names the exit
+            // (the one k with bit k set and bit k+1 clear), read from a table rather than by branches,
+            // since which one is as good as random.
+            const EXIT: [u8; 8] = [3, 0, 1, 1, 2, 0, 2, 3];
+            let sign = s[0].sign;
+            let pattern = (a[0].sign == sign) as usize
+                | ((a[1].sign == sign) as usize) << 1
+                | ((a[2].sign == sign) as usize) << 2;
+            match EXIT[pattern] {
+                3 => return None,
+                k => (a, k as usize),
+            }
+        }
+        None => {
+            let a = ids.map(|v| edge_side(ray, points, apex, v, counts));
+            let crossed = [0, 1, 2].map(|k| crosses(a[k], s[k], -a[NEXT[k]]));
+            if crossed[0] as u8 + crossed[1] as u8 + crossed[2] as u8 != 1 {
+                return None;
+            }
+            (a, crossed[1] as usize + 2 * crossed[2] as usize)
+        }
+    };
     // The left-out vertex's slot m takes the apex: slots (m, m+1, m+2) then hold (apex, v[k], v[k+1]).
-    let m = (k + 2) % 3;
+    let m = PREV[k];
     let left_out = ids[m];
     let local = (tet[1] == left_out) as usize + 2 * (tet[2] == left_out) as usize + 3 * (tet[3] == left_out) as usize;
     debug_assert!(tet.contains(&apex) && !ids.contains(&apex) && tet.contains(&left_out));
@@ -392,6 +411,6 @@ fn exit_face<R: ViewRay>(
     face.points[m] = apex_point;
     face.scalars[m] = point_scalar(scalars, apex);
     face.sides[m] = a[k];
-    face.sides[(m + 2) % 3] = -a[(k + 1) % 3];
+    face.sides[PREV[m]] = -a[NEXT[k]];
     Some(local)
 }
