@@ -437,7 +437,7 @@ fn run_view_against(scene: &Scene, view: &View, unit: f64, field: &str, chord_bo
     }
     let (scalars, mapping) = scene.mapping(&s).expect("mapping");
     let frame = Frame::new(&scene.mesh, &scene.topology, &s.camera, s.size);
-    let exact = Exact(Shading { transfer: &s.transfer, mapping });
+    let exact = Exact::new(Shading { transfer: &s.transfer, mapping });
     let flat: Vec<bool> = (0..scene.mesh.tets().len()).map(|c| scene.mesh.signed_volume6(c) == 0.0).collect();
     let scale = scene.mesh.bounds().diagonal();
     let (w, h) = (view.size.width, view.size.height);

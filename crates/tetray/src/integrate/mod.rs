@@ -88,22 +88,33 @@ pub struct Shading<'a> {
     pub mapping: ScalarMapping,
 }
 
-/// The exact emission-absorption integrator.
-pub struct Exact<'a>(pub Shading<'a>);
 /// The seed paper's additive integrator.
 pub struct Bunyk<'a>(pub Shading<'a>);
 /// Maximum intensity projection.
 pub struct Mip<'a>(pub Shading<'a>);
 
-impl Integrator for Exact<'_> {
-    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: Lit) {
+/// The exact emission-absorption integrator.
+pub struct Exact<'a> {
+    shading: Shading<'a>,
+    /// `1 / unit_distance`, once rather than per segment.
+    inv_unit: f64,
+}
+
+impl<'a> Exact<'a> {
+    pub fn new(shading: Shading<'a>) -> Self {
+        Exact { shading, inv_unit: 1.0 / shading.mapping.unit_distance }
+    }
+
+    /// One segment; `LIT` is false when `lit` is [`Lit::NONE`], which then costs nothing.
+    #[inline]
+    fn add<const LIT: bool>(&self, light: &mut PixelLight, seg: &Segment, lit: Lit) {
         let length = seg.t_out - seg.t_in;
         if !(length > 0.0) {
             return;
         }
-        let Shading { transfer, mapping } = self.0;
+        let Shading { transfer, mapping } = self.shading;
         let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
-        let inv_unit = 1.0 / mapping.unit_distance;
+        let inv_unit = self.inv_unit;
         // Breakpoints strictly inside (u0, u1), visited in ray order.
         let bps = transfer.breakpoints();
         let (lo, hi) = if u0 <= u1 { (u0, u1) } else { (u1, u0) };
@@ -142,7 +153,7 @@ impl Integrator for Exact<'_> {
             let (cb, ob) = interval.at(ub);
             // A clear piece emits and absorbs nothing (exactly: C = 0, T = 1).
             if oa > 0.0 || ob > 0.0 {
-                let (ca, cb) = (lit.apply(ca), lit.apply(cb));
+                let (ca, cb) = if LIT { (lit.apply(ca), lit.apply(cb)) } else { (ca, cb) };
                 let piece = piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb);
                 let t = 1.0 - light.opacity;
                 for c in 0..3 {
@@ -153,6 +164,15 @@ impl Integrator for Exact<'_> {
             ua = ub;
             fa = fb;
         }
+    }
+}
+
+impl Integrator for Exact<'_> {
+    fn add_segment(&self, light: &mut PixelLight, seg: &Segment) {
+        self.add::<false>(light, seg, Lit::NONE);
+    }
+    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: Lit) {
+        self.add::<true>(light, seg, lit);
     }
 }
 
@@ -197,7 +217,7 @@ pub enum AnyIntegrator<'a> {
 impl<'a> AnyIntegrator<'a> {
     pub fn new(kind: IntegratorKind, shading: Shading<'a>) -> Self {
         match kind {
-            IntegratorKind::Exact => AnyIntegrator::Exact(Exact(shading)),
+            IntegratorKind::Exact => AnyIntegrator::Exact(Exact::new(shading)),
             IntegratorKind::Bunyk => AnyIntegrator::Bunyk(Bunyk(shading)),
             IntegratorKind::Mip => AnyIntegrator::Mip(Mip(shading)),
         }
@@ -213,6 +233,9 @@ impl<'a> AnyIntegrator<'a> {
 }
 
 impl Integrator for AnyIntegrator<'_> {
+    fn add_segment(&self, light: &mut PixelLight, segment: &Segment) {
+        self.get().add_segment(light, segment);
+    }
     fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: Lit) {
         self.get().add_lit_segment(light, segment, lit);
     }
