@@ -48,17 +48,27 @@
 //! # Regimes
 //!
 //! Let `s = max(D, β/2)`; on the physical domain `β ≤ 2D`, so `s = D` there, and
-//! `s` bounds `β`, `|α|` and `max φ` by `2s`.
+//! `s` bounds `β`, `|α|` and `max φ` by `2s`. Pieces are always physical
+//! (`b0, b1 ≥ 0`), and there `φ` is increasing, so `0 ≤ φ ≤ D` on [0, 1].
 //!
-//! * `s ≤ 10⁻³`: 5-point Gauss–Legendre applied directly to `W0` and `W1` (and
-//!   to `F`). The integrands are a linear function times `e^{-φ}`; the rule is
-//!   exact through degree 9, so the relative error is `O(s⁴)` ≈ 4·10⁻¹⁹ at the
-//!   switch. Summing positive terms keeps full relative accuracy all the way
-//!   down to `D = 0` (where `C = 0`, `T = 1` exactly), which the closed forms
-//!   cannot do.
-//! * `10⁻³ < s ≤ 1`: 10-point Gauss–Legendre, relative truncation error below
-//!   3·10⁻¹⁶ over the whole physical domain at `s = 1` (checked against 40-digit
-//!   quadrature while writing this module).
+//! * `s ≤ 1`: Gauss–Legendre applied directly to `W0` and `W1` (and to `F`).
+//!   The integrands are a linear function times `e^{-φ}`, so the error falls
+//!   fast with the number of nodes; summing positive terms keeps full relative
+//!   accuracy all the way down to `D = 0` (where `C = 0`, `T = 1` exactly),
+//!   which the closed forms cannot do. [`emission_absorption`] takes the
+//!   fewest nodes that keep the relative truncation error of `W0`, `W1` below
+//!   2·10⁻¹⁷: 6 for `D ≤ 0.02`, 8 for `D ≤ 0.2`, and 10 up to `D = 1`, where
+//!   it is 2.2·10⁻¹⁶ (worst over the shapes of physical pieces, against
+//!   40-digit quadrature). As it runs once per piece, its `e^{-φ}` at the
+//!   nodes is not the library `exp` but a polynomial, within 1 ulp on the
+//!   range `[0, D]` the rule can meet: fitted on [0, 0.02] and [0, 0.2] for
+//!   the 6- and 8-point rules; for the 10-point rule, `-φ = k ln 2 + r` with a
+//!   polynomial in `|r| ≤ ln 2 / 2`, scaled by `2^k` in the exponent bits.
+//!   Having no branches, it runs over two nodes at a time in SIMD.
+//!   [`gaussian_transmittance_integral`] and [`emission_absorption_reference`]
+//!   keep the simple scheme, with the library `exp`: 5 nodes for `s ≤ 10⁻³`
+//!   (exact through degree 9, relative error `O(s⁴)` ≈ 4·10⁻¹⁹ at the switch)
+//!   and 10 nodes above.
 //! * `s > 1`: the closed forms. Here `e^{-D} < e^{-1}` and `φ ≥ D u²` give
 //!   `1 - F ≥ 0.25`, so neither the bracket nor `1 - F` cancels by more than a
 //!   factor of a few, and `F - T` loses at most a factor ≈ 3 (at `D = 1`,
@@ -71,6 +81,10 @@
 //! Nothing overflows: products `τ L` are clamped to `f64::MAX`, sums are formed
 //! as `0.5 a + 0.5 b`, and every special-function argument is bounded as above;
 //! for huge `D`, `T` underflows to 0, `F → 0` and `C → c0`.
+//!
+//! The transmittance `T = e^{-D}` is computed the same way in every regime and
+//! in both implementations: a Taylor polynomial for `D ≤ 2·10⁻³`, the library
+//! `exp` above.
 
 use errorfunctions::RealErrorFunctions;
 
@@ -83,17 +97,23 @@ pub struct PieceLight {
     pub transmittance: f64,
 }
 
-/// Up to this size (`max(D, β/2)`) the 5-point Gauss–Legendre rule is used.
+/// Up to this size (`max(D, β/2)`) [`gaussian_transmittance_integral`] and the reference weights use the
+/// 5-point Gauss–Legendre rule.
 const SMALL_DEPTH: f64 = 1e-3;
 /// Up to this size the 10-point rule is used; beyond it, the closed forms.
 const QUADRATURE_DEPTH: f64 = 1.0;
+/// Up to these depths the fast weights use the 6- and 8-point rules (then the 10-point rule up to
+/// [`QUADRATURE_DEPTH`]); the relative truncation error at each is below 2·10⁻¹⁷.
+const GAUSS6_DEPTH: f64 = 0.02;
+const GAUSS8_DEPTH: f64 = 0.2;
 /// `|α| ≤ ALPHA_NEGLIGIBLE β²` counts as α = 0 in the closed-form regime.
 const ALPHA_NEGLIGIBLE: f64 = 1e-18;
 
 /// √π / 2.
 const HALF_SQRT_PI: f64 = 0.886_226_925_452_757_9;
 
-/// Gauss–Legendre nodes and weights mapped to [0, 1] (weights sum to 1).
+/// Gauss–Legendre nodes and weights mapped to [0, 1] (weights sum to 1), correctly rounded from 50-digit
+/// values (Newton's method on the Legendre recurrence); `gauss_rules_are_exact` checks them.
 struct Rule<const N: usize> {
     nodes: [f64; N],
     weights: [f64; N],
@@ -102,6 +122,48 @@ struct Rule<const N: usize> {
 const GAUSS5: Rule<5> = Rule {
     nodes: [0.046910077030668004, 0.23076534494715845, 0.5, 0.7692346550528415, 0.953089922969332],
     weights: [0.11846344252809454, 0.23931433524968324, 0.28444444444444444, 0.23931433524968324, 0.11846344252809454],
+};
+
+const GAUSS6: Rule<6> = Rule {
+    nodes: [
+        0.03376524289842399,
+        0.16939530676686773,
+        0.38069040695840156,
+        0.6193095930415985,
+        0.8306046932331322,
+        0.966234757101576,
+    ],
+    weights: [
+        0.08566224618958518,
+        0.1803807865240693,
+        0.23395696728634552,
+        0.23395696728634552,
+        0.1803807865240693,
+        0.08566224618958518,
+    ],
+};
+
+const GAUSS8: Rule<8> = Rule {
+    nodes: [
+        0.019855071751231884,
+        0.10166676129318664,
+        0.2372337950418355,
+        0.4082826787521751,
+        0.591717321247825,
+        0.7627662049581645,
+        0.8983332387068134,
+        0.9801449282487681,
+    ],
+    weights: [
+        0.05061426814518813,
+        0.11119051722668724,
+        0.15685332293894363,
+        0.181341891689181,
+        0.181341891689181,
+        0.15685332293894363,
+        0.11119051722668724,
+        0.05061426814518813,
+    ],
 };
 
 const GAUSS10: Rule<10> = Rule {
@@ -131,6 +193,69 @@ const GAUSS10: Rule<10> = Rule {
     ],
 };
 
+/// A Gauss–Legendre rule prepared for the weights: at node `u` (with `v = 1 - u`), `φ(u) = b0 phi0 + b1 phi1`
+/// and the rule's terms for `W0`, `W1` are `(b0 w00 + b1 w01) e^{-φ}` and `(b0 w01 + b1 w11) e^{-φ}`.
+struct WeightRule<const N: usize> {
+    phi0: [f64; N],
+    phi1: [f64; N],
+    w00: [f64; N],
+    w01: [f64; N],
+    w11: [f64; N],
+}
+
+impl<const N: usize> WeightRule<N> {
+    const fn new(rule: &Rule<N>) -> Self {
+        let mut r = WeightRule { phi0: [0.0; N], phi1: [0.0; N], w00: [0.0; N], w01: [0.0; N], w11: [0.0; N] };
+        let mut i = 0;
+        while i < N {
+            let (u, w) = (rule.nodes[i], rule.weights[i]);
+            let v = 1.0 - u;
+            // φ(u) = b0 (u - u²/2) + b1 u²/2, φ'(u) = b0 v + b1 u: all terms non-negative.
+            r.phi0[i] = u * (0.5 + 0.5 * v);
+            r.phi1[i] = 0.5 * u * u;
+            r.w00[i] = w * v * v;
+            r.w01[i] = w * u * v;
+            r.w11[i] = w * u * u;
+            i += 1;
+        }
+        r
+    }
+}
+
+const WEIGHTS6: WeightRule<6> = WeightRule::new(&GAUSS6);
+const WEIGHTS8: WeightRule<8> = WeightRule::new(&GAUSS8);
+const WEIGHTS10: WeightRule<10> = WeightRule::new(&GAUSS10);
+
+/// `q` of `e^{-x} ≈ 1 - x + x² q(x)` on `[0, 0.02]` (relative error 5·10⁻¹⁹), highest degree first:
+/// the Chebyshev interpolant of `(e^{-x} - 1 + x)/x²` (mpmath `chebyfit`, 50 digits, on the interval
+/// widened by 10⁻⁴ for rounding). `fast_exp_is_within_two_ulps` checks all three polynomials.
+const EXP_NEG_002: [f64; 5] =
+    [0.0013790074522379092, -0.008333160614743346, 0.041666665433555364, -0.1666666666635844, 0.4999999999999988];
+/// The same on `[0, 0.2]` (relative error 1.8·10⁻¹⁸).
+const EXP_NEG_02: [f64; 8] = [
+    -2.54448763604675e-06,
+    2.4733895857459428e-05,
+    -0.00019840132063857942,
+    0.0013888878262889126,
+    -0.008333333279359971,
+    0.0416666666653191,
+    -0.16666666666665383,
+    0.5,
+];
+/// `q` of `e^r ≈ 1 + r + r² q(r)` on `|r| ≤ ln 2 / 2` (relative error 1.6·10⁻¹⁷), from `(e^r - 1 - r)/r²`.
+const EXP_REDUCED: [f64; 10] = [
+    2.510038549551032e-08,
+    2.7620088445409746e-07,
+    2.7557268459997064e-06,
+    2.4801521295954376e-05,
+    0.00019841269863053618,
+    0.0013888888917213717,
+    0.008333333333330062,
+    0.04166666666662413,
+    0.16666666666666669,
+    0.5000000000000001,
+];
+
 /// Exact emission-absorption integral over a piece of length `length` where extinction goes linearly from
 /// `tau0` to `tau1` and colour from `c0` to `c1`.
 ///
@@ -143,10 +268,31 @@ const GAUSS10: Rule<10> = Rule {
 /// 0). Colours are used as given; for finite colours the result is finite and,
 /// for non-negative colours, `0 ≤ C ≤ max(c0, c1) (1 - T)` up to rounding.
 pub fn emission_absorption(length: f64, tau0: f64, tau1: f64, c0: [f64; 3], c1: [f64; 3]) -> PieceLight {
+    piece_light(length, tau0, tau1, c0, c1, piece_weights)
+}
+
+/// [`emission_absorption`] the simple way, kept as its reference: the 5- and 10-point Gauss–Legendre rules
+/// with the library `exp` where [`emission_absorption`] uses its ladder of rules and polynomial `exp`
+/// (the closed forms for `D > 1` and the transmittance are the same code in both).
+///
+/// It is as accurate, and several times slower for `10⁻³ < D ≤ 1`.
+pub fn emission_absorption_reference(length: f64, tau0: f64, tau1: f64, c0: [f64; 3], c1: [f64; 3]) -> PieceLight {
+    piece_light(length, tau0, tau1, c0, c1, piece_weights_reference)
+}
+
+#[inline(always)]
+fn piece_light(
+    length: f64,
+    tau0: f64,
+    tau1: f64,
+    c0: [f64; 3],
+    c1: [f64; 3],
+    weights: fn(f64, f64) -> (f64, f64, f64),
+) -> PieceLight {
     let length = non_negative(length);
     let b0 = optical_thickness(length, non_negative(tau0));
     let b1 = optical_thickness(length, non_negative(tau1));
-    let (w0, w1, transmittance) = piece_weights(b0, b1);
+    let (w0, w1, transmittance) = weights(b0, b1);
     let mut color = [0.0; 3];
     for ((out, &a), &b) in color.iter_mut().zip(&c0).zip(&c1) {
         // Both weights are non-negative: no cancellation for non-negative colours.
@@ -239,6 +385,23 @@ fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
     // Halves first, so that the sum cannot overflow.
     let depth = 0.5 * b0 + 0.5 * b1;
     let transmittance = exp_neg(depth);
+    // φ is increasing, so every exponent is in [0, D]: each rule gets an `exp` just good enough there.
+    let (w0, w1) = if depth <= GAUSS6_DEPTH {
+        fast_gauss_weights(&WEIGHTS6, b0, b1, |x| exp_neg_poly(x, &EXP_NEG_002))
+    } else if depth <= GAUSS8_DEPTH {
+        fast_gauss_weights(&WEIGHTS8, b0, b1, |x| exp_neg_poly(x, &EXP_NEG_02))
+    } else if depth <= QUADRATURE_DEPTH {
+        fast_gauss_weights(&WEIGHTS10, b0, b1, exp_neg_reduced)
+    } else {
+        return closed_form_weights(b0, b1, depth, transmittance);
+    };
+    (w0, w1, transmittance)
+}
+
+/// [`piece_weights`] as [`emission_absorption_reference`] computes them.
+fn piece_weights_reference(b0: f64, b1: f64) -> (f64, f64, f64) {
+    let depth = 0.5 * b0 + 0.5 * b1;
+    let transmittance = exp_neg(depth);
     if depth <= SMALL_DEPTH {
         let (w0, w1) = gauss_weights(&GAUSS5, b0, b1);
         (w0, w1, transmittance)
@@ -246,11 +409,48 @@ fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
         let (w0, w1) = gauss_weights(&GAUSS10, b0, b1);
         (w0, w1, transmittance)
     } else {
-        let alpha = 0.5 * b1 - 0.5 * b0;
-        let f = closed_form_f(b0, alpha, depth);
-        // F ≤ 0.75 here, and F ≥ T mathematically; the max only guards rounding.
-        (1.0 - f, (f - transmittance).max(0.0), transmittance)
+        closed_form_weights(b0, b1, depth, transmittance)
     }
+}
+
+/// `(W0, W1, T)` from the closed form of `F`, for `D > 1`.
+fn closed_form_weights(b0: f64, b1: f64, depth: f64, transmittance: f64) -> (f64, f64, f64) {
+    let alpha = 0.5 * b1 - 0.5 * b0;
+    let f = closed_form_f(b0, alpha, depth);
+    // F ≤ 0.75 here, and F ≥ T mathematically; the max only guards rounding.
+    (1.0 - f, (f - transmittance).max(0.0), transmittance)
+}
+
+/// [`gauss_weights`] with a prepared rule and the given `exp(-x)` (all terms non-negative, as there).
+#[inline(always)]
+fn fast_gauss_weights<const N: usize>(
+    rule: &WeightRule<N>,
+    b0: f64,
+    b1: f64,
+    exp_neg: impl Fn(f64) -> f64,
+) -> (f64, f64) {
+    let [s00, s01, s11] = lane_sums(rule, b0, b1, exp_neg).map(|lanes| lanes[0] + lanes[1]);
+    (b0 * s00 + b1 * s01, b0 * s01 + b1 * s11)
+}
+
+/// `Σ w00 e^{-φ}`, `Σ w01 e^{-φ}`, `Σ w11 e^{-φ}` over the nodes of `rule`, each split into its sums over
+/// even and odd nodes, which two-lane SIMD computes side by side. Not inlined on purpose: storing the
+/// result is what leads LLVM to vectorize over pairs of nodes (inlined, it pairs `b0` with `b1` and
+/// leaves `exp` scalar).
+#[inline(never)]
+fn lane_sums<const N: usize>(rule: &WeightRule<N>, b0: f64, b1: f64, exp_neg: impl Fn(f64) -> f64) -> [[f64; 2]; 3] {
+    let e: [f64; N] = std::array::from_fn(|i| exp_neg(b0 * rule.phi0[i] + b1 * rule.phi1[i]));
+    // -0.0 is the exact identity of addition, so the first additions fold away.
+    let mut sums = [[-0.0; 2]; 3];
+    for (pair, e) in e.chunks_exact(2).enumerate() {
+        for (lane, &e) in e.iter().enumerate() {
+            let i = 2 * pair + lane;
+            sums[0][lane] += rule.w00[i] * e;
+            sums[1][lane] += rule.w01[i] * e;
+            sums[2][lane] += rule.w11[i] * e;
+        }
+    }
+    sums
 }
 
 /// Gauss–Legendre approximation of `W0 = ∫(1-u) φ' e^{-φ}` and
@@ -279,6 +479,39 @@ fn exp_neg(x: f64) -> f64 {
     } else {
         (-x).exp()
     }
+}
+
+/// `exp(-x)` as `1 - x + x² q(x)` (Horner), for `x` in the interval `q` was fitted on.
+#[inline(always)]
+fn exp_neg_poly<const D: usize>(x: f64, q: &[f64; D]) -> f64 {
+    1.0 + x * (-1.0 + x * horner(x, q))
+}
+
+/// The polynomial with coefficients `q` (highest degree first) at `x`.
+#[inline(always)]
+fn horner<const D: usize>(x: f64, q: &[f64; D]) -> f64 {
+    let mut p = q[0];
+    for &c in &q[1..] {
+        p = p * x + c;
+    }
+    p
+}
+
+/// `exp(-x)` for `0 ≤ x ≤ 2`, within 1 ulp, without branches or integer conversions: `-x = k ln 2 + r`
+/// with `|r| ≤ ln 2 / 2`, a polynomial for `e^r`, and `2^k` added to its exponent field.
+#[inline(always)]
+fn exp_neg_reduced(x: f64) -> f64 {
+    // Adding 1.5·2⁵² rounds to an integer k, which then sits in the low bits of the mantissa.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    // ln 2 split so that k·LN2_HI and -x - k·LN2_HI are exact (Sterbenz) for the small k here.
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let shifted = SHIFT - x * std::f64::consts::LOG2_E;
+    let k = shifted - SHIFT;
+    let r = (-x - k * LN2_HI) - k * LN2_LO;
+    let p = 1.0 + r * (1.0 + r * horner(r, &EXP_REDUCED));
+    // Shifting the bits of `shifted` left by 52 leaves k << 52 (mod 2⁶⁴): adding it scales p by 2^k.
+    f64::from_bits(p.to_bits().wrapping_add(shifted.to_bits() << 52))
 }
 
 /// Gauss–Legendre approximation of `F(β, α)`.
@@ -500,7 +733,7 @@ mod tests {
 
     /// Max errors measured (2 reference quadratures × 1323 pieces × 3 channels):
     /// absolute 7.2e-16 for C and 1 - T; relative 2.6e-15 for C overall and
-    /// 1.0e-15 where D ≤ 1 (D down to 5e-304). Asserted with margin.
+    /// 8.9e-16 where D ≤ 1 (D down to 5e-304). Asserted with margin.
     #[test]
     fn matches_reference_quadrature() {
         let mut max_abs: f64 = 0.0;
@@ -782,6 +1015,214 @@ mod tests {
         assert_eq!(got.color, [0.3, 0.6, 0.9]);
         let got = emission_absorption(1.0, 0.0, 1e300, [0.3, 0.6, 0.9], [1.0; 3]);
         assert!(rel_err(got.color[0], 0.3) < 1e-15);
+    }
+
+    /// `P_N(x)` and `P_N'(x)` by the three-term recurrence.
+    fn legendre(n: usize, x: f64) -> (f64, f64) {
+        let (mut p0, mut p1) = (1.0, x);
+        for k in 1..n {
+            let k = k as f64;
+            (p0, p1) = (p1, ((2.0 * k + 1.0) * x * p1 - k * p0) / (k + 1.0));
+        }
+        (p1, n as f64 * (x * p1 - p0) / (x * x - 1.0))
+    }
+
+    /// Each rule integrates `u^k` exactly (to rounding) for `k < 2N` but not `k = 2N`, and agrees with the
+    /// rule computed here by Newton's method on `P_N` (nodes `x = 2u - 1`, weights `1/((1 - x²) P_N'²)`).
+    /// In double precision the nodes near ±1 pin down `1 - x²`, and so the weights, to only ~10⁻¹⁵, hence
+    /// the loose bound on the weights; the moments check them tightly. Max errors measured: 4.2e-16
+    /// relative on the moments, 0.5 ulp (of 1) on the nodes, 7.5 ulps on the weights.
+    #[test]
+    fn gauss_rules_are_exact() {
+        fn check<const N: usize>(rule: &Rule<N>, worst: &mut [f64; 3]) {
+            for k in 0..=2 * N {
+                let mut sum = Sum::default();
+                for (&u, &w) in rule.nodes.iter().zip(&rule.weights) {
+                    sum.add(w * u.powi(k as i32));
+                }
+                let rel = rel_err(sum.value(), 1.0 / (k as f64 + 1.0));
+                if k < 2 * N {
+                    worst[0] = worst[0].max(rel);
+                    assert!(rel < 5e-16, "N={N}: degree {k} off by {rel:e}");
+                } else {
+                    // The error there is 1/binomial(2N, N)², 2.9e-11 for N = 10.
+                    assert!(rel > 1e-12, "N={N} integrates degree {k}: not a {N}-point Gauss rule");
+                }
+            }
+            for i in 0..N {
+                let mut x = -(std::f64::consts::PI * (4 * i + 3) as f64 / (4 * N + 2) as f64).cos();
+                for _ in 0..50 {
+                    let (p, dp) = legendre(N, x);
+                    x -= p / dp;
+                }
+                let (_, dp) = legendre(N, x);
+                let weight = 1.0 / ((1.0 - x * x) * dp * dp);
+                let node_err = (x - (2.0 * rule.nodes[i] - 1.0)).abs() / f64::EPSILON;
+                let weight_err = rel_err(rule.weights[i], weight) / f64::EPSILON;
+                worst[1] = worst[1].max(node_err);
+                worst[2] = worst[2].max(weight_err);
+                assert!(node_err <= 2.0, "N={N} node {i}: {node_err} ulps");
+                assert!(weight_err <= 32.0, "N={N} weight {i}: {weight_err} ulps");
+            }
+        }
+        let mut worst = [0.0; 3];
+        check(&GAUSS5, &mut worst);
+        check(&GAUSS6, &mut worst);
+        check(&GAUSS8, &mut worst);
+        check(&GAUSS10, &mut worst);
+        println!("rules: moments {:e}, nodes {:.2} ulps, weights {:.2} ulps", worst[0], worst[1], worst[2]);
+    }
+
+    /// The fast `exp(-x)` of each rule against `f64::exp` over its range (widened as in the fit), at random,
+    /// log-spaced and special points (0, subnormal, the switches of `k` in the reduced one).
+    /// Max error measured: 1 ulp (last-bit differences) on each range.
+    #[test]
+    fn fast_exp_is_within_two_ulps() {
+        let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut uniform = || {
+            state ^= state >> 12;
+            state ^= state << 25;
+            state ^= state >> 27;
+            (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let ulps = |got: f64, want: f64| (got - want).abs() / (next_up(want) - want);
+        let exps: [(f64, &dyn Fn(f64) -> f64); 3] = [
+            (GAUSS6_DEPTH * 1.0001, &|x| exp_neg_poly(x, &EXP_NEG_002)),
+            (GAUSS8_DEPTH * 1.0001, &|x| exp_neg_poly(x, &EXP_NEG_02)),
+            (2.0, &exp_neg_reduced),
+        ];
+        let mut report = Vec::new();
+        for (top, exp) in exps {
+            let mut xs = vec![0.0, 5e-324, f64::MIN_POSITIVE, 1e-300, 1e-17, f64::EPSILON, top];
+            for j in 1..=5 {
+                // Where k = round(x / ln 2) steps.
+                let edge = j as f64 * std::f64::consts::LN_2 / 2.0;
+                if edge < top {
+                    let mut x = edge;
+                    for _ in 0..8 {
+                        x = f64::from_bits(x.to_bits() - 1);
+                    }
+                    for _ in 0..16 {
+                        xs.push(x);
+                        x = next_up(x);
+                    }
+                }
+            }
+            for _ in 0..200_000 {
+                xs.push(top * uniform());
+                xs.push(top * 10f64.powf(-20.0 * uniform()));
+            }
+            let mut worst: f64 = 0.0;
+            for x in xs {
+                let err = ulps(exp(x), (-x).exp());
+                worst = worst.max(err);
+                assert!(err <= 2.0, "exp(-{x}) on [0, {top}]: {} vs {}: {err} ulps", exp(x), (-x).exp());
+            }
+            assert_eq!(exp(0.0), 1.0);
+            report.push(format!("[0, {top}]: {worst:.3} ulps"));
+        }
+        println!("fast exp: {}", report.join(", "));
+    }
+
+    /// The fast weights against the simple reference implementation over random and edge-case pieces:
+    /// the same transmittance, and weights and colours within 4e-15 relative.
+    /// Max relative difference measured: 7.9e-16.
+    #[test]
+    fn fast_weights_match_reference_implementation() {
+        let mut state: u64 = 0x1234_5678_9abc_def1;
+        let mut uniform = || {
+            state ^= state >> 12;
+            state ^= state << 25;
+            state ^= state >> 27;
+            (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let shares = [0.0, 1e-300, 1e-9, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0 - 1e-9, 1.0];
+        let mut pieces = vec![(0.0, 0.0), (5e-324, 0.0), (0.0, 5e-324), (1e-300, 3e-300), (1e-12, 0.0)];
+        for threshold in [SMALL_DEPTH, GAUSS6_DEPTH, GAUSS8_DEPTH, QUADRATURE_DEPTH] {
+            let below = f64::from_bits(threshold.to_bits() - 1);
+            for depth in [below, threshold, next_up(threshold)] {
+                for share in shares {
+                    pieces.push((2.0 * depth * share, 2.0 * depth * (1.0 - share)));
+                }
+            }
+        }
+        for _ in 0..100_000 {
+            // Log-uniform depth over [1e-9, 10], 30% of them within 1% of a switch.
+            let depth = if uniform() < 0.3 {
+                [SMALL_DEPTH, GAUSS6_DEPTH, GAUSS8_DEPTH, QUADRATURE_DEPTH][(4.0 * uniform()) as usize]
+                    * (1.0 + 0.02 * (uniform() - 0.5))
+            } else {
+                10f64.powf(-9.0 + 10.0 * uniform())
+            };
+            let share = if uniform() < 0.2 { shares[(10.0 * uniform()) as usize] } else { uniform() };
+            pieces.push((2.0 * depth * share, 2.0 * depth * (1.0 - share)));
+        }
+        let mut max_rel: f64 = 0.0;
+        let mut worst = (0.0, 0.0);
+        for (b0, b1) in pieces {
+            let fast = piece_weights(b0, b1);
+            let slow = piece_weights_reference(b0, b1);
+            assert_eq!(fast.2.to_bits(), slow.2.to_bits(), "T for b0={b0} b1={b1}");
+            for (got, want) in [(fast.0, slow.0), (fast.1, slow.1)] {
+                // (Subnormal weights have few digits.)
+                let rel = if want > 1e-290 { rel_err(got, want) } else { (got - want).abs() / 1e-290 };
+                if rel > max_rel {
+                    max_rel = rel;
+                    worst = (b0, b1);
+                }
+                assert!(rel <= 4e-15, "b0={b0} b1={b1}: {fast:?} vs {slow:?}");
+            }
+            // And through the public functions, with a length that is not 1.
+            let length = 0.05;
+            let (c0, c1) = ([0.2, 1.0, 0.0], [0.7, 0.0, 1.0]);
+            let got = emission_absorption(length, b0 / length, b1 / length, c0, c1);
+            let want = emission_absorption_reference(length, b0 / length, b1 / length, c0, c1);
+            assert_eq!(got.transmittance.to_bits(), want.transmittance.to_bits());
+            for ch in 0..3 {
+                let (got, want) = (got.color[ch], want.color[ch]);
+                let rel = if want > 1e-290 { rel_err(got, want) } else { (got - want).abs() / 1e-290 };
+                assert!(rel <= 4e-15, "C: b0={b0} b1={b1} ch{ch}: {got} vs {want}");
+            }
+        }
+        println!("fast vs reference weights: max rel {max_rel:e} at b0={} b1={}", worst.0, worst.1);
+    }
+
+    /// The fast weights at the top of each of their regimes, where each rule's truncation error is largest,
+    /// against the Gauss–Kronrod reference for `W0` and `W1` themselves; and continuity across the switches.
+    /// Max relative error measured: 3.5e-16.
+    #[test]
+    fn fast_ladder_matches_quadrature_at_regime_ends() {
+        // (b0, b1) with share `share` of 2D in b0, nudged to the side of `threshold` wanted.
+        let split = |threshold: f64, share: f64, above: bool| {
+            let depth = if above { next_up(threshold) } else { threshold };
+            let mut b = [2.0 * depth * share, 2.0 * depth * (1.0 - share)];
+            let big = usize::from(share <= 0.5);
+            while (0.5 * b[0] + 0.5 * b[1] > threshold) != above {
+                b[big] = f64::from_bits(if above { b[big].to_bits() + 1 } else { b[big].to_bits() - 1 });
+            }
+            (b[0], b[1])
+        };
+        let mut max_rel: f64 = 0.0;
+        for threshold in [GAUSS6_DEPTH, GAUSS8_DEPTH, QUADRATURE_DEPTH] {
+            for share in [0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0] {
+                let (b0, b1) = split(threshold, share, false);
+                // φ and φ' as sums of non-negative terms, as in the module.
+                let phi = |u: f64| b0 * u * (1.0 - 0.5 * u) + 0.5 * b1 * u * u;
+                let dphi = |u: f64| b0 * (1.0 - u) + b1 * u;
+                let w0 = integrate(&|u: f64| (1.0 - u) * dphi(u) * (-phi(u)).exp(), 0.0, 1.0);
+                let w1 = integrate(&|u: f64| u * dphi(u) * (-phi(u)).exp(), 0.0, 1.0);
+                let got = piece_weights(b0, b1);
+                for (value, want) in [(got.0, w0), (got.1, w1)] {
+                    let rel = rel_err(value, want);
+                    max_rel = max_rel.max(rel);
+                    assert!(rel < 1.5e-15, "D={threshold} share {share}: {value} vs {want} ({rel:e})");
+                }
+                let (a0, a1) = split(threshold, share, true);
+                let above = piece_weights(a0, a1);
+                assert!(rel_err(above.0, got.0) < 1e-14 && rel_err(above.1, got.1) < 1e-14, "switch at {threshold}");
+            }
+        }
+        println!("fast ladder at regime ends: max rel {max_rel:e}");
     }
 
     #[test]
