@@ -118,6 +118,19 @@ impl<'a> Exact<'a> {
         // Breakpoints strictly inside (u0, u1), visited in ray order.
         let bps = transfer.breakpoints();
         let (lo, hi) = if u0 <= u1 { (u0, u1) } else { (u1, u0) };
+        // Most segments lie strictly inside the interval where the previous one ended: one piece, and the
+        // same arithmetic as the general case below.
+        let h = light.hint as usize;
+        if h <= bps.len() && (h == 0 || bps[h - 1] < lo) && (h == bps.len() || hi < bps[h]) {
+            let interval = &transfer.intervals()[h];
+            let (ca, oa) = interval.at(u0);
+            let (cb, ob) = interval.at(u1);
+            if oa > 0.0 || ob > 0.0 {
+                let (ca, cb) = if LIT { (lit.apply(ca), lit.apply(cb)) } else { (ca, cb) };
+                composite(light, piece::emission_absorption(length, oa * inv_unit, ob * inv_unit, ca, cb));
+            }
+            return;
+        }
         // Consecutive segments of a ray have continuous scalars, so the breakpoint counts are found by
         // stepping from the previous segment's (kept in `light.hint`) rather than by a search.
         let mut first = (light.hint as usize).min(bps.len());
@@ -154,17 +167,22 @@ impl<'a> Exact<'a> {
             // A clear piece emits and absorbs nothing (exactly: C = 0, T = 1).
             if oa > 0.0 || ob > 0.0 {
                 let (ca, cb) = if LIT { (lit.apply(ca), lit.apply(cb)) } else { (ca, cb) };
-                let piece = piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb);
-                let t = 1.0 - light.opacity;
-                for c in 0..3 {
-                    light.color[c] += t * piece.color[c];
-                }
-                light.opacity = 1.0 - t * piece.transmittance;
+                composite(light, piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb));
             }
             ua = ub;
             fa = fb;
         }
     }
+}
+
+/// Puts `piece` behind what `light` holds.
+#[inline]
+fn composite(light: &mut PixelLight, piece: piece::PieceLight) {
+    let t = 1.0 - light.opacity;
+    for c in 0..3 {
+        light.color[c] += t * piece.color[c];
+    }
+    light.opacity = 1.0 - t * piece.transmittance;
 }
 
 impl Integrator for Exact<'_> {
