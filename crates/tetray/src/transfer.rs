@@ -46,21 +46,32 @@ pub struct Interval {
     pub u: [f64; 2],
     pub rgb: [[f64; 3]; 2],
     pub opacity: [f64; 2],
+    /// Width and end-to-end differences, once (the same values the formula would compute each time).
+    width: f64,
+    rgb_delta: [f64; 3],
+    opacity_delta: f64,
 }
 
 impl Interval {
-    /// Colour and opacity at `u` inside the interval.
+    fn new(u: [f64; 2], rgb: [[f64; 3]; 2], opacity: [f64; 2]) -> Interval {
+        Interval {
+            u,
+            rgb,
+            opacity,
+            width: u[1] - u[0],
+            rgb_delta: [0, 1, 2].map(|k| rgb[1][k] - rgb[0][k]),
+            opacity_delta: opacity[1] - opacity[0],
+        }
+    }
+
+    /// Colour and opacity at `u` inside the interval; its ends give the end values exactly.
     #[inline]
     pub fn at(&self, u: f64) -> ([f64; 3], f64) {
-        let width = self.u[1] - self.u[0];
-        if !(width > 0.0) {
+        if !(self.width > 0.0) {
             return (self.rgb[0], self.opacity[0]);
         }
-        let w = ((u - self.u[0]) / width).clamp(0.0, 1.0);
-        (
-            [0, 1, 2].map(|k| self.rgb[0][k] + w * (self.rgb[1][k] - self.rgb[0][k])),
-            self.opacity[0] + w * (self.opacity[1] - self.opacity[0]),
-        )
+        let w = ((u - self.u[0]) / self.width).clamp(0.0, 1.0);
+        ([0, 1, 2].map(|k| self.rgb[0][k] + w * self.rgb_delta[k]), self.opacity[0] + w * self.opacity_delta)
     }
 }
 
@@ -124,12 +135,12 @@ impl TransferFunction {
         let bps = &tf.breakpoints;
         let constant = |u: f64, above: bool| {
             let (rgb, o) = tf.sample(u, above);
-            Interval { u: [u, u], rgb: [rgb, rgb], opacity: [o, o] }
+            Interval::new([u, u], [rgb, rgb], [o, o])
         };
         let mut intervals = vec![constant(bps[0], false)];
         for k in 1..bps.len() {
             let (lo, hi) = (tf.sample(bps[k - 1], true), tf.sample(bps[k], false));
-            intervals.push(Interval { u: [bps[k - 1], bps[k]], rgb: [lo.0, hi.0], opacity: [lo.1, hi.1] });
+            intervals.push(Interval::new([bps[k - 1], bps[k]], [lo.0, hi.0], [lo.1, hi.1]));
         }
         intervals.push(constant(bps[bps.len() - 1], true));
         tf.intervals = intervals;

@@ -267,6 +267,7 @@ const EXP_REDUCED: [f64; 10] = [
 /// values are tolerated (`τ L` is clamped to `f64::MAX`, and `∞ · 0` counts as
 /// 0). Colours are used as given; for finite colours the result is finite and,
 /// for non-negative colours, `0 ≤ C ≤ max(c0, c1) (1 - T)` up to rounding.
+#[inline]
 pub fn emission_absorption(length: f64, tau0: f64, tau1: f64, c0: [f64; 3], c1: [f64; 3]) -> PieceLight {
     piece_light(length, tau0, tau1, c0, c1, piece_weights)
 }
