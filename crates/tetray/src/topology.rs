@@ -14,6 +14,61 @@ use rayon::prelude::*;
 /// Marks a `neighbors` entry as a boundary face; the low 31 bits index [`Topology::boundary_faces`].
 pub const BOUNDARY_BIT: u32 = 1 << 31;
 
+/// Meshes with at most this many points pack a face's vertex triple into 63 bits.
+const PACKED_POINTS: usize = 1 << 21;
+
+/// Writes each cell's four faces, `record(sorted vertex triple, cell << 2 | face)`, into `faces`.
+fn fill_faces<R: Send>(tets: &[[u32; 4]], faces: &mut [R], record: impl Fn([u32; 3], u32) -> R + Sync) {
+    faces.par_chunks_mut(4).zip(tets.par_iter()).enumerate().for_each(|(c, (out, tet))| {
+        for (f, slot) in out.iter_mut().enumerate() {
+            let mut key = FACE_VERTICES[f].map(|l| tet[l]);
+            key.sort_unstable();
+            *slot = record(key, ((c as u32) << 2) | f as u32);
+        }
+    });
+}
+
+/// Links the cells of sorted face records: equal keys next to each other are a shared face, a lone key a
+/// boundary face, three or more an error naming the face (`vertices` unpacks a record's triple).
+fn link<R, K: PartialEq>(
+    cells: usize,
+    faces: &[R],
+    key: impl Fn(&R) -> K,
+    payload: impl Fn(&R) -> u32,
+    vertices: impl Fn(&R) -> [u32; 3],
+) -> Result<Topology, MeshError> {
+    let mut neighbors = vec![[0u32; 4]; cells];
+    let mut boundary_faces = Vec::new();
+    let mut i = 0;
+    while i < faces.len() {
+        let mut j = i + 1;
+        while j < faces.len() && key(&faces[j]) == key(&faces[i]) {
+            j += 1;
+        }
+        let (c0, f0) = ((payload(&faces[i]) >> 2) as usize, (payload(&faces[i]) & 3) as usize);
+        match j - i {
+            1 => {
+                neighbors[c0][f0] = BOUNDARY_BIT | boundary_faces.len() as u32;
+                boundary_faces.push(BoundaryFace { cell: c0 as u32, face: f0 as u8 });
+            }
+            2 => {
+                let (c1, f1) = ((payload(&faces[i + 1]) >> 2) as usize, (payload(&faces[i + 1]) & 3) as usize);
+                neighbors[c0][f0] = c1 as u32;
+                neighbors[c1][f1] = c0 as u32;
+            }
+            count => {
+                return Err(MeshError::NonManifoldFace {
+                    vertices: vertices(&faces[i]),
+                    count,
+                    cells: faces[i..j].iter().map(|f| payload(f) >> 2).collect(),
+                })
+            }
+        }
+        i = j;
+    }
+    Ok(Topology { neighbors, boundary_faces })
+}
+
 /// The local vertex indices of face `f` (opposite vertex `f`).
 pub const FACE_VERTICES: [[usize; 3]; 4] = [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]];
 
@@ -42,51 +97,38 @@ pub enum Across {
 impl Topology {
     /// Rebuilds connectivity. Fails on a face shared by three or more cells.
     pub fn build(mesh: &Mesh) -> Result<Topology, MeshError> {
-        let tets = mesh.tets();
-        // (sorted vertex triple, cell << 2 | face): 16 bytes per face, sorted in parallel.
-        let mut faces: Vec<([u32; 3], u32)> = tets
-            .par_iter()
-            .enumerate()
-            .flat_map_iter(|(c, tet)| {
-                (0..4).map(move |f| {
-                    let mut key = FACE_VERTICES[f].map(|l| tet[l]);
-                    key.sort_unstable();
-                    (key, ((c as u32) << 2) | f as u32)
-                })
-            })
-            .collect();
-        faces.par_sort_unstable();
+        Topology::build_with(mesh, mesh.points().len() <= PACKED_POINTS)
+    }
 
-        let mut neighbors = vec![[0u32; 4]; tets.len()];
-        let mut boundary_faces = Vec::new();
-        let mut i = 0;
-        while i < faces.len() {
-            let mut j = i + 1;
-            while j < faces.len() && faces[j].0 == faces[i].0 {
-                j += 1;
-            }
-            let (c0, f0) = ((faces[i].1 >> 2) as usize, (faces[i].1 & 3) as usize);
-            match j - i {
-                1 => {
-                    neighbors[c0][f0] = BOUNDARY_BIT | boundary_faces.len() as u32;
-                    boundary_faces.push(BoundaryFace { cell: c0 as u32, face: f0 as u8 });
-                }
-                2 => {
-                    let (c1, f1) = ((faces[i + 1].1 >> 2) as usize, (faces[i + 1].1 & 3) as usize);
-                    neighbors[c0][f0] = c1 as u32;
-                    neighbors[c1][f1] = c0 as u32;
-                }
-                count => {
-                    return Err(MeshError::NonManifoldFace {
-                        vertices: faces[i].0,
-                        count,
-                        cells: faces[i..j].iter().map(|f| f.1 >> 2).collect(),
-                    })
-                }
-            }
-            i = j;
+    fn build_with(mesh: &Mesh, packed: bool) -> Result<Topology, MeshError> {
+        let tets = mesh.tets();
+        // Every cell's four faces as (sorted vertex triple, cell << 2 | face), sorted in parallel, filled in
+        // place (collecting an unindexed parallel iterator would hold the array twice at its peak). With
+        // fewer than 2^21 points the triple packs into 63 bits and a face takes 12 bytes instead of 16:
+        // this array is Prep I's peak. Both layouts sort into the same order.
+        if packed {
+            let mut faces: Vec<[u32; 3]> = vec![[0; 3]; tets.len() * 4];
+            fill_faces(tets, &mut faces, |key, payload| {
+                let packed = (u64::from(key[0]) << 42) | (u64::from(key[1]) << 21) | u64::from(key[2]);
+                [(packed >> 32) as u32, packed as u32, payload]
+            });
+            faces.par_sort_unstable();
+            link(
+                tets.len(),
+                &faces,
+                |f| [f[0], f[1]],
+                |f| f[2],
+                |f| {
+                    let packed = (u64::from(f[0]) << 32) | u64::from(f[1]);
+                    [(packed >> 42) as u32, ((packed >> 21) & 0x1f_ffff) as u32, (packed & 0x1f_ffff) as u32]
+                },
+            )
+        } else {
+            let mut faces: Vec<([u32; 3], u32)> = vec![([0; 3], 0); tets.len() * 4];
+            fill_faces(tets, &mut faces, |key, payload| (key, payload));
+            faces.par_sort_unstable();
+            link(tets.len(), &faces, |f| f.0, |f| f.1, |f| f.0)
         }
-        Ok(Topology { neighbors, boundary_faces })
     }
 
     /// What lies across face `face` of `cell`.
@@ -178,11 +220,31 @@ mod tests {
         let points =
             vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 1.0, 1.0]];
         let mesh = Mesh::new(points, vec![[0, 1, 2, 3], [0, 1, 2, 4], [2, 1, 0, 5]]).unwrap();
-        let err = Topology::build(&mesh).unwrap_err();
-        assert_eq!(
-            err.to_string(),
-            "face (0, 1, 2) is shared by 3 cells (0, 1, 2); a face can be shared by at most two"
-        );
+        for packed in [true, false] {
+            let err = Topology::build_with(&mesh, packed).unwrap_err();
+            assert_eq!(
+                err.to_string(),
+                "face (0, 1, 2) is shared by 3 cells (0, 1, 2); a face can be shared by at most two"
+            );
+        }
+    }
+
+    #[test]
+    fn packed_and_wide_face_records_give_the_same_topology() {
+        // Shuffled vertex ids up to near 2^21, so that the packed keys use all their bits.
+        let base = grid_mesh([6, 5, 4]);
+        let n = base.points().len() as u32;
+        let id = |v: u32| (v * 7919) % n + ((1 << 21) - n);
+        let mut points = vec![[0.0; 3]; 1 << 21];
+        for (v, p) in base.points().iter().enumerate() {
+            points[id(v as u32) as usize] = *p;
+        }
+        let tets = base.tets().iter().map(|t| t.map(id)).collect();
+        let mesh = Mesh::new(points, tets).unwrap();
+        let (packed, wide) = (Topology::build_with(&mesh, true).unwrap(), Topology::build_with(&mesh, false).unwrap());
+        assert_eq!(packed.neighbors, wide.neighbors);
+        assert_eq!(packed.boundary_faces, wide.boundary_faces);
+        assert!(packed.boundary_faces.len() > 50);
     }
 
     #[test]
