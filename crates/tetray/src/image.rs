@@ -51,42 +51,44 @@ impl Image {
     /// 8-bit RGBA bytes, row-major.
     pub fn to_rgba8(&self, background: Background) -> Vec<u8> {
         let mut out = Vec::with_capacity(self.pixels.len() * 4);
-        for p in &self.pixels {
-            let alpha = (p[3] as f64).clamp(0.0, 1.0);
-            match background {
-                Background::Color(bg) => {
-                    for k in 0..3 {
-                        out.push(to_u8(p[k] as f64 + (1.0 - alpha) * bg[k]));
-                    }
-                    out.push(255);
-                }
-                Background::Transparent => {
-                    for k in 0..3 {
-                        out.push(if alpha > 0.0 { to_u8(p[k] as f64 / alpha) } else { 0 });
-                    }
-                    out.push(to_u8(alpha));
-                }
-            }
-        }
+        rgba8_into(&self.pixels, background, &mut out);
         out
     }
 
     /// Encodes the image as an RGBA PNG.
     pub fn encode_png(&self, background: Background) -> Vec<u8> {
         let mut bytes = Vec::new();
-        {
-            let mut encoder = png::Encoder::new(&mut bytes, self.width, self.height);
-            encoder.set_color(png::ColorType::Rgba);
-            encoder.set_depth(png::BitDepth::Eight);
-            // Writing into a Vec cannot fail and the sizes match by construction.
-            let mut writer = encoder.write_header().expect("PNG header into memory");
-            writer.write_image_data(&self.to_rgba8(background)).expect("PNG data into memory");
-        }
+        // Writing into a Vec cannot fail and the sizes match by construction.
+        self.write_png(background, &mut bytes).expect("PNG into memory");
         bytes
+    }
+
+    /// Streams the image as an RGBA PNG, a row at a time (no full-image byte buffer).
+    pub fn write_png(&self, background: Background, out: &mut dyn Write) -> std::io::Result<()> {
+        let png_error = |e: png::EncodingError| std::io::Error::other(e.to_string());
+        let mut encoder = png::Encoder::new(out, self.width, self.height);
+        encoder.set_color(png::ColorType::Rgba);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(png_error)?;
+        let mut stream = writer.stream_writer().map_err(png_error)?;
+        let mut row = Vec::with_capacity(self.width as usize * 4);
+        for pixels in self.pixels.chunks(self.width.max(1) as usize) {
+            row.clear();
+            rgba8_into(pixels, background, &mut row);
+            stream.write_all(&row)?;
+        }
+        stream.finish().map_err(png_error)
     }
 
     /// NumPy `.npy` (version 1.0) of shape (height, width, 4), little-endian float32.
     pub fn encode_npy(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(128 + self.pixels.len() * 16);
+        self.write_npy(&mut out).expect("npy into memory");
+        out
+    }
+
+    /// Streams the image as `.npy` (see [`Image::encode_npy`]).
+    pub fn write_npy(&self, out: &mut dyn Write) -> std::io::Result<()> {
         let mut header =
             format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, {}, 4), }}", self.height, self.width);
         // Pad so that magic (6) + version (2) + length (2) + header + '\n' is a multiple of 64.
@@ -94,54 +96,88 @@ impl Image {
             header.push(' ');
         }
         header.push('\n');
-        let mut out = Vec::with_capacity(10 + header.len() + self.pixels.len() * 16);
-        out.extend_from_slice(b"\x93NUMPY\x01\x00");
-        out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-        out.extend_from_slice(header.as_bytes());
+        out.write_all(b"\x93NUMPY\x01\x00")?;
+        out.write_all(&(header.len() as u16).to_le_bytes())?;
+        out.write_all(header.as_bytes())?;
         for p in &self.pixels {
             for c in p {
-                out.extend_from_slice(&c.to_le_bytes());
+                out.write_all(&c.to_le_bytes())?;
             }
         }
-        out
+        Ok(())
     }
 
     /// Portable float map (`PF`, colour only, premultiplied), bottom row first as the format wants.
     pub fn encode_pfm(&self) -> Vec<u8> {
-        let mut out = format!("PF\n{} {}\n-1.0\n", self.width, self.height).into_bytes();
-        for row in (0..self.height as usize).rev() {
-            for p in &self.pixels[row * self.width as usize..(row + 1) * self.width as usize] {
-                for c in &p[..3] {
-                    out.extend_from_slice(&c.to_le_bytes());
-                }
-            }
-        }
+        let mut out = Vec::with_capacity(32 + self.pixels.len() * 12);
+        self.write_pfm(&mut out).expect("pfm into memory");
         out
     }
 
-    /// Writes the image, choosing the format from the extension: `.png`, `.npy` or `.pfm`.
+    /// Streams the image as a portable float map (see [`Image::encode_pfm`]).
+    pub fn write_pfm(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        write!(out, "PF\n{} {}\n-1.0\n", self.width, self.height)?;
+        for row in (0..self.height as usize).rev() {
+            for p in &self.pixels[row * self.width as usize..(row + 1) * self.width as usize] {
+                for c in &p[..3] {
+                    out.write_all(&c.to_le_bytes())?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the image, choosing the format from the extension: `.png`, `.npy` or `.pfm`. The file is
+    /// streamed (no copy of the image in memory) and renamed into place when complete.
     pub fn save(&self, path: &Path, background: Background) -> Result<(), WriteError> {
         let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        let bytes = match ext.as_deref() {
-            Some("png") => self.encode_png(background),
-            Some("npy") => self.encode_npy(),
-            Some("pfm") => self.encode_pfm(),
-            _ => {
-                return Err(WriteError {
-                    path: path.display().to_string(),
-                    source: std::io::Error::new(
-                        std::io::ErrorKind::InvalidInput,
-                        "unknown image format; use .png, .npy or .pfm",
-                    ),
-                })
+        match ext.as_deref() {
+            Some("png") => write_atomically_with(path, |w| self.write_png(background, w)),
+            Some("npy") => write_atomically_with(path, |w| self.write_npy(w)),
+            Some("pfm") => write_atomically_with(path, |w| self.write_pfm(w)),
+            _ => Err(WriteError {
+                path: path.display().to_string(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    "unknown image format; use .png, .npy or .pfm",
+                ),
+            }),
+        }
+    }
+}
+
+/// Appends the 8-bit RGBA bytes of `pixels`.
+fn rgba8_into(pixels: &[[f32; 4]], background: Background, out: &mut Vec<u8>) {
+    for p in pixels {
+        let alpha = (p[3] as f64).clamp(0.0, 1.0);
+        match background {
+            Background::Color(bg) => {
+                for k in 0..3 {
+                    out.push(to_u8(p[k] as f64 + (1.0 - alpha) * bg[k]));
+                }
+                out.push(255);
             }
-        };
-        write_atomically(path, &bytes)
+            Background::Transparent => {
+                for k in 0..3 {
+                    out.push(if alpha > 0.0 { to_u8(p[k] as f64 / alpha) } else { 0 });
+                }
+                out.push(to_u8(alpha));
+            }
+        }
     }
 }
 
 /// Writes `bytes` to a temporary file in `path`'s directory and renames it over `path`.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    write_atomically_with(path, |w| w.write_all(bytes))
+}
+
+/// Streams `fill` into a temporary file in `path`'s directory (buffered) and renames it over `path` once
+/// it is complete and synced; on any error the temporary file is removed and `path` is untouched.
+pub fn write_atomically_with(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), WriteError> {
     let err = |source| WriteError { path: path.display().to_string(), source };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -152,8 +188,9 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
         .ok_or_else(|| err(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name")))?;
     let tmp = dir.join(format!(".{}.{}.partial", name.to_string_lossy(), std::process::id()));
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
+        let mut f = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        fill(&mut f)?;
+        let f = f.into_inner().map_err(|e| e.into_error())?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
     })();

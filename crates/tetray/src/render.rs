@@ -365,11 +365,13 @@ pub fn render_frame(
     let passes = if options.progressive { 4 } else { 1 };
     let tiles_total = tiles.len() * passes;
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let mut image = Image::new(w, h);
+    // Each tile writes its pixels into the image as it finishes (one short lock per tile), so no copy of
+    // the whole image is held besides the image itself.
+    let image = std::sync::Mutex::new(Image::new(w, h));
     let mut stats = RayStats::default();
     let degenerate = std::sync::Mutex::new(Vec::<u32>::new());
     for pass in 0..passes {
-        let results: Vec<Option<(Vec<(u32, [f32; 4])>, RayStats)>> = tiles
+        let results: Vec<Option<RayStats>> = tiles
             .par_iter()
             .map(|&rect| {
                 if control.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
@@ -391,21 +393,25 @@ pub fn render_frame(
                         pixels.push((index as u32, rgba));
                     }
                 }
+                {
+                    let mut image = image.lock().unwrap_or_else(|e| e.into_inner());
+                    for &(i, rgba) in &pixels {
+                        image.pixels[i as usize] = rgba;
+                    }
+                }
                 let tiles_done = done.fetch_add(1, Ordering::Relaxed) + 1;
                 if let Some(cb) = control.on_tile {
                     cb(&TileReport { pass, passes, rect, pixels: &pixels, tiles_done, tiles_total });
                 }
-                Some((pixels, tile_stats))
+                Some(tile_stats)
             })
             .collect();
         for r in results {
-            let Some((pixels, tile_stats)) = r else { return Err(Cancelled) };
+            let Some(tile_stats) = r else { return Err(Cancelled) };
             stats.merge(&tile_stats);
-            for (i, rgba) in pixels {
-                image.pixels[i as usize] = rgba;
-            }
         }
     }
+    let mut image = image.into_inner().unwrap_or_else(|e| e.into_inner());
     if options.degenerate_fix != DegenerateFix::None {
         let mut degenerate = degenerate.into_inner().unwrap_or_else(|e| e.into_inner());
         degenerate.sort_unstable();
