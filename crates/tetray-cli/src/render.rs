@@ -279,11 +279,13 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             .map_err(|e| fail(format!("cannot start {n} threads: {e}")))?;
     }
 
-    let (mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let (mut mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let field = choose_field(&mesh, args.scalar.as_deref(), &name)?;
     // Errors name the mesh, as the engine's do once it renders.
     let built = args.transfer.build(field).map_err(|e| fail(format!("{name}: {e}")))?;
     let field = field.name.clone();
+    // Only the rendered field is needed from here on (a PLOT3D solution brings seven).
+    mesh.retain_fields(|f| f.name == field);
     let (scene, reorder_time) = if args.no_reorder {
         (Scene::new(mesh), std::time::Duration::ZERO)
     } else {

@@ -142,6 +142,11 @@ impl Mesh {
         Ok(())
     }
 
+    /// Keeps only the fields for which `keep` is true (a renderer that needs one field frees the rest).
+    pub fn retain_fields(&mut self, keep: impl FnMut(&Field) -> bool) {
+        self.fields.retain(keep);
+    }
+
     pub fn with_field(mut self, field: Field) -> Result<Mesh, MeshError> {
         self.add_field(field)?;
         Ok(self)
