@@ -9,9 +9,12 @@
 //! barycentric weights of the crossing point: `p2`'s weight is `side(p0, p1)` and so on.
 //!
 //! Watertightness comes from three rules:
-//! 1. Each edge's side is computed once per ray with the edge oriented from its lower to its higher vertex
-//!    id and negated for the other direction, so two cells sharing an edge always agree (REFERENCES.md).
-//! 2. The sign is exact: a floating-point filter (Shewchuk's error bounds) and, when it cannot decide,
+//! 1. Two cells sharing an edge must agree on its side. The careful path ([`ViewRay::side`], used through
+//!    `frame::edge_side`) orients each edge from its lower to its higher vertex id and negates for the
+//!    other direction, so even the values agree (REFERENCES.md); the fast path ([`ViewRay::fan_sides`])
+//!    evaluates another formula, and agrees in sign because every sign it returns is the exact one.
+//! 2. The sign is exact: a floating-point filter (Shewchuk's error bounds per edge, or for the fast path
+//!    a bound computed once per frame from the largest view coordinate) and, when it cannot decide,
 //!    Shewchuk's adaptive exact predicates (the `robust` crate).
 //! 3. An exact zero (the ray meets the edge's line) is broken by Simulation of Simplicity: the ray is moved
 //!    symbolically by `(ε, ε²)` in view x and y. The sign of each side is then that of the first non-zero

@@ -3,8 +3,10 @@
 //!
 //! The walker hands out [`Segment`]s and knows nothing of colour. Exit-face selection uses only the edge
 //! sides of [`crate::predicates`]: the entry face's three sides are known, the three edges from the cell's
-//! fourth vertex are computed (the only new work per step), and exactly one of the three other faces has
-//! three sides of one sign. Because the signs are exact and tie-free, the crossed cells and faces of a ray
+//! fourth vertex are computed (the only new work per step: for a perspective ray one cross product and
+//! three dot products, certified by a bound set once per frame, see [`ViewRay::fan_sides`]), and exactly
+//! one of the three other faces has three sides of one sign. The crossed face travels with the walk,
+//! with its points and scalars, and is updated in place, so each step reads one new vertex. Because the signs are exact and tie-free, the crossed cells and faces of a ray
 //! form simple paths from one boundary face to another: a walk always ends, never skips a cell, and never
 //! visits one twice.
 

@@ -203,8 +203,10 @@ impl Integrator for Bunyk<'_> {
         let Shading { transfer, mapping } = self.0;
         let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
         let inv_unit = 1.0 / mapping.unit_distance;
-        let (cc, cn) = (lit.apply(transfer.color_at(u0)), lit.apply(transfer.color_at(u1)));
-        let (oc, on) = (transfer.opacity_at(u0) * inv_unit, transfer.opacity_at(u1) * inv_unit);
+        // One lookup per end gives both colour and opacity.
+        let ((c0, o0), (c1, o1)) = (transfer.sample(u0, true), transfer.sample(u1, true));
+        let (cc, cn) = (lit.apply(c0), lit.apply(c1));
+        let (oc, on) = (o0 * inv_unit, o1 * inv_unit);
         let (color, opacity) = piece::bunyk_step(light.color, light.opacity, dz, cc, cn, oc, on);
         light.color = color;
         light.opacity = opacity;
