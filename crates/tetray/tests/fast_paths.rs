@@ -1,0 +1,109 @@
+//! The fast paths against the simple ones they stand beside: the walk with its per-frame fan filter
+//! against the walk with the per-edge exact test only, and a mesh renumbered for locality
+//! ([`Scene::new_reordered`]) against the same mesh in its file order.
+
+mod reference;
+
+use reference::meshes;
+use tetray::camera::{Camera, Orbit, Projection};
+use tetray::frame::{AnyRay, Frame, ImageSize};
+use tetray::predicates::PerspectiveRay;
+use tetray::walk::{walk_ray, Flow, Scalars, Segment};
+use tetray::{Field, Mesh, RenderSettings, Scene};
+
+/// Every segment of pixel `pixel`'s ray, walked with `ray`.
+fn segments(frame: &Frame<'_>, scalars: Scalars<'_>, ray: &PerspectiveRay, pixel: usize) -> Vec<Segment> {
+    let mut out = Vec::new();
+    let report = walk_ray(frame, scalars, ray, pixel, |s| {
+        out.push(*s);
+        Flow::Continue
+    });
+    assert!(!report.failed, "pixel {pixel}: the walk failed");
+    out
+}
+
+#[test]
+fn fan_filter_walks_the_same_cells_as_the_exact_edge_test() {
+    // Generic orbits, and an axis-aligned view of an unjittered grid whose centre ray runs down a vertex
+    // column (ties everywhere): the fast filter must hand those to the exact test.
+    let cases: Vec<(Mesh, Camera)> = vec![
+        (meshes::convex_box(), Camera::orbit(&meshes::convex_box().bounds(), &Orbit::default()).unwrap()),
+        (
+            meshes::notched_box(),
+            Camera::orbit(&meshes::notched_box().bounds(), &Orbit { azimuth_deg: 75.0, ..Orbit::default() }).unwrap(),
+        ),
+        (
+            meshes::exact_grid(4, 0.25, 0.3),
+            Camera::look_at(
+                [0.5, 0.5, 3.0],
+                [0.5, 0.5, 0.0],
+                [0.0, 1.0, 0.0],
+                Projection::Perspective { view_angle_deg: 30.0 },
+            )
+            .unwrap(),
+        ),
+    ];
+    let size = ImageSize { width: 41, height: 41 };
+    let mut compared = 0;
+    for (c, (mesh, camera)) in cases.iter().enumerate() {
+        let scene = Scene::new(mesh.clone()).unwrap();
+        let frame = Frame::new(&scene.mesh, &scene.topology, camera, size);
+        let scalars = Scalars::from_field(scene.mesh.field("f").unwrap());
+        for pixel in 0..(size.width * size.height) as usize {
+            let (px, py) = ((pixel % 41) as u32, (pixel / 41) as u32);
+            let AnyRay::Perspective(fast) = frame.ray(px, py) else { panic!("perspective camera") };
+            assert!(fast.fan_bound.is_finite(), "the frame enables the fan filter");
+            // The same ray with the fan filter off: every edge goes through the careful test.
+            let careful = PerspectiveRay::new(fast.x, fast.y);
+            let (a, b) = (segments(&frame, scalars, &fast, pixel), segments(&frame, scalars, &careful, pixel));
+            assert_eq!(a.len(), b.len(), "case {c}, pixel {pixel}");
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(x.cell, y.cell, "case {c}, pixel {pixel}");
+                for (p, q) in [(x.t_in, y.t_in), (x.t_out, y.t_out), (x.s_in, y.s_in), (x.s_out, y.s_out)] {
+                    assert!((p - q).abs() <= 1e-12 * (1.0 + q.abs()), "case {c}, pixel {pixel}: {p} vs {q}");
+                }
+            }
+            compared += a.len();
+        }
+    }
+    assert!(compared > 5000, "only {compared} segments compared");
+}
+
+#[test]
+fn a_renumbered_mesh_renders_the_same_image() {
+    // A grid mesh with its points and cells numbered at random: renumbering for locality changes ids only.
+    let base = meshes::box_mesh([7, 6, 5], [0.0, 0.0, 0.0], [0.2, 0.25, 0.3], 0.1);
+    let n = base.points().len();
+    let perm: Vec<usize> = (0..n).map(|i| (i * 104_729) % n).collect();
+    let mut inverse = vec![0u32; n];
+    for (new, &old) in perm.iter().enumerate() {
+        inverse[old] = new as u32;
+    }
+    let points = perm.iter().map(|&old| base.points()[old]).collect();
+    let m = base.tets().len();
+    let cell_order: Vec<usize> = (0..m).map(|i| (i * 7_919) % m).collect();
+    let tets = cell_order.iter().map(|&c| base.tets()[c].map(|v| inverse[v as usize])).collect();
+    let values = perm.iter().map(|&old| base.field("f").unwrap().values[old]).collect();
+    let shuffled = Mesh::new(points, tets).unwrap().with_field(Field::point("f", values)).unwrap();
+
+    let plain = Scene::new(shuffled.clone()).unwrap();
+    let (reordered, map) = Scene::new_reordered(shuffled).unwrap();
+    assert_ne!(map.points, (0..n as u32).collect::<Vec<_>>(), "the renumbering changed nothing");
+    for orbit in [Orbit::default(), Orbit { orthographic: true, elevation_deg: -35.0, ..Orbit::default() }] {
+        let camera = Camera::orbit(&plain.mesh.bounds(), &orbit).unwrap();
+        let mut settings = RenderSettings::new(camera, ImageSize { width: 48, height: 40 });
+        settings.field = Some("f".into());
+        let a = plain.render(&settings, Default::default()).unwrap();
+        let b = reordered.render(&settings, Default::default()).unwrap();
+        assert_eq!(a.stats.rays.cell_steps, b.stats.rays.cell_steps);
+        assert!(a.stats.rays.active_pixels > 500);
+        let worst = a
+            .image
+            .pixels
+            .iter()
+            .zip(&b.image.pixels)
+            .flat_map(|(p, q)| (0..4).map(move |k| (p[k] - q[k]).abs()))
+            .fold(0.0f32, f32::max);
+        assert!(worst <= 1e-6, "images differ by {worst}");
+    }
+}
