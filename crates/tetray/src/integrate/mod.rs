@@ -203,14 +203,33 @@ impl Integrator for Bunyk<'_> {
         let Shading { transfer, mapping } = self.0;
         let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
         let inv_unit = 1.0 / mapping.unit_distance;
-        // One lookup per end gives both colour and opacity.
-        let ((c0, o0), (c1, o1)) = (transfer.sample(u0, true), transfer.sample(u1, true));
+        // Both ends from the transfer function's intervals (colour and opacity are linear inside each),
+        // found by stepping from where the previous segment ended rather than by a search.
+        let i0 = interval_from_above(transfer.breakpoints(), u0, light.hint as usize);
+        let i1 = interval_from_above(transfer.breakpoints(), u1, i0);
+        light.hint = i1 as u32;
+        let intervals = transfer.intervals();
+        let ((c0, o0), (c1, o1)) = (intervals[i0].at(u0), intervals[i1].at(u1));
         let (cc, cn) = (lit.apply(c0), lit.apply(c1));
         let (oc, on) = (o0 * inv_unit, o1 * inv_unit);
         let (color, opacity) = piece::bunyk_step(light.color, light.opacity, dz, cc, cn, oc, on);
         light.color = color;
         light.opacity = opacity;
     }
+}
+
+/// The interval holding `u`, approaching from above: the number of breakpoints at or below `u`, found by
+/// stepping from `hint`.
+#[inline]
+fn interval_from_above(bps: &[f64], u: f64, hint: usize) -> usize {
+    let mut i = hint.min(bps.len());
+    while i < bps.len() && bps[i] <= u {
+        i += 1;
+    }
+    while i > 0 && !(bps[i - 1] <= u) {
+        i -= 1;
+    }
+    i
 }
 
 impl Integrator for Mip<'_> {
