@@ -82,9 +82,10 @@
 //! as `0.5 a + 0.5 b`, and every special-function argument is bounded as above;
 //! for huge `D`, `T` underflows to 0, `F → 0` and `C → c0`.
 //!
-//! The transmittance `T = e^{-D}` is computed the same way in every regime and
-//! in both implementations: a Taylor polynomial for `D ≤ 2·10⁻³`, the library
-//! `exp` above.
+//! The transmittance `T = e^{-D}`: for `D ≤ 1` the fast path evaluates it with
+//! the same polynomial `exp` as its nodes (within 1 ulp of the library's, so
+//! within 2 ulps of the reference); above, and in the reference everywhere, a
+//! Taylor polynomial for `D ≤ 2·10⁻³` and the library `exp` beyond.
 
 use errorfunctions::RealErrorFunctions;
 
@@ -274,7 +275,7 @@ pub fn emission_absorption(length: f64, tau0: f64, tau1: f64, c0: [f64; 3], c1: 
 
 /// [`emission_absorption`] the simple way, kept as its reference: the 5- and 10-point Gauss–Legendre rules
 /// with the library `exp` where [`emission_absorption`] uses its ladder of rules and polynomial `exp`
-/// (the closed forms for `D > 1` and the transmittance are the same code in both).
+/// (the closed forms for `D > 1` are the same code in both; the transmittances agree within 2 ulps).
 ///
 /// It is as accurate, and several times slower for `10⁻³ < D ≤ 1`.
 pub fn emission_absorption_reference(length: f64, tau0: f64, tau1: f64, c0: [f64; 3], c1: [f64; 3]) -> PieceLight {
@@ -385,18 +386,23 @@ fn optical_thickness(length: f64, tau: f64) -> f64 {
 fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
     // Halves first, so that the sum cannot overflow.
     let depth = 0.5 * b0 + 0.5 * b1;
-    let transmittance = exp_neg(depth);
-    // φ is increasing, so every exponent is in [0, D]: each rule gets an `exp` just good enough there.
-    let (w0, w1) = if depth <= GAUSS6_DEPTH {
-        fast_gauss_weights(&WEIGHTS6, b0, b1, |x| exp_neg_poly(x, &EXP_NEG_002))
+    // φ is increasing, so every exponent is in [0, D]: each rule gets an `exp` just good enough there,
+    // and T = e^{-D} takes the same one (within 1 ulp of the library's).
+    let (exp, w0, w1) = if depth <= GAUSS6_DEPTH {
+        let exp = |x| exp_neg_poly(x, &EXP_NEG_002);
+        let (w0, w1) = fast_gauss_weights(&WEIGHTS6, b0, b1, exp);
+        (exp(depth), w0, w1)
     } else if depth <= GAUSS8_DEPTH {
-        fast_gauss_weights(&WEIGHTS8, b0, b1, |x| exp_neg_poly(x, &EXP_NEG_02))
+        let exp = |x| exp_neg_poly(x, &EXP_NEG_02);
+        let (w0, w1) = fast_gauss_weights(&WEIGHTS8, b0, b1, exp);
+        (exp(depth), w0, w1)
     } else if depth <= QUADRATURE_DEPTH {
-        fast_gauss_weights(&WEIGHTS10, b0, b1, exp_neg_reduced)
+        let (w0, w1) = fast_gauss_weights(&WEIGHTS10, b0, b1, exp_neg_reduced);
+        (exp_neg_reduced(depth), w0, w1)
     } else {
-        return closed_form_weights(b0, b1, depth, transmittance);
+        return closed_form_weights(b0, b1, depth, exp_neg(depth));
     };
-    (w0, w1, transmittance)
+    (w0, w1, exp)
 }
 
 /// [`piece_weights`] as [`emission_absorption_reference`] computes them.
@@ -747,7 +753,8 @@ mod tests {
                     let got = emission_absorption(length, tau0, tau1, C0, C1);
                     let depth = 0.5 * (length * tau0) + 0.5 * (length * tau1);
                     // T: the inner integral of a linear τ, and 1 - T = ∫ τ e^{-∫τ}.
-                    assert_eq!(got.transmittance, (-depth).exp());
+                    // Within 2 ulps of the library's exp (the fast path's polynomial exp is within 1).
+                    assert!(rel_err(got.transmittance, (-depth).exp()) <= 4.5e-16, "T at depth {depth}");
                     let mut channel_refs = [[0.0; 3]; 2];
                     for ch in 0..3 {
                         channel_refs[0][ch] = reference_by_depth(length, tau0, tau1, C0[ch], C1[ch]);
@@ -1163,7 +1170,7 @@ mod tests {
         for (b0, b1) in pieces {
             let fast = piece_weights(b0, b1);
             let slow = piece_weights_reference(b0, b1);
-            assert_eq!(fast.2.to_bits(), slow.2.to_bits(), "T for b0={b0} b1={b1}");
+            assert!(rel_err(fast.2, slow.2) <= 4.5e-16, "T for b0={b0} b1={b1}: {} vs {}", fast.2, slow.2);
             for (got, want) in [(fast.0, slow.0), (fast.1, slow.1)] {
                 // (Subnormal weights have few digits.)
                 let rel = if want > 1e-290 { rel_err(got, want) } else { (got - want).abs() / 1e-290 };
@@ -1178,7 +1185,7 @@ mod tests {
             let (c0, c1) = ([0.2, 1.0, 0.0], [0.7, 0.0, 1.0]);
             let got = emission_absorption(length, b0 / length, b1 / length, c0, c1);
             let want = emission_absorption_reference(length, b0 / length, b1 / length, c0, c1);
-            assert_eq!(got.transmittance.to_bits(), want.transmittance.to_bits());
+            assert!(rel_err(got.transmittance, want.transmittance) <= 4.5e-16, "T: b0={b0} b1={b1}");
             for ch in 0..3 {
                 let (got, want) = (got.color[ch], want.color[ch]);
                 let rel = if want > 1e-290 { rel_err(got, want) } else { (got - want).abs() / 1e-290 };
