@@ -8,6 +8,7 @@
 //! |---|---|---|
 //! | points, cells, fields | [`mesh`], [`structured`] | input |
 //! | pyramids, wedges, hexahedra -> conforming tetrahedra | [`cells`] | input |
+//! | renumbering for locality (Prep I) | [`reorder`] | - |
 //! | face connectivity (Prep I) | [`topology`] | 2.1 |
 //! | camera and rays | [`camera`] | 2.2 |
 //! | view-space points, per-pixel entry lists (Prep II) | [`frame`] | 2.2, 2.3 |
@@ -151,6 +152,17 @@ impl Scene {
     /// Prep I with the points and cells first renumbered for locality ([`reorder::reorder`]): the walk
     /// then runs faster on meshes whose file order is not spatial. Point and cell ids change; the
     /// returned [`reorder::Reordering`] maps them back.
+    ///
+    /// ```
+    /// use tetray::Scene;
+    ///
+    /// let mesh = tetray::structured::default_dataset_with_size([6, 5, 4]);
+    /// let first_point = mesh.points()[0];
+    /// let (scene, reordering) = Scene::new_reordered(mesh).unwrap();
+    /// // `reordering.points[new] = old`: the old point 0 is somewhere in the new order.
+    /// let new = reordering.points.iter().position(|&old| old == 0).unwrap();
+    /// assert_eq!(scene.mesh.points()[new], first_point);
+    /// ```
     pub fn new_reordered(mesh: Mesh) -> Result<(Scene, reorder::Reordering), MeshError> {
         let (reordered, reordering) = reorder::reorder(mesh);
         Ok((Scene::new(reordered)?, reordering))

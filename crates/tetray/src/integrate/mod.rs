@@ -101,6 +101,7 @@ pub struct Exact<'a> {
 }
 
 impl<'a> Exact<'a> {
+    /// The exact integrator for this transfer function and scalar mapping.
     pub fn new(shading: Shading<'a>) -> Self {
         Exact { shading, inv_unit: 1.0 / shading.mapping.unit_distance }
     }
