@@ -6,9 +6,9 @@
 //! fourth vertex are computed (the only new work per step: for a perspective ray one cross product and
 //! three dot products, certified by a bound set once per frame, see [`ViewRay::fan_sides`]), and exactly
 //! one of the three other faces has three sides of one sign. The crossed face travels with the walk,
-//! with its points and scalars, and is updated in place, so each step reads one new vertex. Because the signs are exact and tie-free, the crossed cells and faces of a ray
-//! form simple paths from one boundary face to another: a walk always ends, never skips a cell, and never
-//! visits one twice.
+//! with its points and scalars, and is updated in place, so each step reads one new vertex. Because the
+//! signs are exact and tie-free, the crossed cells and faces of a ray form simple paths from one boundary
+//! face to another: a walk always ends, never skips a cell, and never visits one twice.
 
 use crate::camera::{cross, dot, sub};
 use crate::frame::{crossing, edge_side, face_vertices, triangle_sides, AnyRay, Frame};
