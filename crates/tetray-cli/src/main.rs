@@ -30,7 +30,23 @@ enum Command {
     Tf(tf::TfArgs),
 }
 
+/// glibc raises its mmap threshold each time a large block is freed, after which large blocks come from the
+/// heap and stay resident once freed. A fixed threshold keeps every large array (images, entry lists,
+/// Prep I's face records) in a mapping of its own, returned to the system when dropped: LOX post at
+/// 1024², peak RSS 60.6 -> 52.8 MB.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn release_large_blocks() {
+    // SAFETY: mallopt only sets an allocator parameter, and runs before any other thread exists.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn release_large_blocks() {}
+
 fn main() -> ExitCode {
+    release_large_blocks();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(args) => render::run(&args),
