@@ -76,6 +76,28 @@ fn orbit_frames_stats_json_and_float_output() {
 }
 
 #[test]
+fn renumbering_is_reported_and_changes_no_pixel() {
+    // The default dataset is grid-ordered, so the renumbering really moves points and cells.
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str], png: &str, json: &str| {
+        let mut args = vec!["render", "--size", "48", "-o", png, "--stats-json", json, "-q"];
+        args.extend_from_slice(extra);
+        let out = tetray(&args, dir.path());
+        assert!(out.status.success(), "{}", stderr(&out));
+        std::fs::read_to_string(dir.path().join(json)).unwrap()
+    };
+    let reordered = run(&[], "a.png", "a.json");
+    let kept = run(&["--no-reorder"], "b.png", "b.json");
+    assert!(reordered.contains("\"reorder_s\": ") && !reordered.contains("\"reorder_s\": 0,"), "{reordered}");
+    assert!(kept.contains("\"reorder_s\": 0,"), "{kept}");
+    let (a, b) = (decode_png(&dir.path().join("a.png")), decode_png(&dir.path().join("b.png")));
+    assert_eq!((a.0, a.1), (b.0, b.1));
+    let worst = a.2.iter().zip(&b.2).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+    assert!(worst <= 1, "8-bit images differ by {worst}");
+    assert!(a.2.iter().any(|&v| v > 0), "empty image");
+}
+
+#[test]
 fn bad_inputs_fail_clearly_and_leave_no_output() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("bad.tf"), "0 0 0 0 0\n10 1 1 1\n").unwrap();
