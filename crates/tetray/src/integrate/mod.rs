@@ -134,13 +134,7 @@ impl<'a> Exact<'a> {
         }
         // Consecutive segments of a ray have continuous scalars, so the breakpoint counts are found by
         // stepping from the previous segment's (kept in `light.hint`) rather than by a search.
-        let mut first = (light.hint as usize).min(bps.len());
-        while first < bps.len() && bps[first] <= lo {
-            first += 1;
-        }
-        while first > 0 && bps[first - 1] > lo {
-            first -= 1;
-        }
+        let first = interval_from_above(bps, lo, light.hint as usize);
         // A constant scalar sitting on a node has first == last + 1: no breakpoint inside.
         let mut last = first;
         while last < bps.len() && bps[last] < hi {
