@@ -89,6 +89,9 @@
 
 use errorfunctions::RealErrorFunctions;
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
 /// Light emitted and transmittance of one piece with linear extinction and colour.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PieceLight {
@@ -386,6 +389,19 @@ fn optical_thickness(length: f64, tau: f64) -> f64 {
 fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
     // Halves first, so that the sum cannot overflow.
     let depth = 0.5 * b0 + 0.5 * b1;
+    #[cfg(target_arch = "x86_64")]
+    if depth <= QUADRATURE_DEPTH
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma")
+    {
+        // SAFETY: the CPU has just been found to support AVX2 and FMA.
+        return unsafe { avx2::weights(b0, b1, depth) };
+    }
+    portable_piece_weights(b0, b1, depth)
+}
+
+/// [`piece_weights`] on any CPU: two nodes at a time.
+fn portable_piece_weights(b0: f64, b1: f64, depth: f64) -> (f64, f64, f64) {
     // φ is increasing, so every exponent is in [0, D]: each rule gets an `exp` just good enough there,
     // and T = e^{-D} takes the same one (within 1 ulp of the library's).
     let (exp, w0, w1) = if depth <= GAUSS6_DEPTH {
@@ -1084,6 +1100,20 @@ mod tests {
     /// The fast `exp(-x)` of each rule against `f64::exp` over its range (widened as in the fit), at random,
     /// log-spaced and special points (0, subnormal, the switches of `k` in the reduced one).
     /// Max error measured: 1 ulp (last-bit differences) on each range.
+    /// The fast weight kernels this CPU can run, by name: the portable one, and the AVX2 one where the CPU
+    /// has AVX2 and FMA (so that both are tested against the reference wherever they can run).
+    fn fast_kernels() -> Vec<(&'static str, fn(f64, f64) -> (f64, f64, f64))> {
+        let mut kernels: Vec<(&'static str, fn(f64, f64) -> (f64, f64, f64))> =
+            vec![("portable", |b0, b1| portable_piece_weights(b0, b1, 0.5 * b0 + 0.5 * b1))];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            kernels.push(("dispatched (AVX2)", piece_weights));
+        } else {
+            println!("this CPU lacks AVX2/FMA: only the portable kernel is tested");
+        }
+        kernels
+    }
+
     #[test]
     fn fast_exp_is_within_two_ulps() {
         let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
@@ -1167,29 +1197,36 @@ mod tests {
         }
         let mut max_rel: f64 = 0.0;
         let mut worst = (0.0, 0.0);
-        for (b0, b1) in pieces {
-            let fast = piece_weights(b0, b1);
-            let slow = piece_weights_reference(b0, b1);
-            assert!(rel_err(fast.2, slow.2) <= 4.5e-16, "T for b0={b0} b1={b1}: {} vs {}", fast.2, slow.2);
-            for (got, want) in [(fast.0, slow.0), (fast.1, slow.1)] {
-                // (Subnormal weights have few digits.)
-                let rel = if want > 1e-290 { rel_err(got, want) } else { (got - want).abs() / 1e-290 };
-                if rel > max_rel {
-                    max_rel = rel;
-                    worst = (b0, b1);
+        for (kernel, fast_weights) in fast_kernels() {
+            for &(b0, b1) in &pieces {
+                let fast = fast_weights(b0, b1);
+                let slow = piece_weights_reference(b0, b1);
+                assert!(
+                    rel_err(fast.2, slow.2) <= 4.5e-16,
+                    "{kernel}: T for b0={b0} b1={b1}: {} vs {}",
+                    fast.2,
+                    slow.2
+                );
+                for (got, want) in [(fast.0, slow.0), (fast.1, slow.1)] {
+                    // (Subnormal weights have few digits.)
+                    let rel = if want > 1e-290 { rel_err(got, want) } else { (got - want).abs() / 1e-290 };
+                    if rel > max_rel {
+                        max_rel = rel;
+                        worst = (b0, b1);
+                    }
+                    assert!(rel <= 4e-15, "{kernel}: b0={b0} b1={b1}: {fast:?} vs {slow:?}");
                 }
-                assert!(rel <= 4e-15, "b0={b0} b1={b1}: {fast:?} vs {slow:?}");
-            }
-            // And through the public functions, with a length that is not 1.
-            let length = 0.05;
-            let (c0, c1) = ([0.2, 1.0, 0.0], [0.7, 0.0, 1.0]);
-            let got = emission_absorption(length, b0 / length, b1 / length, c0, c1);
-            let want = emission_absorption_reference(length, b0 / length, b1 / length, c0, c1);
-            assert!(rel_err(got.transmittance, want.transmittance) <= 4.5e-16, "T: b0={b0} b1={b1}");
-            for ch in 0..3 {
-                let (got, want) = (got.color[ch], want.color[ch]);
-                let rel = if want > 1e-290 { rel_err(got, want) } else { (got - want).abs() / 1e-290 };
-                assert!(rel <= 4e-15, "C: b0={b0} b1={b1} ch{ch}: {got} vs {want}");
+                // And through the public functions, with a length that is not 1.
+                let length = 0.05;
+                let (c0, c1) = ([0.2, 1.0, 0.0], [0.7, 0.0, 1.0]);
+                let got = emission_absorption(length, b0 / length, b1 / length, c0, c1);
+                let want = emission_absorption_reference(length, b0 / length, b1 / length, c0, c1);
+                assert!(rel_err(got.transmittance, want.transmittance) <= 4.5e-16, "T: b0={b0} b1={b1}");
+                for ch in 0..3 {
+                    let (got, want) = (got.color[ch], want.color[ch]);
+                    let rel = if want > 1e-290 { rel_err(got, want) } else { (got - want).abs() / 1e-290 };
+                    assert!(rel <= 4e-15, "C: b0={b0} b1={b1} ch{ch}: {got} vs {want}");
+                }
             }
         }
         println!("fast vs reference weights: max rel {max_rel:e} at b0={} b1={}", worst.0, worst.1);
@@ -1211,23 +1248,28 @@ mod tests {
             (b[0], b[1])
         };
         let mut max_rel: f64 = 0.0;
-        for threshold in [GAUSS6_DEPTH, GAUSS8_DEPTH, QUADRATURE_DEPTH] {
-            for share in [0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0] {
-                let (b0, b1) = split(threshold, share, false);
-                // φ and φ' as sums of non-negative terms, as in the module.
-                let phi = |u: f64| b0 * u * (1.0 - 0.5 * u) + 0.5 * b1 * u * u;
-                let dphi = |u: f64| b0 * (1.0 - u) + b1 * u;
-                let w0 = integrate(&|u: f64| (1.0 - u) * dphi(u) * (-phi(u)).exp(), 0.0, 1.0);
-                let w1 = integrate(&|u: f64| u * dphi(u) * (-phi(u)).exp(), 0.0, 1.0);
-                let got = piece_weights(b0, b1);
-                for (value, want) in [(got.0, w0), (got.1, w1)] {
-                    let rel = rel_err(value, want);
-                    max_rel = max_rel.max(rel);
-                    assert!(rel < 1.5e-15, "D={threshold} share {share}: {value} vs {want} ({rel:e})");
+        for (kernel, piece_weights) in fast_kernels() {
+            for threshold in [GAUSS6_DEPTH, GAUSS8_DEPTH, QUADRATURE_DEPTH] {
+                for share in [0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0] {
+                    let (b0, b1) = split(threshold, share, false);
+                    // φ and φ' as sums of non-negative terms, as in the module.
+                    let phi = |u: f64| b0 * u * (1.0 - 0.5 * u) + 0.5 * b1 * u * u;
+                    let dphi = |u: f64| b0 * (1.0 - u) + b1 * u;
+                    let w0 = integrate(&|u: f64| (1.0 - u) * dphi(u) * (-phi(u)).exp(), 0.0, 1.0);
+                    let w1 = integrate(&|u: f64| u * dphi(u) * (-phi(u)).exp(), 0.0, 1.0);
+                    let got = piece_weights(b0, b1);
+                    for (value, want) in [(got.0, w0), (got.1, w1)] {
+                        let rel = rel_err(value, want);
+                        max_rel = max_rel.max(rel);
+                        assert!(rel < 1.5e-15, "{kernel}: D={threshold} share {share}: {value} vs {want} ({rel:e})");
+                    }
+                    let (a0, a1) = split(threshold, share, true);
+                    let above = piece_weights(a0, a1);
+                    assert!(
+                        rel_err(above.0, got.0) < 1e-14 && rel_err(above.1, got.1) < 1e-14,
+                        "switch at {threshold}"
+                    );
                 }
-                let (a0, a1) = split(threshold, share, true);
-                let above = piece_weights(a0, a1);
-                assert!(rel_err(above.0, got.0) < 1e-14 && rel_err(above.1, got.1) < 1e-14, "switch at {threshold}");
             }
         }
         println!("fast ladder at regime ends: max rel {max_rel:e}");
