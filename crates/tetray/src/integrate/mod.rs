@@ -32,11 +32,30 @@ pub struct PixelLight {
     pub hint: u32,
     /// Largest scalar met so far (maximum intensity projection).
     pub max_scalar: f64,
+    /// The transfer function as the exact integrator evaluated it where the last segment ended: the next
+    /// segment of a path starts at the same scalar, so it need not be evaluated again.
+    end: EndSample,
+}
+
+/// A transfer-function sample kept from one segment to the next.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct EndSample {
+    /// The raw scalar, compared bit for bit.
+    scalar: f64,
+    /// It normalised, and its colour and opacity in interval `interval` (`u32::MAX`: nothing kept).
+    u: f64,
+    color: [f64; 3],
+    opacity: f64,
+    interval: u32,
+}
+
+impl EndSample {
+    const NONE: EndSample = EndSample { scalar: 0.0, u: 0.0, color: [0.0; 3], opacity: 0.0, interval: u32::MAX };
 }
 
 impl Default for PixelLight {
     fn default() -> Self {
-        PixelLight { color: [0.0; 3], opacity: 0.0, hint: 0, max_scalar: f64::NEG_INFINITY }
+        PixelLight { color: [0.0; 3], opacity: 0.0, hint: 0, max_scalar: f64::NEG_INFINITY, end: EndSample::NONE }
     }
 }
 
@@ -114,7 +133,11 @@ impl<'a> Exact<'a> {
             return;
         }
         let Shading { transfer, mapping } = self.shading;
-        let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
+        // Where the previous segment ended, this one usually starts: the same scalar, bit for bit.
+        let kept = light.end;
+        let starts_at_end = kept.interval != u32::MAX && kept.scalar.to_bits() == seg.s_in.to_bits();
+        let u0 = if starts_at_end { kept.u } else { mapping.normalise(seg.s_in) };
+        let u1 = mapping.normalise(seg.s_out);
         let inv_unit = self.inv_unit;
         // Breakpoints strictly inside (u0, u1), visited in ray order.
         let bps = transfer.breakpoints();
@@ -124,14 +147,18 @@ impl<'a> Exact<'a> {
         let h = light.hint as usize;
         if h <= bps.len() && (h == 0 || bps[h - 1] < lo) && (h == bps.len() || hi < bps[h]) {
             let interval = &transfer.intervals()[h];
-            let (ca, oa) = interval.at(u0);
+            let (ca, oa) =
+                if starts_at_end && kept.interval == h as u32 { (kept.color, kept.opacity) } else { interval.at(u0) };
             let (cb, ob) = interval.at(u1);
+            light.end = EndSample { scalar: seg.s_out, u: u1, color: cb, opacity: ob, interval: h as u32 };
             if oa > 0.0 || ob > 0.0 {
                 let (ca, cb) = if LIT { (lit.apply(ca), lit.apply(cb)) } else { (ca, cb) };
                 composite(light, piece::emission_absorption(length, oa * inv_unit, ob * inv_unit, ca, cb));
             }
             return;
         }
+        // (Several pieces: the next segment evaluates its start afresh.)
+        light.end = EndSample::NONE;
         // Consecutive segments of a ray have continuous scalars, so the breakpoint counts are found by
         // stepping from the previous segment's (kept in `light.hint`) rather than by a search.
         let first = interval_from_above(bps, lo, light.hint as usize);
@@ -196,15 +223,22 @@ impl Integrator for Bunyk<'_> {
             return;
         }
         let Shading { transfer, mapping } = self.0;
-        let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
+        let kept = light.end;
+        let starts_at_end = kept.interval != u32::MAX && kept.scalar.to_bits() == seg.s_in.to_bits();
+        let u0 = if starts_at_end { kept.u } else { mapping.normalise(seg.s_in) };
+        let u1 = mapping.normalise(seg.s_out);
         let inv_unit = 1.0 / mapping.unit_distance;
         // Both ends from the transfer function's intervals (colour and opacity are linear inside each),
-        // found by stepping from where the previous segment ended rather than by a search.
+        // found by stepping from where the previous segment ended rather than by a search; the start is
+        // usually where the previous segment ended, and kept from it.
         let i0 = interval_from_above(transfer.breakpoints(), u0, light.hint as usize);
         let i1 = interval_from_above(transfer.breakpoints(), u1, i0);
         light.hint = i1 as u32;
         let intervals = transfer.intervals();
-        let ((c0, o0), (c1, o1)) = (intervals[i0].at(u0), intervals[i1].at(u1));
+        let (c0, o0) =
+            if starts_at_end && kept.interval == i0 as u32 { (kept.color, kept.opacity) } else { intervals[i0].at(u0) };
+        let (c1, o1) = intervals[i1].at(u1);
+        light.end = EndSample { scalar: seg.s_out, u: u1, color: c1, opacity: o1, interval: i1 as u32 };
         let (cc, cn) = (lit.apply(c0), lit.apply(c1));
         let (oc, on) = (o0 * inv_unit, o1 * inv_unit);
         let (color, opacity) = piece::bunyk_step(light.color, light.opacity, dz, cc, cn, oc, on);
