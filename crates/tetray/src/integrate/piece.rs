@@ -64,7 +64,8 @@
 //!   range `[0, D]` the rule can meet: fitted on [0, 0.02] and [0, 0.2] for
 //!   the 6- and 8-point rules; for the 10-point rule, `-φ = k ln 2 + r` with a
 //!   polynomial in `|r| ≤ ln 2 / 2`, scaled by `2^k` in the exponent bits.
-//!   Having no branches, it runs over two nodes at a time in SIMD.
+//!   Having no branches, it runs over two nodes at a time in SIMD, or four with fused multiply-adds
+//!   where the CPU has AVX2 and FMA (`avx2`, chosen at run time; the same tests hold both).
 //!   [`gaussian_transmittance_integral`] and [`emission_absorption_reference`]
 //!   keep the simple scheme, with the library `exp`: 5 nodes for `s ≤ 10⁻³`
 //!   (exact through degree 9, relative error `O(s⁴)` ≈ 4·10⁻¹⁹ at the switch)
