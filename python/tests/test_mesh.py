@@ -162,3 +162,39 @@ def test_repr_and_default_dataset():
     assert mesh.name == "default dataset"
     with pytest.raises(ValueError, match="must be at least 2"):
         tetray.Mesh.default_dataset(dims=(1, 4, 4))
+
+
+def test_renumbering_is_invisible(small):
+    """Prep I renumbers points and cells for locality (as the CLI does); the mesh still shows the order it
+    was given, fields added later are taken in that order, and the image is the one without renumbering."""
+    rng = np.random.default_rng(7)
+    point_perm = rng.permutation(small.n_points)  # new index of each old point: a random file order
+    cell_perm = rng.permutation(small.n_cells)
+    points = np.empty_like(small.points)
+    points[point_perm] = small.points
+    cells = point_perm[small.cells][np.argsort(cell_perm)]
+    density = np.empty(small.n_points)
+    density[point_perm] = small.point_data["density"]
+    block = np.arange(small.n_cells, dtype=np.float64) % 7
+    meshes = {
+        reorder: tetray.Mesh(points, cells, point_data={"density": density}, cell_data={"block": block}, reorder=reorder)
+        for reorder in (True, False)
+    }
+    assert meshes[True].reorder_s > 0 and meshes[False].reorder_s == 0
+    for mesh in meshes.values():
+        np.testing.assert_array_equal(mesh.points, points)
+        np.testing.assert_array_equal(mesh.cells, cells)
+        np.testing.assert_array_equal(mesh.point_data["density"], density)
+        np.testing.assert_array_equal(mesh.cell_data["block"], block)
+        mesh.add_field("x", points[:, 0])
+        mesh.add_field("odd", (np.arange(small.n_cells) % 2).astype(float), "cell")
+        np.testing.assert_array_equal(mesh.point_data["x"], points[:, 0])
+        np.testing.assert_array_equal(mesh.cell_data["odd"], np.arange(small.n_cells) % 2)
+    for field in ("density", "x", "block", "odd"):
+        images = [tetray.render(meshes[r], field, size=(40, 32)).rgba for r in (True, False)]
+        assert images[0].any()
+        np.testing.assert_array_equal(images[0], images[1], err_msg=field)
+    # And the same picture as the mesh in its original (spatial) order.
+    np.testing.assert_array_equal(
+        tetray.render(meshes[True], "density", size=(40, 32)).rgba, tetray.render(small, "density", size=(40, 32)).rgba
+    )

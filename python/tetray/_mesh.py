@@ -179,6 +179,10 @@ class Mesh:
     value per point or cell; an (n, 3) array is a vector and becomes its magnitude under the name plus
     ``NAME_x``, ``NAME_y``, ``NAME_z``, as the file readers do (a name used twice gets ``_cell`` appended).
 
+    With ``reorder`` (the default, as on the command line) Prep I renumbers points and cells along a
+    space-filling curve, which makes rendering much faster when the given order is not spatial; the
+    mesh still shows its points, cells and fields in the order given, so nothing else changes.
+
     Invalid input raises :class:`ValueError` with the engine's message: wrong shapes, non-finite
     coordinates, indices out of range or negative, a point used twice in a cell, fields of the wrong
     length, a face shared by more than two cells.
@@ -205,13 +209,14 @@ class Mesh:
         cells: Union[ArrayLike, Tuple[ArrayLike, ArrayLike, ArrayLike]],
         point_data: Optional[Mapping[str, ArrayLike]] = None,
         cell_data: Optional[Mapping[str, ArrayLike]] = None,
+        reorder: bool = True,
     ) -> None:
         pts = _as_points(points)
         if isinstance(cells, tuple) and len(cells) == 3:
             tets, _ = _split_vtk_cells(*cells, strict=True, source="")
         else:
             tets = cells
-        self._native = _tetray.Mesh.from_arrays(pts, _as_tets(tets), _fields(point_data, cell_data))
+        self._native = _tetray.Mesh.from_arrays(pts, _as_tets(tets), _fields(point_data, cell_data), None, reorder)
 
     @classmethod
     def _wrap(cls, native: "_tetray.Mesh") -> "Mesh":
@@ -220,8 +225,8 @@ class Mesh:
         return mesh
 
     @classmethod
-    def _build(cls, points, tets, fields, name: Optional[str]) -> "Mesh":
-        return cls._wrap(_tetray.Mesh.from_arrays(_as_points(points), _as_tets(tets), fields, name))
+    def _build(cls, points, tets, fields, name: Optional[str], reorder: bool = True) -> "Mesh":
+        return cls._wrap(_tetray.Mesh.from_arrays(_as_points(points), _as_tets(tets), fields, name, reorder))
 
     @property
     def name(self) -> Optional[str]:
@@ -324,19 +329,24 @@ class Mesh:
         return self._native.read_s
 
     @property
+    def reorder_s(self) -> float:
+        """Seconds Prep I spent renumbering points and cells for locality (0 with ``reorder=False``)."""
+        return self._native.reorder_s
+
+    @property
     def connectivity_s(self) -> float:
         """Seconds the face connectivity (Prep I) took to build."""
         return self._native.connectivity_s
 
     @classmethod
-    def default_dataset(cls, dims: Optional[Tuple[int, int, int]] = None) -> "Mesh":
+    def default_dataset(cls, dims: Optional[Tuple[int, int, int]] = None, reorder: bool = True) -> "Mesh":
         """The CLI's built-in dataset (``tetray render`` without a mesh), about 200 000 tetrahedra with
         fields ``density`` and ``radius``; ``dims`` (points per direction) makes another size of it.
 
         >>> tetray.Mesh.default_dataset(dims=(6, 5, 4)).n_cells
         300
         """
-        return cls._wrap(_tetray.Mesh.default_dataset(None if dims is None else tuple(int(d) for d in dims)))
+        return cls._wrap(_tetray.Mesh.default_dataset(None if dims is None else tuple(int(d) for d in dims), reorder))
 
     def to_meshio(self):
         """A ``meshio.Mesh`` with one "tetra" block and the fields (needs meshio)."""
@@ -356,10 +366,11 @@ class Mesh:
         return f"<tetray.Mesh:{name} {self.n_points} points, {self.n_cells} tetrahedra, fields: {fields}>"
 
 
-def read(path: PathLike, q: Optional[PathLike] = None) -> Mesh:
+def read(path: PathLike, q: Optional[PathLike] = None, reorder: bool = True) -> Mesh:
     """Reads a mesh file: legacy VTK (``.vtk``), VTU (``.vtu``), the ``.off`` tetra format, or a PLOT3D grid
     with its solution ``q`` (fields ``density``, ``momentum_x|y|z``, ``energy``, ``velocity_magnitude``,
     ``pressure``). Formats tetray does not know are read through meshio when it is installed.
+    ``reorder`` is :class:`Mesh`'s.
 
     Errors are :class:`ReadError` (an :class:`OSError`) with the command line's message; a missing file
     raises one that is also a :class:`FileNotFoundError`.
@@ -373,16 +384,16 @@ def read(path: PathLike, q: Optional[PathLike] = None) -> Mesh:
     path = os.fspath(path)
     q = None if q is None else os.fspath(q)
     try:
-        return Mesh._wrap(_tetray.read_mesh(path, q))
+        return Mesh._wrap(_tetray.read_mesh(path, q, reorder))
     except _errors.ReadError as e:
         if getattr(e, "unrecognised", False):
             error = e
         else:
             raise _errors.specialise(e) from None
-    return _read_with_meshio(path, str(error))
+    return _read_with_meshio(path, str(error), reorder)
 
 
-def _read_with_meshio(path: str, message: str) -> Mesh:
+def _read_with_meshio(path: str, message: str, reorder: bool) -> Mesh:
     try:
         import meshio
     except ImportError:
@@ -394,6 +405,6 @@ def _read_with_meshio(path: str, message: str) -> Mesh:
     from .adapters import from_meshio
 
     try:
-        return from_meshio(m, name=path)
+        return from_meshio(m, name=path, reorder=reorder)
     except ValueError as e:
         raise _errors.ReadError(f"{path}: {e}") from None

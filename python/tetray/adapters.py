@@ -51,7 +51,7 @@ def _array_fields(data, association: str, source: str) -> List[Tuple[str, str, n
     return fields
 
 
-def from_meshio(mesh: Any, name: Optional[str] = None) -> Mesh:
+def from_meshio(mesh: Any, name: Optional[str] = None, reorder: bool = True) -> Mesh:
     """A :class:`tetray.Mesh` from a ``meshio.Mesh`` (see the module's notes on cells and arrays).
 
     >>> import meshio  # doctest: +SKIP
@@ -95,10 +95,10 @@ def from_meshio(mesh: Any, name: Optional[str] = None) -> Mesh:
         values = np.concatenate([np.asarray(v) for v in per_block]) if per_block else np.empty(0)
         cell_arrays.append((key, values[keep] if len(values) == len(types_a) else values))
     cell_fields = _array_fields(cell_arrays, "cell", source)
-    return Mesh._build(mesh.points, tets, point_fields + cell_fields, name)
+    return Mesh._build(mesh.points, tets, point_fields + cell_fields, name, reorder)
 
 
-def from_pyvista(grid: Any, name: Optional[str] = None) -> Mesh:
+def from_pyvista(grid: Any, name: Optional[str] = None, reorder: bool = True) -> Mesh:
     """A :class:`tetray.Mesh` from a PyVista dataset (an ``UnstructuredGrid``, or anything with
     ``cast_to_unstructured_grid()``); hexahedral grids need ``grid.triangulate()`` first, for now.
 
@@ -120,7 +120,7 @@ def from_pyvista(grid: Any, name: Optional[str] = None) -> Mesh:
         values = np.asarray(grid.cell_data[k])
         cell_arrays.append((k, values[keep] if len(values) == n_cells else values))
     cell_fields = _array_fields(cell_arrays, "cell", source)
-    return Mesh._build(np.asarray(grid.points), tets, point_fields + cell_fields, name)
+    return Mesh._build(np.asarray(grid.points), tets, point_fields + cell_fields, name, reorder)
 
 
 def to_meshio(mesh: Mesh):

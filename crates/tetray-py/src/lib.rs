@@ -24,6 +24,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tetray::camera::{Camera as EngineCamera, Orbit, Projection};
 use tetray::mesh::Bounds;
+use tetray::reorder::Reordering;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction as EngineTransfer};
 use tetray::{Association, Field, Mesh as EngineMesh, MeshError, Scene};
 use tetray_io::grid::unique_name;
@@ -43,6 +44,9 @@ pub struct Mesh {
     /// What error messages call the mesh (the file name, as the CLI does), if anything.
     name: Option<String>,
     read_time: Duration,
+    /// The spatial renumbering Prep I applied (as the CLI does by default), if any: the engine holds the
+    /// mesh in the new order, Python sees the order it gave. `points[new] = old`, `cells[new] = old`.
+    order: Option<Reordering>,
 }
 
 impl Mesh {
@@ -58,15 +62,62 @@ impl Mesh {
         }
     }
 
-    fn build(py: Python<'_>, mesh: EngineMesh, name: Option<String>, read_time: Duration) -> PyResult<Mesh> {
-        let scene = py.detach(|| Scene::new(mesh));
-        let scene = scene.map_err(|e| {
+    fn build(
+        py: Python<'_>,
+        mesh: EngineMesh,
+        name: Option<String>,
+        read_time: Duration,
+        reorder: bool,
+    ) -> PyResult<Mesh> {
+        let built = py.detach(|| {
+            if reorder {
+                Scene::new_reordered(mesh).map(|(scene, order)| (scene, Some(order)))
+            } else {
+                Scene::new(mesh).map(|scene| (scene, None))
+            }
+        });
+        let (scene, order) = built.map_err(|e| {
             value_error(match &name {
                 Some(n) => format!("{n}: {e}"),
                 None => e.to_string(),
             })
         })?;
-        Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time })
+        Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time, order })
+    }
+
+    /// Values per point or per cell of the engine's order, in the order the mesh was given.
+    fn to_given_order(&self, association: Association, values: &[f64]) -> Vec<f64> {
+        let Some(order) = &self.order else { return values.to_vec() };
+        let new_to_old = match association {
+            Association::Point => &order.points,
+            Association::Cell => &order.cells,
+        };
+        let mut out = vec![0.0; values.len()];
+        for (&old, &v) in new_to_old.iter().zip(values) {
+            out[old as usize] = v;
+        }
+        out
+    }
+
+    /// Values given in the mesh's original order, in the engine's.
+    fn to_engine_order(&self, association: Association, values: Vec<f64>) -> Vec<f64> {
+        let Some(order) = &self.order else { return values };
+        let new_to_old = match association {
+            Association::Point => &order.points,
+            Association::Cell => &order.cells,
+        };
+        // A wrong length is left for the engine to report.
+        if values.len() != new_to_old.len() {
+            return values;
+        }
+        new_to_old.iter().map(|&old| values[old as usize]).collect()
+    }
+}
+
+fn association_name(association: Association) -> &'static str {
+    match association {
+        Association::Point => "point",
+        Association::Cell => "cell",
     }
 }
 
@@ -109,13 +160,14 @@ impl Mesh {
     /// with values of shape (k,) or (k, 3) (a vector: magnitude plus `_x`, `_y`, `_z`). Raises ValueError
     /// with the engine's message for invalid input.
     #[staticmethod]
-    #[pyo3(signature = (points, cells, fields = Vec::new(), name = None))]
+    #[pyo3(signature = (points, cells, fields = Vec::new(), name = None, reorder = true))]
     fn from_arrays(
         py: Python<'_>,
         points: &Bound<'_, PyAny>,
         cells: &Bound<'_, PyAny>,
         fields: Vec<(String, String, Bound<'_, PyAny>)>,
         name: Option<String>,
+        reorder: bool,
     ) -> PyResult<Mesh> {
         let points = arrays::points(points)?;
         let tets = arrays::tets(cells, points.len())?;
@@ -132,14 +184,14 @@ impl Mesh {
             Ok(mesh)
         });
         let mesh = mesh.map_err(|e| value_error(e.to_string()))?;
-        Mesh::build(py, mesh, name, Duration::ZERO)
+        Mesh::build(py, mesh, name, Duration::ZERO, reorder)
     }
 
     /// The CLI's built-in default dataset (a twisted half annulus with `density` and `radius`), named
     /// "default dataset"; `dims` (points per direction) makes it smaller or larger.
     #[staticmethod]
-    #[pyo3(signature = (dims = None))]
-    fn default_dataset(py: Python<'_>, dims: Option<[usize; 3]>) -> PyResult<Mesh> {
+    #[pyo3(signature = (dims = None, reorder = true))]
+    fn default_dataset(py: Python<'_>, dims: Option<[usize; 3]>, reorder: bool) -> PyResult<Mesh> {
         if let Some(d) = dims {
             if d.iter().any(|&n| n < 2) {
                 return Err(value_error(format!("dims {d:?} must be at least 2 in each direction")));
@@ -151,7 +203,7 @@ impl Mesh {
             Some(d) => tetray::structured::default_dataset_with_size(d),
         });
         let elapsed = start.elapsed();
-        Mesh::build(py, mesh, Some("default dataset".to_string()), elapsed)
+        Mesh::build(py, mesh, Some("default dataset".to_string()), elapsed, reorder)
     }
 
     /// The name error messages use (the file for a mesh that was read), or None.
@@ -182,6 +234,12 @@ impl Mesh {
         self.read_time.as_secs_f64()
     }
 
+    /// Seconds spent renumbering points and cells for locality (0 without it).
+    #[getter]
+    fn reorder_s(&self) -> f64 {
+        self.order.as_ref().map_or(0.0, |o| o.time.as_secs_f64())
+    }
+
     /// Seconds spent building the face connectivity (Prep I without reading).
     #[getter]
     fn connectivity_s(&self) -> f64 {
@@ -194,18 +252,31 @@ impl Mesh {
         self.scene().bytes_per_tet()
     }
 
-    /// The points as a new (n, 3) float64 array.
+    /// The points as a new (n, 3) float64 array, in the order the mesh was given.
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let scene = self.scene();
-        let flat: Vec<f64> = scene.mesh.points().iter().flatten().copied().collect();
-        PyArray1::from_vec(py, flat).reshape([scene.mesh.points().len(), 3])
+        let points = scene.mesh.points();
+        let mut flat = vec![0.0; 3 * points.len()];
+        for (new, p) in points.iter().enumerate() {
+            let old = self.order.as_ref().map_or(new, |o| o.points[new] as usize);
+            flat[3 * old..3 * old + 3].copy_from_slice(p);
+        }
+        PyArray1::from_vec(py, flat).reshape([points.len(), 3])
     }
 
-    /// The tetrahedra as a new (m, 4) int64 array of point indices.
+    /// The tetrahedra as a new (m, 4) int64 array of point indices, in the order the mesh was given.
     fn cells<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let scene = self.scene();
-        let flat: Vec<i64> = scene.mesh.tets().iter().flatten().map(|&v| v as i64).collect();
-        PyArray1::from_vec(py, flat).reshape([scene.mesh.tets().len(), 4])
+        let tets = scene.mesh.tets();
+        let mut flat = vec![0i64; 4 * tets.len()];
+        for (new, tet) in tets.iter().enumerate() {
+            let (old, point) = match &self.order {
+                Some(o) => (o.cells[new] as usize, tet.map(|v| o.points[v as usize] as i64)),
+                None => (new, tet.map(i64::from)),
+            };
+            flat[4 * old..4 * old + 4].copy_from_slice(&point);
+        }
+        PyArray1::from_vec(py, flat).reshape([tets.len(), 4])
     }
 
     /// Field names, in order.
@@ -218,11 +289,10 @@ impl Mesh {
     fn field<'py>(&self, py: Python<'py>, name: &str) -> PyResult<(&'static str, Bound<'py, PyArray1<f64>>)> {
         let scene = self.scene();
         let field = scene.mesh.field(name).map_err(|e| pyo3::exceptions::PyKeyError::new_err(e.to_string()))?;
-        let association = match field.association {
-            Association::Point => "point",
-            Association::Cell => "cell",
-        };
-        Ok((association, PyArray1::from_slice(py, &field.values)))
+        Ok((
+            association_name(field.association),
+            PyArray1::from_vec(py, self.to_given_order(field.association, &field.values)),
+        ))
     }
 
     /// Adds (or replaces) a field of one value per point or per cell; values of shape (k, 3) add a vector
@@ -234,7 +304,11 @@ impl Mesh {
         // without releasing the GIL cannot deadlock.
         let mut guard = self.scene.lock().unwrap_or_else(|e| e.into_inner());
         let mut mesh = guard.mesh.clone();
-        let make = |name: String, values: Vec<f64>| Field { name, association, values };
+        let make = |name: String, values: Vec<f64>| Field {
+            name,
+            association,
+            values: self.to_engine_order(association, values),
+        };
         let result = match values {
             arrays::FieldValues::Scalar(v) => mesh.add_field(make(name, v)),
             arrays::FieldValues::Vector(v) => {
@@ -270,14 +344,14 @@ impl Mesh {
 /// (an OSError) with the CLI's message; for a file that cannot be opened its `errno` is set, and for a
 /// format `tetray-io` does not recognise its attribute `unrecognised` is True.
 #[pyfunction]
-#[pyo3(signature = (path, q = None))]
-fn read_mesh(py: Python<'_>, path: PathBuf, q: Option<PathBuf>) -> PyResult<Mesh> {
+#[pyo3(signature = (path, q = None, reorder = true))]
+fn read_mesh(py: Python<'_>, path: PathBuf, q: Option<PathBuf>, reorder: bool) -> PyResult<Mesh> {
     let start = Instant::now();
     let options = tetray_io::ReadOptions { q_file: q.clone() };
     let result = py.detach(|| tetray_io::read(&path, &options));
     let elapsed = start.elapsed();
     match result {
-        Ok(mesh) => Mesh::build(py, mesh, Some(path.display().to_string()), elapsed),
+        Ok(mesh) => Mesh::build(py, mesh, Some(path.display().to_string()), elapsed, reorder),
         Err(e) => Err(errors::read_error(py, &e, &path, q.as_deref())),
     }
 }

@@ -165,7 +165,11 @@ impl Scene {
     /// ```
     pub fn new_reordered(mesh: Mesh) -> Result<(Scene, reorder::Reordering), MeshError> {
         let (reordered, reordering) = reorder::reorder(mesh);
-        Ok((Scene::new(reordered)?, reordering))
+        match Scene::new(reordered) {
+            Ok(scene) => Ok((scene, reordering)),
+            // Errors name the file's points and cells, not the renumbered ones.
+            Err(e) => Err(reordering.error_in_original_numbering(e)),
+        }
     }
 
     /// Bytes per tetrahedron of the engine's per-mesh structures (mesh arrays and topology).

@@ -7,6 +7,7 @@
 //! (edge signs are exact, and ties are broken from coordinates only), except for rounding in the last
 //! bits of distances and interpolation weights.
 
+use crate::error::MeshError;
 use crate::mesh::{Association, Field, Mesh, VertexId};
 use rayon::prelude::*;
 
@@ -16,6 +17,34 @@ pub struct Reordering {
     pub points: Vec<u32>,
     pub cells: Vec<u32>,
     pub time: std::time::Duration,
+}
+
+impl Reordering {
+    /// `error` (from the renumbered mesh) with its point and cell ids in the original numbering, so that
+    /// it names the places in the file; lists of ids are sorted, as the topology reports them.
+    pub fn error_in_original_numbering(&self, error: MeshError) -> MeshError {
+        let point = |v: u32| self.points.get(v as usize).copied().unwrap_or(v);
+        let cell = |c: u32| self.cells.get(c as usize).copied().unwrap_or(c);
+        match error {
+            MeshError::NonManifoldFace { vertices, count, cells } => {
+                let mut vertices = vertices.map(point);
+                vertices.sort_unstable();
+                let mut cells: Vec<u32> = cells.into_iter().map(cell).collect();
+                cells.sort_unstable();
+                MeshError::NonManifoldFace { vertices, count, cells }
+            }
+            MeshError::NonFinitePoint { point: p, coords } => {
+                MeshError::NonFinitePoint { point: point(p as u32) as usize, coords }
+            }
+            MeshError::IndexOutOfRange { cell: c, index, points } => {
+                MeshError::IndexOutOfRange { cell: cell(c as u32) as usize, index, points }
+            }
+            MeshError::RepeatedVertex { cell: c, vertices } => {
+                MeshError::RepeatedVertex { cell: cell(c as u32) as usize, vertices: vertices.map(point) }
+            }
+            other => other,
+        }
+    }
 }
 
 /// Spreads the low 21 bits of `x` to every third bit.
@@ -178,5 +207,26 @@ mod tests {
                 / m.tets().len() as f64
         };
         assert!(spread_of(&reordered) < 0.75 * spread_of(&mesh), "{} vs {}", spread_of(&reordered), spread_of(&mesh));
+    }
+
+    #[test]
+    fn topology_errors_name_the_original_points_and_cells() {
+        // Three tets on the face (1, 2, 3), whose points lie far from the others so that the renumbering
+        // moves them past the apexes; the error must name the file's ids either way.
+        let points = vec![
+            [-1.0, -1.0, -1.0],
+            [9.0, 9.0, 8.0],
+            [8.0, 9.0, 9.0],
+            [9.0, 8.0, 9.0],
+            [0.0, 0.0, 0.5],
+            [0.5, 0.0, 0.0],
+        ];
+        let tets = vec![[5, 1, 2, 3], [0, 1, 2, 3], [4, 1, 2, 3]];
+        let mesh = Mesh::new(points, tets).unwrap();
+        let (_, map) = reorder(mesh.clone());
+        assert_ne!(map.points, (0..6).collect::<Vec<u32>>(), "the example should be renumbered");
+        let expected = "face (1, 2, 3) is shared by 3 cells (0, 1, 2); a face can be shared by at most two";
+        assert_eq!(crate::Scene::new(mesh.clone()).err().unwrap().to_string(), expected);
+        assert_eq!(crate::Scene::new_reordered(mesh).err().unwrap().to_string(), expected);
     }
 }
