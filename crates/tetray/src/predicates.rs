@@ -270,7 +270,8 @@ pub fn crosses(s01: Side, s12: Side, s20: Side) -> bool {
 #[inline]
 pub fn barycentric(s01: Side, s12: Side, s20: Side) -> Option<[f64; 3]> {
     let sum = s01.value + s12.value + s20.value;
-    if sum == 0.0 || !sum.is_finite() {
+    // Zero, infinite or NaN (written so that it compiles to two float compares).
+    if !(sum.abs() > 0.0 && sum.abs() < f64::INFINITY) {
         return None;
     }
     Some([s12.value / sum, s20.value / sum, s01.value / sum])

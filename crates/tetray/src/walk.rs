@@ -250,7 +250,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
     }
 
     /// Emits the segment through `cell` and moves across its face `exit_local`.
-    #[inline]
+    #[inline(always)]
     fn step(&mut self, cell: CellId, exit_local: usize, t_in: f64, t_out: f64, s_in: f64, s_out: f64) -> Next {
         self.report.steps += 1;
         if (self.emit)(&Segment { t_in, t_out, s_in, s_out, cell }) == Flow::Stop {
