@@ -146,7 +146,7 @@ impl RayStats {
 pub struct RayShader<'a> {
     frame: &'a Frame<'a>,
     scalars: Scalars<'a>,
-    integrator: &'a dyn Integrator,
+    integrator: &'a AnyIntegrator<'a>,
     stop_at: f64,
     isosurfaces: &'a [Isosurface],
     lighting: Option<Lighting>,
@@ -162,7 +162,7 @@ impl<'a> RayShader<'a> {
     pub fn new(
         frame: &'a Frame<'a>,
         scalars: Scalars<'a>,
-        integrator: &'a dyn Integrator,
+        integrator: &'a AnyIntegrator<'a>,
         options: &'a RenderOptions,
     ) -> Self {
         let [right, up, forward] = frame.camera.basis();
@@ -190,16 +190,24 @@ impl<'a> RayShader<'a> {
     pub fn shade_pixel(&self, pixel: usize) -> ([f32; 4], RayReport, u64) {
         let w = self.frame.size.width as usize;
         let ray = self.frame.ray((pixel % w) as u32, (pixel / w) as u32);
-        self.shade(ray, |emit| walk_pixel(self.frame, self.scalars, pixel, emit))
+        self.shade(ray, RaySource::Pixel(pixel))
     }
 
     /// Walks and integrates any ray, finding its entry faces by search (for rays off the pixel centres).
     pub fn shade_ray(&self, ray: AnyRay) -> ([f32; 4], RayReport, u64) {
         let entries = self.frame.entries_for_ray(&ray);
-        self.shade(ray, |emit| match ray {
-            AnyRay::Ortho(r) => walk_ray_entries(self.frame, self.scalars, &r, &entries, emit),
-            AnyRay::Perspective(r) => walk_ray_entries(self.frame, self.scalars, &r, &entries, emit),
-        })
+        self.shade(ray, RaySource::Ray(ray, &entries))
+    }
+
+    /// Walks `source`, handing each segment to `emit`; generic so that the plain path inlines into the walk.
+    fn walk(&self, source: RaySource<'_>, emit: impl FnMut(&Segment) -> Flow) -> RayReport {
+        match source {
+            RaySource::Pixel(pixel) => walk_pixel(self.frame, self.scalars, pixel, emit),
+            RaySource::Ray(AnyRay::Ortho(r), entries) => walk_ray_entries(self.frame, self.scalars, &r, entries, emit),
+            RaySource::Ray(AnyRay::Perspective(r), entries) => {
+                walk_ray_entries(self.frame, self.scalars, &r, entries, emit)
+            }
+        }
     }
 
     /// The lighting of `cell` under `lighting` (point data only: cell data has no gradient inside a cell).
@@ -210,30 +218,43 @@ impl<'a> RayShader<'a> {
         lighting.lit(gradient)
     }
 
-    fn shade(
-        &self,
-        ray: AnyRay,
-        walk: impl FnOnce(&mut dyn FnMut(&Segment) -> Flow) -> RayReport,
-    ) -> ([f32; 4], RayReport, u64) {
+    fn shade(&self, ray: AnyRay, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
+        if self.plain {
+            // The common case, one call per cell step: dispatched once per ray to a walk with the integrator
+            // compiled into it.
+            return match self.integrator {
+                AnyIntegrator::Exact(i) => self.shade_plain(i, source),
+                AnyIntegrator::Bunyk(i) => self.shade_plain(i, source),
+                AnyIntegrator::Mip(i) => self.shade_plain(i, source),
+            };
+        }
+        self.shade_general(ray, source)
+    }
+
+    /// [`RayShader::shade`] without clipping, isosurfaces or lighting.
+    fn shade_plain(&self, integrator: &impl Integrator, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
         let mut light = PixelLight::default();
         let mut nan = 0u64;
-        if self.plain {
-            // The common case, kept lean: it runs once per cell step.
-            let report = walk(&mut |seg: &Segment| {
-                if seg.s_in.is_nan() || seg.s_out.is_nan() {
-                    nan += 1;
-                    return Flow::Continue;
-                }
-                self.integrator.add_segment(&mut light, seg);
-                if light.opacity >= self.stop_at {
-                    Flow::Stop
-                } else {
-                    Flow::Continue
-                }
-            });
-            let rgba = self.integrator.finish(&light);
-            return (rgba.map(|c| c as f32), report, nan);
-        }
+        let report = self.walk(source, |seg: &Segment| {
+            if seg.s_in.is_nan() || seg.s_out.is_nan() {
+                nan += 1;
+                return Flow::Continue;
+            }
+            integrator.add_segment(&mut light, seg);
+            if light.opacity >= self.stop_at {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            }
+        });
+        let rgba = integrator.finish(&light);
+        (rgba.map(|c| c as f32), report, nan)
+    }
+
+    /// [`RayShader::shade`] with clipping planes, isosurfaces or lighting.
+    fn shade_general(&self, ray: AnyRay, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
+        let mut light = PixelLight::default();
+        let mut nan = 0u64;
         let (keep_lo, keep_hi) = if self.clip_planes.is_empty() {
             (f64::NEG_INFINITY, f64::INFINITY)
         } else {
@@ -244,7 +265,7 @@ impl<'a> RayShader<'a> {
             clip_interval(&self.clip_planes, origin, direction)
         };
         let mut crossings = Vec::new();
-        let report = walk(&mut |seg: &Segment| {
+        let report = self.walk(source, |seg: &Segment| {
             if seg.s_in.is_nan() || seg.s_out.is_nan() {
                 nan += 1;
                 return Flow::Continue;
@@ -292,6 +313,15 @@ impl<'a> RayShader<'a> {
         let rgba = self.integrator.finish(&light);
         (rgba.map(|c| c as f32), report, nan)
     }
+}
+
+/// Where a ray's entry faces come from.
+#[derive(Clone, Copy)]
+enum RaySource<'e> {
+    /// A pixel centre: the frame's entry list.
+    Pixel(usize),
+    /// Any ray, with its entries found by search.
+    Ray(AnyRay, &'e [crate::frame::Entry]),
 }
 
 /// Applies the paper's remedy to the degenerate pixels (for comparison with its approach only).

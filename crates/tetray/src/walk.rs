@@ -362,7 +362,7 @@ const PREV: [usize; 3] = [2, 0, 1];
 /// The exit face shares two vertices (and the edge between them) with the entry face and replaces the
 /// third by the apex, the cell's fourth vertex: so the face is updated in place, keeping the cyclic
 /// order of its vertices and with it the orientation of the kept edge's side.
-#[inline]
+#[inline(always)]
 fn exit_face<R: ViewRay>(
     tet: [u32; 4],
     face: &mut Face,
