@@ -70,16 +70,17 @@ pub trait ViewRay: Copy + Send + Sync {
     fn ahead(&self, a: [f64; 3], b: [f64; 3], c: [f64; 3], sign: i8) -> bool;
     /// Where the ray starts: 0 at the eye, or minus infinity for an orthographic line.
     fn start(&self) -> f64;
-    /// The sides of the three edges `apex -> v[k]` (the walk's only new edges per cell), by a cheaper
-    /// formula and filter than [`ViewRay::side`], or `None` when that filter cannot certify all three
-    /// signs (the caller then uses [`ViewRay::side`]). Every sign returned is the exact one, so the fast
-    /// and the careful paths always agree; the values may differ from [`ViewRay::side`]'s by rounding.
-    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[Side; 3]>;
+    /// The side values of the three edges `apex -> v[k]` (the walk's only new edges per cell), by a
+    /// cheaper formula and filter than [`ViewRay::side`], or `None` when that filter cannot certify all
+    /// three signs (the caller then uses [`ViewRay::side`]). Every value returned is non-zero with the
+    /// exact sign ([`certain`] makes it a [`Side`]), so the fast and the careful paths always agree; the
+    /// values may differ from [`ViewRay::side`]'s by rounding.
+    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[f64; 3]>;
 }
 
 /// A side whose value's sign is known to be exact and non-zero.
 #[inline]
-fn certain(value: f64) -> Side {
+pub fn certain(value: f64) -> Side {
     Side { value, sign: if value > 0.0 { 1 } else { -1 } }
 }
 
@@ -147,16 +148,16 @@ impl ViewRay for OrthoRay {
         f64::NEG_INFINITY
     }
     #[inline]
-    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[Side; 3]> {
+    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[f64; 3]> {
         // The same formula and filter as `side`, with the apex's translation shared by the three edges.
         let (ax, ay) = (apex[0] - self.x, apex[1] - self.y);
-        let mut out = [Side { value: 0.0, sign: 0 }; 3];
+        let mut out = [0.0; 3];
         let mut ok = true;
         for (o, p) in out.iter_mut().zip(v) {
             let (l, r) = (ax * (p[1] - self.y), ay * (p[0] - self.x));
             let det = l - r;
             ok &= det.abs() > ORIENT2D_BOUND * (l.abs() + r.abs());
-            *o = certain(det);
+            *o = det;
         }
         ok.then_some(out)
     }
@@ -248,13 +249,13 @@ impl ViewRay for PerspectiveRay {
         0.0
     }
     #[inline]
-    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[Side; 3]> {
+    fn fan_sides(&self, apex: [f64; 3], v: [[f64; 3]; 3]) -> Option<[f64; 3]> {
         // det[a, b, d] = b · (d × a): one cross product per apex instead of one per edge, and a bound
         // that is a per-frame constant instead of a per-edge permanent.
         let m = [self.y * apex[2] - apex[1], apex[0] - self.x * apex[2], self.x * apex[1] - self.y * apex[0]];
         let values = v.map(|p| m[0] * p[0] + m[1] * p[1] + m[2] * p[2]);
         let ok = values.iter().fold(true, |ok, s| ok & (s.abs() > self.fan_bound));
-        ok.then(|| values.map(certain))
+        ok.then_some(values)
     }
 }
 
@@ -383,6 +384,7 @@ mod tests {
             match ray.fan_sides(apex, v) {
                 Some(fast) => {
                     decided += 1;
+                    let fast = fast.map(certain);
                     for k in 0..3 {
                         assert_eq!(fast[k].sign, careful[k].sign, "case {case}, edge {k}");
                         let scale = careful[k].value.abs().max(1e-300);
@@ -397,6 +399,7 @@ mod tests {
             // Orthographic fans use the same filter as `side`: same signs whenever they decide.
             let ortho = OrthoRay { x: 10.0 * x, y: 10.0 * y };
             if let Some(fast) = ortho.fan_sides(apex, v) {
+                let fast = fast.map(certain);
                 for k in 0..3 {
                     assert_eq!(fast[k].sign, ortho.side(apex, v[k], &mut counts).sign, "ortho case {case}");
                 }

@@ -13,7 +13,7 @@
 use crate::camera::{cross, dot, sub};
 use crate::frame::{crossing, edge_side, face_vertices, triangle_sides, AnyRay, Frame};
 use crate::mesh::{Association, CellId};
-use crate::predicates::{barycentric, crosses, PredicateCounts, Side, ViewRay};
+use crate::predicates::{barycentric, certain, crosses, PredicateCounts, Side, ViewRay};
 use crate::topology::{Across, FACE_VERTICES};
 
 /// The part of a ray inside one cell. Distances are in world units from the ray's start (the eye for
@@ -380,19 +380,23 @@ fn exit_face<R: ViewRay>(
     // opposite the entry vertex v[k+2]; its middle edge's side has the entry's sign, so it is crossed
     // when apex->v[k] has that sign too and apex->v[k+1] the other. Exactly one candidate is.
     let s = face.sides;
-    let (a, k) = match ray.fan_sides(apex_point, face.points) {
+    // The new sides of the exit face: apex -> v[k], and v[k+1] -> apex.
+    let (k, side_k, side_back) = match ray.fan_sides(apex_point, face.points) {
         Some(a) => {
             // All signs are non-zero here: the pattern of "same sign as the entry" bits names the exit
             // (the one k with bit k set and bit k+1 clear), read from a table rather than by branches,
             // since which one is as good as random.
             const EXIT: [u8; 8] = [3, 0, 1, 1, 2, 0, 2, 3];
-            let sign = s[0].sign;
-            let pattern = (a[0].sign == sign) as usize
-                | ((a[1].sign == sign) as usize) << 1
-                | ((a[2].sign == sign) as usize) << 2;
+            let positive = s[0].sign > 0;
+            let pattern = ((a[0] > 0.0) == positive) as usize
+                | (((a[1] > 0.0) == positive) as usize) << 1
+                | (((a[2] > 0.0) == positive) as usize) << 2;
             match EXIT[pattern] {
                 3 => return None,
-                k => (a, k as usize),
+                k => {
+                    let k = k as usize;
+                    (k, certain(a[k]), certain(-a[NEXT[k]]))
+                }
             }
         }
         None => {
@@ -401,7 +405,8 @@ fn exit_face<R: ViewRay>(
             if crossed[0] as u8 + crossed[1] as u8 + crossed[2] as u8 != 1 {
                 return None;
             }
-            (a, crossed[1] as usize + 2 * crossed[2] as usize)
+            let k = crossed[1] as usize + 2 * crossed[2] as usize;
+            (k, a[k], -a[NEXT[k]])
         }
     };
     // The left-out vertex's slot m takes the apex: slots (m, m+1, m+2) then hold (apex, v[k], v[k+1]).
@@ -412,7 +417,7 @@ fn exit_face<R: ViewRay>(
     face.ids[m] = apex;
     face.points[m] = apex_point;
     face.scalars[m] = point_scalar(scalars, apex);
-    face.sides[m] = a[k];
-    face.sides[PREV[m]] = -a[NEXT[k]];
+    face.sides[m] = side_k;
+    face.sides[PREV[m]] = side_back;
     Some(local)
 }
