@@ -1,9 +1,11 @@
 //! Prep I (paper section 2.1): face connectivity, rebuilt once per mesh.
 //!
 //! Instead of the paper's per-vertex `referredBy` lists searched linearly, every cell's four faces are
-//! keyed by their sorted vertex triple and sorted in parallel (O(n log n)); equal neighbours in the sorted
-//! order are the two cells sharing a face, singletons are boundary faces, and a run of three or more is a
-//! non-manifold face, which is an error naming it.
+//! keyed by their sorted vertex triple and put in sorted order: into buckets by their lowest vertex (a
+//! counting sort), each bucket then sorted on its own, in parallel. Equal neighbours in that order are the
+//! two cells sharing a face, singletons are boundary faces, and a run of three or more is a non-manifold
+//! face, which is an error naming it. ([`Topology::build_by_sorting`] does the same with one global
+//! sort, the simple way; the tests hold the two to the same result.)
 //!
 //! Face `f` of a tetrahedron is the face opposite its vertex `f`.
 
@@ -79,6 +81,114 @@ pub struct BoundaryFace {
     pub face: u8,
 }
 
+/// Prep I's connectivity by buckets: each face goes to the bucket of its lowest vertex (a counting sort,
+/// two passes over the cells), with its two other vertices and `cell << 2 | face` in 12 bytes; each
+/// bucket (a few dozen faces) is then sorted on its own, in parallel. Buckets in vertex order, each sorted
+/// by (second vertex, third vertex, payload), are exactly the global sort's order, so the topology and the
+/// numbering of the boundary faces are the same; but the work is linear, the sorts are small and local,
+/// and the records are 12 bytes for any number of points.
+fn build_bucketed(mesh: &Mesh) -> Result<Topology, MeshError> {
+    use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+    let tets = mesh.tets();
+    let points = mesh.points().len();
+    // A face's lowest vertex: a cell with sorted vertices a < b < c < d gives a three faces and b one.
+    let lowest = |tet: &[u32; 4]| {
+        let mut v = *tet;
+        v.sort_unstable();
+        (v[0], v[1])
+    };
+    let counts: Vec<AtomicU32> = (0..points).into_par_iter().map(|_| AtomicU32::new(0)).collect();
+    tets.par_iter().for_each(|tet| {
+        let (a, b) = lowest(tet);
+        counts[a as usize].fetch_add(3, Relaxed);
+        counts[b as usize].fetch_add(1, Relaxed);
+    });
+    // Bucket starts (usize: a mesh may have more than 2^32 faces); the counters become fill cursors.
+    let mut starts = Vec::with_capacity(points + 1);
+    let mut total = 0usize;
+    for c in &counts {
+        starts.push(total);
+        total += c.swap(0, Relaxed) as usize;
+    }
+    starts.push(total);
+    // Records [second vertex, third vertex, payload]: a plain array compares in that order.
+    let mut faces: Vec<[AtomicU32; 3]> =
+        (0..total).into_par_iter().map(|_| [AtomicU32::new(0), AtomicU32::new(0), AtomicU32::new(0)]).collect();
+    tets.par_iter().enumerate().for_each(|(c, tet)| {
+        for (f, local) in FACE_VERTICES.iter().enumerate() {
+            let mut key = local.map(|l| tet[l]);
+            key.sort_unstable();
+            let slot = &faces[starts[key[0] as usize] + counts[key[0] as usize].fetch_add(1, Relaxed) as usize];
+            slot[0].store(key[1], Relaxed);
+            slot[1].store(key[2], Relaxed);
+            slot[2].store(((c as u32) << 2) | f as u32, Relaxed);
+        }
+    });
+    drop(counts);
+    // Sort the buckets, in parallel over runs of vertices (each through a small buffer: the records stay
+    // atomics, which cost nothing once the array is owned again).
+    const VERTICES_PER_TASK: usize = 4096;
+    let mut rest: &mut [[AtomicU32; 3]] = &mut faces;
+    let mut chunks = Vec::with_capacity(points / VERTICES_PER_TASK + 1);
+    for first in (0..points).step_by(VERTICES_PER_TASK) {
+        let last = (first + VERTICES_PER_TASK).min(points);
+        let (chunk, tail) = std::mem::take(&mut rest).split_at_mut(starts[last] - starts[first]);
+        chunks.push((first, chunk));
+        rest = tail;
+    }
+    chunks.into_par_iter().for_each(|(first, chunk)| {
+        let base = starts[first];
+        let mut buffer: Vec<[u32; 3]> = Vec::new();
+        for v in first..(first + VERTICES_PER_TASK).min(points) {
+            let bucket = &mut chunk[starts[v] - base..starts[v + 1] - base];
+            buffer.clear();
+            buffer.extend(bucket.iter_mut().map(|r| r.each_mut().map(|a| *a.get_mut())));
+            buffer.sort_unstable();
+            for (r, sorted) in bucket.iter_mut().zip(&buffer) {
+                for (a, &x) in r.iter_mut().zip(sorted) {
+                    *a.get_mut() = x;
+                }
+            }
+        }
+    });
+    let faces: Vec<[u32; 3]> = faces.into_iter().map(|r| r.map(AtomicU32::into_inner)).collect();
+    // Link, bucket by bucket, exactly as `link` does over the globally sorted records.
+    let mut neighbors = vec![[0u32; 4]; tets.len()];
+    let mut boundary_faces = Vec::new();
+    for v in 0..points {
+        let bucket = &faces[starts[v]..starts[v + 1]];
+        let mut i = 0;
+        while i < bucket.len() {
+            let key = [bucket[i][0], bucket[i][1]];
+            let mut j = i + 1;
+            while j < bucket.len() && [bucket[j][0], bucket[j][1]] == key {
+                j += 1;
+            }
+            let (c0, f0) = ((bucket[i][2] >> 2) as usize, (bucket[i][2] & 3) as usize);
+            match j - i {
+                1 => {
+                    neighbors[c0][f0] = BOUNDARY_BIT | boundary_faces.len() as u32;
+                    boundary_faces.push(BoundaryFace { cell: c0 as u32, face: f0 as u8 });
+                }
+                2 => {
+                    let (c1, f1) = ((bucket[i + 1][2] >> 2) as usize, (bucket[i + 1][2] & 3) as usize);
+                    neighbors[c0][f0] = c1 as u32;
+                    neighbors[c1][f1] = c0 as u32;
+                }
+                count => {
+                    return Err(MeshError::NonManifoldFace {
+                        vertices: [v as u32, key[0], key[1]],
+                        count,
+                        cells: bucket[i..j].iter().map(|r| r[2] >> 2).collect(),
+                    })
+                }
+            }
+            i = j;
+        }
+    }
+    Ok(Topology { neighbors, boundary_faces })
+}
+
 /// Cell-to-cell adjacency across faces, and the boundary faces.
 #[derive(Clone, Debug)]
 pub struct Topology {
@@ -97,6 +207,12 @@ pub enum Across {
 impl Topology {
     /// Rebuilds connectivity. Fails on a face shared by three or more cells.
     pub fn build(mesh: &Mesh) -> Result<Topology, MeshError> {
+        build_bucketed(mesh)
+    }
+
+    /// [`Topology::build`] by one global sort of all face records (the simple way, kept to test the
+    /// bucketed build against: both give the same topology, boundary faces in the same order).
+    pub fn build_by_sorting(mesh: &Mesh) -> Result<Topology, MeshError> {
         Topology::build_with(mesh, mesh.points().len() <= PACKED_POINTS)
     }
 
@@ -220,8 +336,8 @@ mod tests {
         let points =
             vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 1.0, 1.0]];
         let mesh = Mesh::new(points, vec![[0, 1, 2, 3], [0, 1, 2, 4], [2, 1, 0, 5]]).unwrap();
-        for packed in [true, false] {
-            let err = Topology::build_with(&mesh, packed).unwrap_err();
+        for built in [Topology::build_with(&mesh, true), Topology::build_with(&mesh, false), Topology::build(&mesh)] {
+            let err = built.unwrap_err();
             assert_eq!(
                 err.to_string(),
                 "face (0, 1, 2) is shared by 3 cells (0, 1, 2); a face can be shared by at most two"
@@ -245,6 +361,36 @@ mod tests {
         assert_eq!(packed.neighbors, wide.neighbors);
         assert_eq!(packed.boundary_faces, wide.boundary_faces);
         assert!(packed.boundary_faces.len() > 50);
+        let bucketed = Topology::build(&mesh).unwrap();
+        assert_eq!(bucketed.neighbors, wide.neighbors);
+        assert_eq!(bucketed.boundary_faces, wide.boundary_faces);
+    }
+
+    #[test]
+    fn bucketed_build_equals_the_global_sort() {
+        // Meshes with interior and boundary faces, cells in scrambled order and with scrambled vertex order
+        // (so that a face's lowest vertex is any of its three), several pieces, and a vertex used by no cell.
+        let base = grid_mesh([7, 6, 5]);
+        let n = base.tets().len();
+        let mut tets: Vec<[u32; 4]> = (0..n).map(|c| base.tets()[(c * 7919) % n]).collect();
+        for (c, t) in tets.iter_mut().enumerate() {
+            t.rotate_left(c % 4);
+            if c % 3 == 0 {
+                t.swap(0, 1);
+                t.swap(2, 3);
+            }
+        }
+        let mut points = base.points().to_vec();
+        let offset = points.len() as u32 + 1;
+        points.push([100.0, 100.0, 100.0]);
+        points.extend(base.points().iter().map(|p| [p[0] + 20.0, p[1], p[2]]));
+        tets.extend(base.tets().iter().rev().map(|t| t.map(|v| v + offset)));
+        let mesh = Mesh::new(points, tets).unwrap();
+        let (bucketed, sorted) = (Topology::build(&mesh).unwrap(), Topology::build_by_sorting(&mesh).unwrap());
+        assert_eq!(bucketed.neighbors, sorted.neighbors);
+        assert_eq!(bucketed.boundary_faces, sorted.boundary_faces);
+        assert_eq!(bucketed.connected_pieces(), 2);
+        assert!(bucketed.boundary_faces.len() > 100 && bucketed.neighbors.len() > 200);
     }
 
     #[test]
