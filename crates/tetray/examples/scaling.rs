@@ -29,9 +29,10 @@ use tetray::mesh::{Field, Mesh};
 use tetray::{RenderSettings, Scene};
 
 /// Bytes per tet at Prep I's peak: the mesh (16 B of cell indices plus about 0.2 points per tet at 24 B and
-/// 8 B per field), Prep I's 4 face keys of 16 B per tet and the 16 B/tet neighbour table. Measured peaks
-/// (1M and 10M tets, both kinds) are 97-100 B/tet plus the fixed part; the `of est.` column shows how close.
-const ESTIMATE_BYTES_PER_TET: f64 = 115.0;
+/// 8 B per field), Prep I's 4 face records of 12 B per tet with 12 B per point of bucket counts and starts,
+/// and the 16 B/tet neighbour table: about 90. Measured at 99.5 M random tets: 8.84 GB, 89 B/tet; the
+/// `of est.` column shows how close.
+const ESTIMATE_BYTES_PER_TET: f64 = 100.0;
 /// Fixed part of the estimate: the binary, the thread pool, the frame and the image.
 const ESTIMATE_FIXED_BYTES: f64 = 100.0 * 1048576.0;
 
