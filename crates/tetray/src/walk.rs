@@ -9,6 +9,9 @@
 //! with its points and scalars, and is updated in place, so each step reads one new vertex. Because the
 //! signs are exact and tie-free, the crossed cells and faces of a ray form simple paths from one boundary
 //! face to another: a walk always ends, never skips a cell, and never visits one twice.
+//!
+//! [`walk_ray_entries`] walks a ray in one call; [`RayCursor`] walks it one cell per call, to stop and
+//! resume anywhere along it.
 
 use crate::camera::{cross, dot, sub};
 use crate::frame::{crossing, edge_side, face_vertices, triangle_sides, AnyRay, Frame};
@@ -111,7 +114,6 @@ pub fn walk_ray_entries<R: ViewRay>(
     entries: &[crate::frame::Entry],
     mut emit: impl FnMut(&Segment) -> Flow,
 ) -> RayReport {
-    let mesh = frame.mesh;
     let mut report = RayReport::default();
     // Listed faces a walk has already left through; lists are short, so a small vector does.
     let mut consumed: Vec<u32> = Vec::new();
@@ -132,12 +134,8 @@ pub fn walk_ray_entries<R: ViewRay>(
         if walker.consumed.contains(&entry.boundary_face) {
             continue;
         }
-        walker.report.active = true;
-        let bf = frame.topology.boundary_faces()[entry.boundary_face as usize];
-        let face = walker.face(face_vertices(mesh, bf.cell, bf.face as usize));
-        let w = crossing(ray, &frame.view_points, face.ids, face.sides).map(|(_, w)| w);
-        let s_in = interpolate(scalars, bf.cell, face.ids, w);
-        match walker.walk_path(bf.cell, face, entry.t, s_in) {
+        let path = walker.enter(entry);
+        match walker.walk_path(path) {
             PathEnd::Boundary => {}
             PathEnd::Stopped => return report,
             PathEnd::Failed => {
@@ -147,6 +145,138 @@ pub fn walk_ray_entries<R: ViewRay>(
         }
     }
     report
+}
+
+/// One ray's walk that advances a cell at a time ([`RayCursor::advance`]): it can stop and resume
+/// anywhere along the ray (a progressive viewer, depth-partitioned compositing), or several can be kept
+/// in flight on one thread. It walks exactly as [`walk_ray_entries`] does and emits the same segments.
+/// (Interleaving two pixels' walks this way measured 1.18 times faster for maximum intensity projection
+/// but no faster, 1.01, for the exact integrator, whose arithmetic already fills the core between the
+/// walk's loads; so the renderer walks one ray at a time.)
+///
+/// ```
+/// use tetray::camera::{Camera, Orbit};
+/// use tetray::frame::{AnyRay, Frame, ImageSize};
+/// use tetray::walk::{Flow, RayCursor, Scalars};
+///
+/// let scene = tetray::Scene::new(tetray::structured::default_dataset_with_size([8, 7, 6])).unwrap();
+/// let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit::default()).unwrap();
+/// let frame = Frame::new(&scene.mesh, &scene.topology, &camera, ImageSize { width: 16, height: 16 });
+/// let scalars = Scalars::from_field(scene.mesh.field("density").unwrap());
+/// let (mut cells, mut steps) = (0, 0);
+/// for pixel in 0..16 * 16 {
+///     let AnyRay::Perspective(ray) = frame.ray(pixel % 16, pixel / 16) else { unreachable!() };
+///     let mut cursor = RayCursor::new(&frame, ray, frame.entries(pixel as usize));
+///     // One cell per call: a caller could stop here and come back later.
+///     while cursor.advance(&frame, scalars, &mut |_| {
+///         cells += 1;
+///         Flow::Continue
+///     }) {}
+///     steps += cursor.report().steps;
+/// }
+/// assert!(cells > 0 && cells == steps);
+/// ```
+pub struct RayCursor<'e, R> {
+    ray: R,
+    entries: &'e [crate::frame::Entry],
+    next_entry: usize,
+    /// The eye is inside the mesh and its first path is still to walk.
+    eye_pending: bool,
+    path: Option<Path>,
+    /// Steps on the current path (more than the mesh has cells means a bug, as in [`walk_ray_entries`]).
+    path_steps: usize,
+    consumed: Vec<u32>,
+    report: RayReport,
+}
+
+impl<'e, R: ViewRay> RayCursor<'e, R> {
+    /// A walk of `ray` through `frame`'s mesh from the entries `entries` (sorted by distance).
+    pub fn new(frame: &Frame<'_>, ray: R, entries: &'e [crate::frame::Entry]) -> Self {
+        RayCursor {
+            ray,
+            entries,
+            next_entry: 0,
+            eye_pending: !frame.eye_cells().is_empty(),
+            path: None,
+            path_steps: 0,
+            consumed: Vec::new(),
+            report: RayReport::default(),
+        }
+    }
+
+    /// What the walk went through so far.
+    pub fn report(&self) -> &RayReport {
+        &self.report
+    }
+
+    /// Walks one cell, or starts the next path; false once the ray is done (it left the mesh for good, its
+    /// consumer asked to stop, or the walk failed). `frame` and `scalars` must be the ones of `new`.
+    #[inline(always)]
+    pub fn advance(
+        &mut self,
+        frame: &Frame<'_>,
+        scalars: Scalars<'_>,
+        emit: &mut impl FnMut(&Segment) -> Flow,
+    ) -> bool {
+        let mut walker =
+            Walker { frame, scalars, ray: &self.ray, emit, report: &mut self.report, consumed: &mut self.consumed };
+        let Some(path) = &mut self.path else {
+            return self.start_next(frame, scalars, emit);
+        };
+        self.path_steps += 1;
+        let end =
+            if self.path_steps > frame.mesh.tets().len() + 1 { Some(PathEnd::Failed) } else { walker.step_path(path) };
+        match end {
+            None => true,
+            Some(PathEnd::Boundary) => {
+                self.path = None;
+                true
+            }
+            Some(PathEnd::Stopped) => false,
+            Some(PathEnd::Failed) => {
+                self.report.failed = true;
+                false
+            }
+        }
+    }
+
+    /// Sets up the next path (the eye's, then each entry not yet left through); false if there is none.
+    #[inline(never)]
+    fn start_next(&mut self, frame: &Frame<'_>, scalars: Scalars<'_>, emit: &mut impl FnMut(&Segment) -> Flow) -> bool {
+        let mut walker =
+            Walker { frame, scalars, ray: &self.ray, emit, report: &mut self.report, consumed: &mut self.consumed };
+        if self.eye_pending {
+            // Rare (a camera inside the mesh): that first path is walked whole.
+            self.eye_pending = false;
+            return match walker.leave_eye(frame.eye_cells()) {
+                PathEnd::Boundary => true,
+                PathEnd::Stopped => false,
+                PathEnd::Failed => {
+                    self.report.failed = true;
+                    false
+                }
+            };
+        }
+        while let Some(entry) = self.entries.get(self.next_entry) {
+            self.next_entry += 1;
+            if walker.consumed.contains(&entry.boundary_face) {
+                continue;
+            }
+            self.path = Some(walker.enter(entry));
+            self.path_steps = 0;
+            return true;
+        }
+        false
+    }
+}
+
+/// A path in progress: the cell it is in, entered through `face` at distance `t_in` with scalar `s_in`.
+#[derive(Clone, Copy, Debug)]
+struct Path {
+    cell: CellId,
+    face: Face,
+    t_in: f64,
+    s_in: f64,
 }
 
 /// How a path through the mesh ended.
@@ -198,32 +328,54 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
         }
     }
 
-    /// Walks from `cell`, entered through `face` at distance `t_in` where the scalar is `s_in`, until the
-    /// ray leaves the mesh.
-    fn walk_path(&mut self, mut cell: CellId, mut face: Face, mut t_in: f64, mut s_in: f64) -> PathEnd {
-        let (mesh, points) = (self.frame.mesh, &self.frame.view_points);
+    /// The path that starts at the listed boundary face of `entry`.
+    fn enter(&mut self, entry: &crate::frame::Entry) -> Path {
+        self.report.active = true;
+        let bf = self.frame.topology.boundary_faces()[entry.boundary_face as usize];
+        let face = self.face(face_vertices(self.frame.mesh, bf.cell, bf.face as usize));
+        let w = crossing(self.ray, &self.frame.view_points, face.ids, face.sides).map(|(_, w)| w);
+        let s_in = interpolate(self.scalars, bf.cell, face.ids, w);
+        Path { cell: bf.cell, face, t_in: entry.t, s_in }
+    }
+
+    /// Walks `path` until the ray leaves the mesh.
+    fn walk_path(&mut self, mut path: Path) -> PathEnd {
         // Each cell is visited at most once per path (see the module doc); more steps mean a bug.
-        for _ in 0..=mesh.tets().len() {
-            let tet = mesh.tets()[cell as usize];
-            let Some(exit_local) =
-                exit_face(tet, &mut face, self.ray, points, self.scalars, &mut self.report.predicates)
-            else {
-                return PathEnd::Failed;
-            };
-            let (t_out, s_out) = self.exit_point(cell, &face, t_in, s_in);
-            match self.step(cell, exit_local, t_in, t_out, s_in, s_out) {
-                Next::Cell(next) => {
-                    cell = next;
-                    t_in = t_out;
-                    s_in = match self.scalars {
-                        Scalars::Cell(values) => values[cell as usize],
-                        Scalars::Point(_) => s_out,
-                    };
-                }
-                Next::End(end) => return end,
+        for _ in 0..=self.frame.mesh.tets().len() {
+            if let Some(end) = self.step_path(&mut path) {
+                return end;
             }
         }
         PathEnd::Failed
+    }
+
+    /// Walks the cell `path` is in and moves `path` into the next one; how the path ended, if it did.
+    #[inline(always)]
+    fn step_path(&mut self, path: &mut Path) -> Option<PathEnd> {
+        let tet = self.frame.mesh.tets()[path.cell as usize];
+        let Some(exit_local) = exit_face(
+            tet,
+            &mut path.face,
+            self.ray,
+            &self.frame.view_points,
+            self.scalars,
+            &mut self.report.predicates,
+        ) else {
+            return Some(PathEnd::Failed);
+        };
+        let (t_out, s_out) = self.exit_point(path.cell, &path.face, path.t_in, path.s_in);
+        match self.step(path.cell, exit_local, path.t_in, t_out, path.s_in, s_out) {
+            Next::Cell(next) => {
+                path.cell = next;
+                path.t_in = t_out;
+                path.s_in = match self.scalars {
+                    Scalars::Cell(values) => values[next as usize],
+                    Scalars::Point(_) => s_out,
+                };
+                None
+            }
+            Next::End(end) => Some(end),
+        }
     }
 
     /// Distance and scalar where the ray leaves through `exit`. A crossing that is only symbolic (the ray
@@ -297,7 +449,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
                             Scalars::Cell(values) => values[next as usize],
                             Scalars::Point(_) => s_out,
                         };
-                        self.walk_path(next, face, t, s_in)
+                        self.walk_path(Path { cell: next, face, t_in: t, s_in })
                     }
                     Next::End(end) => end,
                 };

@@ -1,6 +1,7 @@
 //! The fast paths against the simple ones they stand beside: the walk with its per-frame fan filter
-//! against the walk with the per-edge exact test only, and a mesh renumbered for locality
-//! ([`Scene::new_reordered`]) against the same mesh in its file order.
+//! against the walk with the per-edge exact test only, a mesh renumbered for locality
+//! ([`Scene::new_reordered`]) against the same mesh in its file order, and the resumable walk
+//! ([`RayCursor`]) against the walk in one call.
 
 mod reference;
 
@@ -8,7 +9,7 @@ use reference::meshes;
 use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::{AnyRay, Frame, ImageSize};
 use tetray::predicates::PerspectiveRay;
-use tetray::walk::{walk_ray, Flow, Scalars, Segment};
+use tetray::walk::{walk_ray, Flow, RayCursor, Scalars, Segment};
 use tetray::{Field, Mesh, RenderSettings, Scene};
 
 /// Every segment of pixel `pixel`'s ray, walked with `ray`.
@@ -105,5 +106,74 @@ fn a_renumbered_mesh_renders_the_same_image() {
             .flat_map(|(p, q)| (0..4).map(move |k| (p[k] - q[k]).abs()))
             .fold(0.0f32, f32::max);
         assert!(worst <= 1e-6, "images differ by {worst}");
+    }
+}
+
+#[test]
+fn the_resumable_walk_emits_what_the_walk_in_one_call_does() {
+    // Rays that leave and re-enter (a notch, two boxes), a camera inside the mesh, and consumers that stop
+    // part-way: advancing a cell at a time must give the same segments, the same stop and the same report.
+    let inside = Camera::look_at(
+        [0.5, 0.4, 0.45],
+        [3.0, 2.0, 1.0],
+        [0.0, 0.0, 1.0],
+        Projection::Perspective { view_angle_deg: 60.0 },
+    );
+    let cases: Vec<(Mesh, Camera)> = vec![
+        (
+            meshes::notched_box(),
+            Camera::orbit(&meshes::notched_box().bounds(), &Orbit { azimuth_deg: 75.0, ..Orbit::default() }).unwrap(),
+        ),
+        (
+            meshes::disconnected_boxes(),
+            Camera::orbit(&meshes::disconnected_boxes().bounds(), &Orbit::default()).unwrap(),
+        ),
+        (meshes::convex_box(), inside.unwrap()),
+    ];
+    let size = ImageSize { width: 33, height: 29 };
+    let (mut compared, mut stopped) = (0, 0);
+    for (c, (mesh, camera)) in cases.iter().enumerate() {
+        let scene = Scene::new(mesh.clone()).unwrap();
+        let frame = Frame::new(&scene.mesh, &scene.topology, camera, size);
+        assert_eq!(c == 2, !frame.eye_cells().is_empty(), "case {c}: the eye should be inside only in the last case");
+        let scalars = Scalars::from_field(scene.mesh.field("f").unwrap());
+        for pixel in 0..(size.width * size.height) as usize {
+            let AnyRay::Perspective(ray) = frame.ray((pixel % 33) as u32, (pixel / 33) as u32) else { panic!() };
+            for stop_after in [usize::MAX, 3] {
+                let mut whole = Vec::new();
+                let report = walk_ray(&frame, scalars, &ray, pixel, collect(&mut whole, stop_after));
+                let mut stepped = Vec::new();
+                let mut cursor = RayCursor::new(&frame, ray, frame.entries(pixel));
+                {
+                    let mut emit = collect(&mut stepped, stop_after);
+                    let mut calls = 0;
+                    while cursor.advance(&frame, scalars, &mut emit) {
+                        calls += 1;
+                        assert!(
+                            calls <= 10 * scene.mesh.tets().len(),
+                            "case {c}, pixel {pixel}: the cursor does not end"
+                        );
+                    }
+                }
+                assert_eq!(*cursor.report(), report, "case {c}, pixel {pixel}");
+                assert_eq!(stepped, whole, "case {c}, pixel {pixel}");
+                assert!(!report.failed);
+                compared += whole.len();
+                stopped += usize::from(whole.len() == stop_after);
+            }
+        }
+    }
+    assert!(compared > 3000 && stopped > 200, "compared {compared} segments, {stopped} stopped rays");
+}
+
+/// A consumer that keeps the segments and stops after `stop_after` of them.
+fn collect(out: &mut Vec<Segment>, stop_after: usize) -> impl FnMut(&Segment) -> Flow + '_ {
+    move |s: &Segment| {
+        out.push(*s);
+        if out.len() >= stop_after {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
     }
 }
