@@ -5,7 +5,8 @@
 //! of the final sums change the rounding, not the error bounds: the module's tests hold this kernel to the
 //! portable one and to the reference quadrature with the same tolerances. Used only when the CPU reports
 //! AVX2 and FMA at run time. (A version with all eight nodes in one AVX-512 vector was measured slower on
-//! this project's Sapphire Rapids machine: one long dependency chain instead of two.)
+//! this project's Sapphire Rapids machine, perhaps because it makes one dependency chain where this
+//! makes two.)
 
 use super::{
     EXP_NEG_002, EXP_NEG_02, EXP_REDUCED, GAUSS6_DEPTH, GAUSS8_DEPTH, QUADRATURE_DEPTH, WEIGHTS10, WEIGHTS6, WEIGHTS8,
