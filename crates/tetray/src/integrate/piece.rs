@@ -387,6 +387,7 @@ fn optical_thickness(length: f64, tau: f64) -> f64 {
 
 /// `(W0, W1, T)` for optical thicknesses `b0 = τ0 L`, `b1 = τ1 L` (both in
 /// `[0, f64::MAX]`), so that `C = c0 W0 + c1 W1`.
+#[inline]
 fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
     // Halves first, so that the sum cannot overflow.
     let depth = 0.5 * b0 + 0.5 * b1;
@@ -401,7 +402,9 @@ fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
     portable_piece_weights(b0, b1, depth)
 }
 
-/// [`piece_weights`] on any CPU: two nodes at a time.
+/// [`piece_weights`] on any CPU: two nodes at a time. Out of line: it only runs where AVX2 is missing
+/// (and for depths above 1).
+#[inline(never)]
 fn portable_piece_weights(b0: f64, b1: f64, depth: f64) -> (f64, f64, f64) {
     // φ is increasing, so every exponent is in [0, D]: each rule gets an `exp` just good enough there,
     // and T = e^{-D} takes the same one (within 1 ulp of the library's).
