@@ -39,36 +39,51 @@ fn link<R, K: PartialEq>(
     payload: impl Fn(&R) -> u32,
     vertices: impl Fn(&R) -> [u32; 3],
 ) -> Result<Topology, MeshError> {
-    let mut neighbors = vec![[0u32; 4]; cells];
-    let mut boundary_faces = Vec::new();
-    let mut i = 0;
-    while i < faces.len() {
-        let mut j = i + 1;
-        while j < faces.len() && key(&faces[j]) == key(&faces[i]) {
-            j += 1;
+    let mut topology = Topology { neighbors: vec![[0u32; 4]; cells], boundary_faces: Vec::new() };
+    topology.link_run(faces, key, payload, vertices)?;
+    Ok(topology)
+}
+
+impl Topology {
+    /// [`link`] for one sorted run of records (the whole array, or one bucket), appending its boundary
+    /// faces.
+    fn link_run<R, K: PartialEq>(
+        &mut self,
+        faces: &[R],
+        key: impl Fn(&R) -> K,
+        payload: impl Fn(&R) -> u32,
+        vertices: impl Fn(&R) -> [u32; 3],
+    ) -> Result<(), MeshError> {
+        let (neighbors, boundary_faces) = (&mut self.neighbors, &mut self.boundary_faces);
+        let mut i = 0;
+        while i < faces.len() {
+            let mut j = i + 1;
+            while j < faces.len() && key(&faces[j]) == key(&faces[i]) {
+                j += 1;
+            }
+            let (c0, f0) = ((payload(&faces[i]) >> 2) as usize, (payload(&faces[i]) & 3) as usize);
+            match j - i {
+                1 => {
+                    neighbors[c0][f0] = BOUNDARY_BIT | boundary_faces.len() as u32;
+                    boundary_faces.push(BoundaryFace { cell: c0 as u32, face: f0 as u8 });
+                }
+                2 => {
+                    let (c1, f1) = ((payload(&faces[i + 1]) >> 2) as usize, (payload(&faces[i + 1]) & 3) as usize);
+                    neighbors[c0][f0] = c1 as u32;
+                    neighbors[c1][f1] = c0 as u32;
+                }
+                count => {
+                    return Err(MeshError::NonManifoldFace {
+                        vertices: vertices(&faces[i]),
+                        count,
+                        cells: faces[i..j].iter().map(|f| payload(f) >> 2).collect(),
+                    })
+                }
+            }
+            i = j;
         }
-        let (c0, f0) = ((payload(&faces[i]) >> 2) as usize, (payload(&faces[i]) & 3) as usize);
-        match j - i {
-            1 => {
-                neighbors[c0][f0] = BOUNDARY_BIT | boundary_faces.len() as u32;
-                boundary_faces.push(BoundaryFace { cell: c0 as u32, face: f0 as u8 });
-            }
-            2 => {
-                let (c1, f1) = ((payload(&faces[i + 1]) >> 2) as usize, (payload(&faces[i + 1]) & 3) as usize);
-                neighbors[c0][f0] = c1 as u32;
-                neighbors[c1][f1] = c0 as u32;
-            }
-            count => {
-                return Err(MeshError::NonManifoldFace {
-                    vertices: vertices(&faces[i]),
-                    count,
-                    cells: faces[i..j].iter().map(|f| payload(f) >> 2).collect(),
-                })
-            }
-        }
-        i = j;
+        Ok(())
     }
-    Ok(Topology { neighbors, boundary_faces })
 }
 
 /// The local vertex indices of face `f` (opposite vertex `f`).
@@ -152,41 +167,12 @@ fn build_bucketed(mesh: &Mesh) -> Result<Topology, MeshError> {
         }
     });
     let faces: Vec<[u32; 3]> = faces.into_iter().map(|r| r.map(AtomicU32::into_inner)).collect();
-    // Link, bucket by bucket, exactly as `link` does over the globally sorted records.
-    let mut neighbors = vec![[0u32; 4]; tets.len()];
-    let mut boundary_faces = Vec::new();
+    // Link, bucket by bucket: the same runs, in the same order, as over the globally sorted records.
+    let mut topology = Topology { neighbors: vec![[0u32; 4]; tets.len()], boundary_faces: Vec::new() };
     for v in 0..points {
-        let bucket = &faces[starts[v]..starts[v + 1]];
-        let mut i = 0;
-        while i < bucket.len() {
-            let key = [bucket[i][0], bucket[i][1]];
-            let mut j = i + 1;
-            while j < bucket.len() && [bucket[j][0], bucket[j][1]] == key {
-                j += 1;
-            }
-            let (c0, f0) = ((bucket[i][2] >> 2) as usize, (bucket[i][2] & 3) as usize);
-            match j - i {
-                1 => {
-                    neighbors[c0][f0] = BOUNDARY_BIT | boundary_faces.len() as u32;
-                    boundary_faces.push(BoundaryFace { cell: c0 as u32, face: f0 as u8 });
-                }
-                2 => {
-                    let (c1, f1) = ((bucket[i + 1][2] >> 2) as usize, (bucket[i + 1][2] & 3) as usize);
-                    neighbors[c0][f0] = c1 as u32;
-                    neighbors[c1][f1] = c0 as u32;
-                }
-                count => {
-                    return Err(MeshError::NonManifoldFace {
-                        vertices: [v as u32, key[0], key[1]],
-                        count,
-                        cells: bucket[i..j].iter().map(|r| r[2] >> 2).collect(),
-                    })
-                }
-            }
-            i = j;
-        }
+        topology.link_run(&faces[starts[v]..starts[v + 1]], |r| [r[0], r[1]], |r| r[2], |r| [v as u32, r[0], r[1]])?;
     }
-    Ok(Topology { neighbors, boundary_faces })
+    Ok(topology)
 }
 
 /// Cell-to-cell adjacency across faces, and the boundary faces.
