@@ -10,8 +10,8 @@
 //! signs are exact and tie-free, the crossed cells and faces of a ray form simple paths from one boundary
 //! face to another: a walk always ends, never skips a cell, and never visits one twice.
 //!
-//! [`walk_ray_entries`] walks a ray in one call; [`RayCursor`] walks it one cell per call, to stop and
-//! resume anywhere along it.
+//! [`RayCursor`] walks a ray one cell per call, to stop and resume anywhere along it;
+//! [`walk_ray_entries`] runs one to the end.
 
 use crate::camera::{cross, dot, sub};
 use crate::frame::{crossing, edge_side, face_vertices, triangle_sides, AnyRay, Frame};
@@ -114,42 +114,15 @@ pub fn walk_ray_entries<R: ViewRay>(
     entries: &[crate::frame::Entry],
     mut emit: impl FnMut(&Segment) -> Flow,
 ) -> RayReport {
-    let mut report = RayReport::default();
-    // Listed faces a walk has already left through; lists are short, so a small vector does.
-    let mut consumed: Vec<u32> = Vec::new();
-    let mut walker = Walker { frame, scalars, ray, emit: &mut emit, report: &mut report, consumed: &mut consumed };
-
-    // A camera inside the mesh: the first path starts at the eye, in the cell the ray goes into from it.
-    if !frame.eye_cells().is_empty() {
-        match walker.leave_eye(frame.eye_cells()) {
-            PathEnd::Boundary => {}
-            PathEnd::Stopped => return report,
-            PathEnd::Failed => {
-                report.failed = true;
-                return report;
-            }
-        }
-    }
-    for entry in entries {
-        if walker.consumed.contains(&entry.boundary_face) {
-            continue;
-        }
-        let path = walker.enter(entry);
-        match walker.walk_path(path) {
-            PathEnd::Boundary => {}
-            PathEnd::Stopped => return report,
-            PathEnd::Failed => {
-                report.failed = true;
-                return report;
-            }
-        }
-    }
-    report
+    let mut cursor = RayCursor::new(frame, *ray, entries);
+    while cursor.advance(frame, scalars, &mut emit) {}
+    cursor.report
 }
 
 /// One ray's walk that advances a cell at a time ([`RayCursor::advance`]): it can stop and resume
 /// anywhere along the ray (a progressive viewer, depth-partitioned compositing), or several can be kept
-/// in flight on one thread. It walks exactly as [`walk_ray_entries`] does and emits the same segments.
+/// in flight on one thread, since a cursor holds all of its ray's state. [`walk_ray_entries`] is a cursor
+/// run to the end.
 /// (Interleaving two pixels' walks this way measured 1.18 times faster for maximum intensity projection
 /// but no faster, 1.01, for the exact integrator, whose arithmetic already fills the core between the
 /// walk's loads; so the renderer walks one ray at a time.)
@@ -210,7 +183,8 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
     }
 
     /// Walks one cell, or starts the next path; false once the ray is done (it left the mesh for good, its
-    /// consumer asked to stop, or the walk failed). `frame` and `scalars` must be the ones of `new`.
+    /// consumer asked to stop, or the walk failed), and from then on. `frame` and `scalars` must be the
+    /// ones of `new`.
     #[inline(always)]
     pub fn advance(
         &mut self,
@@ -232,12 +206,17 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
                 self.path = None;
                 true
             }
-            Some(PathEnd::Stopped) => false,
-            Some(PathEnd::Failed) => {
-                self.report.failed = true;
-                false
-            }
+            Some(end) => self.finish(end),
         }
+    }
+
+    /// Ends the walk (stopped by its consumer, or failed): later calls to `advance` do nothing.
+    fn finish(&mut self, end: PathEnd) -> bool {
+        self.report.failed |= matches!(end, PathEnd::Failed);
+        self.path = None;
+        self.eye_pending = false;
+        self.next_entry = self.entries.len();
+        false
     }
 
     /// Sets up the next path (the eye's, then each entry not yet left through); false if there is none.
@@ -250,11 +229,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
             self.eye_pending = false;
             return match walker.leave_eye(frame.eye_cells()) {
                 PathEnd::Boundary => true,
-                PathEnd::Stopped => false,
-                PathEnd::Failed => {
-                    self.report.failed = true;
-                    false
-                }
+                end => self.finish(end),
             };
         }
         while let Some(entry) = self.entries.get(self.next_entry) {

@@ -1,7 +1,7 @@
 //! The fast paths against the simple ones they stand beside: the walk with its per-frame fan filter
 //! against the walk with the per-edge exact test only, a mesh renumbered for locality
-//! ([`Scene::new_reordered`]) against the same mesh in its file order, and the resumable walk
-//! ([`RayCursor`]) against the walk in one call.
+//! ([`Scene::new_reordered`]) against the same mesh in its file order; and the resumable walk
+//! ([`RayCursor`]) paused, interleaved and stopped against the walk of each ray whole.
 
 mod reference;
 
@@ -110,9 +110,11 @@ fn a_renumbered_mesh_renders_the_same_image() {
 }
 
 #[test]
-fn the_resumable_walk_emits_what_the_walk_in_one_call_does() {
-    // Rays that leave and re-enter (a notch, two boxes), a camera inside the mesh, and consumers that stop
-    // part-way: advancing a cell at a time must give the same segments, the same stop and the same report.
+fn the_resumable_walk_pauses_resumes_and_stops_anywhere() {
+    // Rays that leave and re-enter (a notch, two boxes) and a camera inside the mesh. Two pixels' cursors
+    // advanced alternately must each give their own ray's walk (a cursor holds all of its state), in
+    // distance order; a consumer that stops after k segments gets exactly the first k, and the cursor
+    // ends there.
     let inside = Camera::look_at(
         [0.5, 0.4, 0.45],
         [3.0, 2.0, 1.0],
@@ -131,39 +133,66 @@ fn the_resumable_walk_emits_what_the_walk_in_one_call_does() {
         (meshes::convex_box(), inside.unwrap()),
     ];
     let size = ImageSize { width: 33, height: 29 };
-    let (mut compared, mut stopped) = (0, 0);
+    let (mut compared, mut stopped, mut reentering) = (0, 0, 0);
     for (c, (mesh, camera)) in cases.iter().enumerate() {
         let scene = Scene::new(mesh.clone()).unwrap();
         let frame = Frame::new(&scene.mesh, &scene.topology, camera, size);
         assert_eq!(c == 2, !frame.eye_cells().is_empty(), "case {c}: the eye should be inside only in the last case");
         let scalars = Scalars::from_field(scene.mesh.field("f").unwrap());
-        for pixel in 0..(size.width * size.height) as usize {
+        let ray = |pixel: usize| {
             let AnyRay::Perspective(ray) = frame.ray((pixel % 33) as u32, (pixel / 33) as u32) else { panic!() };
-            for stop_after in [usize::MAX, 3] {
-                let mut whole = Vec::new();
-                let report = walk_ray(&frame, scalars, &ray, pixel, collect(&mut whole, stop_after));
-                let mut stepped = Vec::new();
-                let mut cursor = RayCursor::new(&frame, ray, frame.entries(pixel));
-                {
-                    let mut emit = collect(&mut stepped, stop_after);
-                    let mut calls = 0;
-                    while cursor.advance(&frame, scalars, &mut emit) {
-                        calls += 1;
-                        assert!(
-                            calls <= 10 * scene.mesh.tets().len(),
-                            "case {c}, pixel {pixel}: the cursor does not end"
-                        );
-                    }
+            ray
+        };
+        let pixels = (size.width * size.height) as usize;
+        let whole: Vec<Vec<Segment>> = (0..pixels).map(|p| segments(&frame, scalars, &ray(p), p)).collect();
+        for (p, segs) in whole.iter().enumerate() {
+            for pair in segs.windows(2) {
+                assert!(pair[0].t_in <= pair[0].t_out && pair[0].t_out <= pair[1].t_in, "case {c}, pixel {p}");
+            }
+            reentering += usize::from(segs.windows(2).any(|w| w[1].t_in > w[0].t_out));
+        }
+        for a in (0..pixels - 1).step_by(2) {
+            let b = a + 1;
+            let (mut got_a, mut got_b) = (Vec::new(), Vec::new());
+            let (mut walk_a, mut walk_b) =
+                (RayCursor::new(&frame, ray(a), frame.entries(a)), RayCursor::new(&frame, ray(b), frame.entries(b)));
+            let (mut more_a, mut more_b) = (true, true);
+            while more_a || more_b {
+                if more_a {
+                    more_a = walk_a.advance(&frame, scalars, &mut collect(&mut got_a, usize::MAX));
                 }
-                assert_eq!(*cursor.report(), report, "case {c}, pixel {pixel}");
-                assert_eq!(stepped, whole, "case {c}, pixel {pixel}");
-                assert!(!report.failed);
-                compared += whole.len();
-                stopped += usize::from(whole.len() == stop_after);
+                if more_b {
+                    more_b = walk_b.advance(&frame, scalars, &mut collect(&mut got_b, usize::MAX));
+                }
+            }
+            assert_eq!(got_a, whole[a], "case {c}, pixel {a}");
+            assert_eq!(got_b, whole[b], "case {c}, pixel {b}");
+            assert_eq!(walk_a.report().steps, whole[a].len() as u64);
+            compared += got_a.len() + got_b.len();
+        }
+        for (p, segs) in whole.iter().enumerate() {
+            for k in [1, 3, segs.len() / 2].into_iter().filter(|&k| k > 0 && k < segs.len()) {
+                let mut got = Vec::new();
+                let mut cursor = RayCursor::new(&frame, ray(p), frame.entries(p));
+                let mut emit = collect(&mut got, k);
+                let mut calls = 0;
+                while cursor.advance(&frame, scalars, &mut emit) {
+                    calls += 1;
+                    assert!(calls <= 10 * scene.mesh.tets().len(), "case {c}, pixel {p}: the cursor does not end");
+                }
+                // Once done, it stays done.
+                assert!(!cursor.advance(&frame, scalars, &mut emit));
+                drop(emit);
+                assert_eq!(got, segs[..k], "case {c}, pixel {p}, stop after {k}");
+                assert_eq!(cursor.report().steps, k as u64);
+                stopped += 1;
             }
         }
     }
-    assert!(compared > 3000 && stopped > 200, "compared {compared} segments, {stopped} stopped rays");
+    assert!(
+        compared > 3000 && stopped > 500 && reentering > 20,
+        "{compared} segments, {stopped} stops, {reentering} re-entering rays"
+    );
 }
 
 /// A consumer that keeps the segments and stops after `stop_after` of them.
