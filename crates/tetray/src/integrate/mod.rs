@@ -20,7 +20,7 @@
 pub mod piece;
 pub mod surfaces;
 
-use crate::transfer::{ScalarMapping, TransferFunction};
+use crate::transfer::{Interval, ScalarMapping, TransferFunction};
 use crate::walk::Segment;
 
 /// A ray's accumulated light, front to back: premultiplied colour and opacity.
@@ -51,6 +51,27 @@ struct EndSample {
 
 impl EndSample {
     const NONE: EndSample = EndSample { scalar: 0.0, u: 0.0, color: [0.0; 3], opacity: 0.0, interval: u32::MAX };
+
+    /// A segment starting at scalar `s`: its normalised value, and whether it starts where this sample
+    /// was taken.
+    #[inline(always)]
+    fn start(&self, s: f64, mapping: &ScalarMapping) -> (f64, bool) {
+        if self.interval != u32::MAX && self.scalar.to_bits() == s.to_bits() {
+            (self.u, true)
+        } else {
+            (mapping.normalise(s), false)
+        }
+    }
+
+    /// Colour and opacity at the start `u` (from [`EndSample::start`], `kept` its flag) in interval `i`.
+    #[inline(always)]
+    fn at(&self, kept: bool, i: usize, interval: &Interval, u: f64) -> ([f64; 3], f64) {
+        if kept && self.interval == i as u32 {
+            (self.color, self.opacity)
+        } else {
+            interval.at(u)
+        }
+    }
 }
 
 impl Default for PixelLight {
@@ -134,9 +155,8 @@ impl<'a> Exact<'a> {
         }
         let Shading { transfer, mapping } = self.shading;
         // Where the previous segment ended, this one usually starts: the same scalar, bit for bit.
-        let kept = light.end;
-        let starts_at_end = kept.interval != u32::MAX && kept.scalar.to_bits() == seg.s_in.to_bits();
-        let u0 = if starts_at_end { kept.u } else { mapping.normalise(seg.s_in) };
+        let end = light.end;
+        let (u0, kept) = end.start(seg.s_in, &mapping);
         let u1 = mapping.normalise(seg.s_out);
         let inv_unit = self.inv_unit;
         // Breakpoints strictly inside (u0, u1), visited in ray order.
@@ -147,8 +167,7 @@ impl<'a> Exact<'a> {
         let h = light.hint as usize;
         if h <= bps.len() && (h == 0 || bps[h - 1] < lo) && (h == bps.len() || hi < bps[h]) {
             let interval = &transfer.intervals()[h];
-            let (ca, oa) =
-                if starts_at_end && kept.interval == h as u32 { (kept.color, kept.opacity) } else { interval.at(u0) };
+            let (ca, oa) = end.at(kept, h, interval, u0);
             let (cb, ob) = interval.at(u1);
             light.end = EndSample { scalar: seg.s_out, u: u1, color: cb, opacity: ob, interval: h as u32 };
             if oa > 0.0 || ob > 0.0 {
@@ -223,9 +242,8 @@ impl Integrator for Bunyk<'_> {
             return;
         }
         let Shading { transfer, mapping } = self.0;
-        let kept = light.end;
-        let starts_at_end = kept.interval != u32::MAX && kept.scalar.to_bits() == seg.s_in.to_bits();
-        let u0 = if starts_at_end { kept.u } else { mapping.normalise(seg.s_in) };
+        let end = light.end;
+        let (u0, kept) = end.start(seg.s_in, &mapping);
         let u1 = mapping.normalise(seg.s_out);
         let inv_unit = 1.0 / mapping.unit_distance;
         // Both ends from the transfer function's intervals (colour and opacity are linear inside each),
@@ -235,8 +253,7 @@ impl Integrator for Bunyk<'_> {
         let i1 = interval_from_above(transfer.breakpoints(), u1, i0);
         light.hint = i1 as u32;
         let intervals = transfer.intervals();
-        let (c0, o0) =
-            if starts_at_end && kept.interval == i0 as u32 { (kept.color, kept.opacity) } else { intervals[i0].at(u0) };
+        let (c0, o0) = end.at(kept, i0, &intervals[i0], u0);
         let (c1, o1) = intervals[i1].at(u1);
         light.end = EndSample { scalar: seg.s_out, u: u1, color: c1, opacity: o1, interval: i1 as u32 };
         let (cc, cn) = (lit.apply(c0), lit.apply(c1));
