@@ -5,6 +5,7 @@
 //! and no output file is left behind by a failed run.
 
 mod info;
+mod interrupt;
 mod render;
 mod stats;
 mod tf;
@@ -55,6 +56,10 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is::<interrupt::Interrupted>() => {
+            eprintln!("tetray: interrupted");
+            ExitCode::from(interrupt::EXIT_STATUS)
+        }
         Err(e) => {
             eprintln!("tetray: error: {e}");
             let mut source = e.source();

@@ -1,5 +1,6 @@
 //! `tetray render`.
 
+use crate::interrupt::{self, Interrupted};
 use crate::stats::{self, FrameRow};
 use crate::tf_args::{choose_field, TransferArgs};
 use crate::{fail, CliError};
@@ -14,7 +15,7 @@ use tetray::image::Background;
 use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
 use tetray::integrate::IntegratorKind;
 use tetray::render::{DegenerateFix, RenderControl, RenderOptions, TileReport};
-use tetray::{Mesh, RenderSettings, Scene};
+use tetray::{Mesh, RenderError, RenderSettings, Scene};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum IntegratorArg {
@@ -279,6 +280,8 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             .map_err(|e| fail(format!("cannot start {n} threads: {e}")))?;
     }
 
+    // From here on, Ctrl-C stops the render cleanly (see `interrupt`).
+    interrupt::install();
     let (mut mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let field = choose_field(&mesh, args.scalar.as_deref(), &name)?;
     // Errors name the mesh, as the engine's do once it renders.
@@ -298,6 +301,9 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     let bounds = scene.mesh.bounds();
     let mut rows = Vec::new();
     for frame in 0..args.frames {
+        if interrupt::interrupted() {
+            return Err(Box::new(Interrupted));
+        }
         let camera = match (args.position, args.focal) {
             (Some(position), Some(focal)) => {
                 let projection = if args.ortho {
@@ -351,11 +357,18 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             }
         };
         let show_progress = !args.quiet && args.size.width as u64 * args.size.height as u64 >= 1 << 20;
-        let control = RenderControl { cancel: None, on_tile: if show_progress { Some(&progress) } else { None } };
-        let rendered = scene.render(&settings, control).map_err(|e| fail(format!("{name}: {e}")))?;
+        let control = RenderControl {
+            cancel: Some(&interrupt::INTERRUPTED),
+            on_tile: if show_progress { Some(&progress) } else { None },
+        };
+        let rendered = scene.render(&settings, control);
         if show_progress {
             eprintln!();
         }
+        let rendered = rendered.map_err(|e| match e {
+            RenderError::Cancelled(_) => Box::new(Interrupted) as CliError,
+            e => fail(format!("{name}: {e}")),
+        })?;
         let out = numbered(&args.output, frame, args.frames);
         if args.colorbar || args.outline {
             let ImageSize { width, height } = args.size;

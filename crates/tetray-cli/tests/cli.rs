@@ -148,3 +148,54 @@ fn renders_a_shared_dataset_with_stats() {
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(text.contains("8750") && text.contains("Pressure"), "{text}");
 }
+
+/// Ctrl-C mid-render: the command stops after the tiles in progress, says so, exits with 130 and writes
+/// nothing (no image, no partial file, no stats).
+#[cfg(unix)]
+#[test]
+fn an_interrupt_stops_the_render_and_writes_nothing() {
+    use std::io::Read;
+    use std::process::Stdio;
+    use std::sync::{Arc, Mutex};
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    // Large enough that the render is still going when its progress passes 10 % (it shows progress from
+    // one megapixel up).
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tetray"))
+        .args(["render", "--size", "4096", "-o", "out.png", "--stats-json", "stats.json"])
+        .current_dir(dir.path())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run tetray");
+    let err = Arc::new(Mutex::new(Vec::new()));
+    let reader = {
+        let (err, mut pipe) = (Arc::clone(&err), child.stderr.take().unwrap());
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 256];
+            while let Ok(n) = pipe.read(&mut buf) {
+                if n == 0 {
+                    break;
+                }
+                err.lock().unwrap().extend_from_slice(&buf[..n]);
+            }
+        })
+    };
+    let start = Instant::now();
+    while !String::from_utf8_lossy(&err.lock().unwrap()).contains("10%") {
+        assert!(start.elapsed() < Duration::from_secs(300), "no progress from the render");
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the render ended before it could be interrupted: {status}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("run kill");
+    assert!(kill.success());
+    let status = child.wait().unwrap();
+    reader.join().unwrap();
+    let err = String::from_utf8_lossy(&err.lock().unwrap()).into_owned();
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(err.contains("tetray: interrupted"), "{err}");
+    assert!(!err.contains("100%"), "the render ran to the end: {err}");
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert!(left.is_empty(), "files left behind: {left:?}");
+}
