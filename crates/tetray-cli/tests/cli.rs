@@ -188,7 +188,8 @@ fn an_interrupt_stops_the_render_and_writes_nothing() {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("run kill");
+    // (The shell's own `kill`: no procps needed.)
+    let kill = Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().expect("run sh");
     assert!(kill.success());
     let status = child.wait().unwrap();
     reader.join().unwrap();
