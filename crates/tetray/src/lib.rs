@@ -21,6 +21,7 @@
 //! | colour maps, ParaView presets, transfer-function files | [`presets`] | - |
 //! | histograms, log ranges, automatic transfer functions | [`histogram`] | - |
 //! | colour bar, box outline, text on 8-bit images | [`annotate`] | - |
+//! | a view's whole description as JSON (viewer, `--state`, Python) | [`state`] | - |
 //!
 //! The engine depends on no file format (see the `tetray-io` crate) and on no user interface.
 //!
@@ -50,6 +51,7 @@ pub mod predicates;
 pub mod presets;
 pub mod render;
 pub mod reorder;
+pub mod state;
 pub mod structured;
 pub mod topology;
 pub mod transfer;

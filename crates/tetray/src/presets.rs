@@ -872,7 +872,9 @@ fn node_list<const N: usize>(value: &Value, key: &str, form: &str) -> Result<Vec
     Ok(out)
 }
 
-fn tetray_from_value(value: &Value) -> Result<TransferFile, FormatError> {
+/// Reads tetray's JSON transfer-function format from an already parsed JSON value (as embedded in a
+/// view state).
+pub fn tetray_from_value(value: &Value) -> Result<TransferFile, FormatError> {
     let obj = value.as_object().ok_or_else(|| format_error("a tetray transfer function is a JSON object"))?;
     const KEYS: [&str; 6] = ["color", "colormap", "opacity", "range", "log", "description"];
     if let Some(k) = obj.keys().find(|k| !KEYS.contains(&k.as_str())) {
