@@ -14,8 +14,10 @@ use tetray::frame::ImageSize;
 use tetray::image::Background;
 use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
 use tetray::integrate::IntegratorKind;
+use tetray::presets::TransferFile;
 use tetray::render::{DegenerateFix, RenderControl, RenderOptions, TileReport};
-use tetray::{Mesh, RenderError, RenderSettings, Scene};
+use tetray::state::ViewState;
+use tetray::{Mesh, RenderError, Scene};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum IntegratorArg {
@@ -37,6 +39,36 @@ pub enum DegenerateArg {
     Supersample,
 }
 
+/// The options a state file fixes, so that they cannot be given with `--state`.
+const STATE_FIXES: [&str; 26] = [
+    "scalar",
+    "frames",
+    "azimuth",
+    "elevation",
+    "roll",
+    "zoom",
+    "ortho",
+    "view_angle",
+    "position",
+    "focal",
+    "up",
+    "tf",
+    "tf_preset",
+    "colormap",
+    "range",
+    "log_scale",
+    "opacity_scale",
+    "unit_distance",
+    "integrator",
+    "early_termination",
+    "iso",
+    "shade",
+    "clip",
+    "colorbar",
+    "outline",
+    "background",
+];
+
 #[derive(Args, Debug)]
 pub struct RenderArgs {
     /// Mesh file (.vtk, .vtu, .off, or a PLOT3D grid with --q). Without one, the built-in default dataset.
@@ -53,9 +85,17 @@ pub struct RenderArgs {
     /// Also write the float image (premultiplied RGBA) to this .npy or .pfm file.
     #[arg(long, value_name = "FILE")]
     pub float_output: Option<PathBuf>,
-    /// Image size, WIDTHxHEIGHT or a single number for a square.
-    #[arg(long, default_value = "512x512", value_parser = parse_size)]
-    pub size: ImageSize,
+    /// Image size, WIDTHxHEIGHT or a single number for a square (default 512x512, or the state's).
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<ImageSize>,
+    /// Render the view a state file describes (written by `tetray view`, `--save-state` or the Python
+    /// package): camera, field, transfer function, modes, background and annotations. `--size` may
+    /// change its size; the options it fixes cannot be given with it.
+    #[arg(long, value_name = "FILE", conflicts_with_all = STATE_FIXES)]
+    pub state: Option<PathBuf>,
+    /// Write the state of the (first) frame to FILE, for `--state`, `tetray view` or Python.
+    #[arg(long, value_name = "FILE")]
+    pub save_state: Option<PathBuf>,
     /// Keep the file's point and cell numbering: skips Prep I's spatial reordering, which makes the walk
     /// faster on meshes numbered without regard to space and never changes the image beyond rounding.
     #[arg(long)]
@@ -244,6 +284,78 @@ pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String,
     }
 }
 
+/// Reads a state file; errors name the file and the place in it.
+fn read_state(path: &Path) -> Result<ViewState, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| fail(format!("cannot read {}: {e}", path.display())))?;
+    ViewState::parse(&text).map_err(|e| fail(format!("{}: {e}", path.display())))
+}
+
+/// The camera of frame `frame` of `args`'s orbit (or its explicit placement).
+fn camera_of(args: &RenderArgs, bounds: &tetray::mesh::Bounds, frame: u32) -> Result<Camera, CliError> {
+    Ok(match (args.position, args.focal) {
+        (Some(position), Some(focal)) => {
+            let projection = if args.ortho {
+                Projection::Orthographic { parallel_scale: 0.5 * bounds.diagonal() / args.zoom }
+            } else {
+                Projection::Perspective { view_angle_deg: args.view_angle }
+            };
+            Camera::look_at(position, focal, args.up.unwrap_or([0.0, 1.0, 0.0]), projection)?
+        }
+        _ => {
+            let orbit = Orbit {
+                azimuth_deg: args.azimuth + 360.0 * frame as f64 / args.frames as f64,
+                elevation_deg: args.elevation,
+                roll_deg: args.roll,
+                zoom: args.zoom,
+                orthographic: args.ortho,
+                view_angle_deg: args.view_angle,
+            };
+            Camera::orbit(bounds, &orbit)?
+        }
+    })
+}
+
+/// The state of frame `frame`: the state file's (with `--size`), or the one the options describe.
+fn state_of(
+    args: &RenderArgs,
+    from_file: Option<&ViewState>,
+    transfer: &TransferFile,
+    field: &str,
+    bounds: &tetray::mesh::Bounds,
+    frame: u32,
+) -> Result<ViewState, CliError> {
+    if let Some(state) = from_file {
+        let mut state = state.clone();
+        if let Some(size) = args.size {
+            state.size = size;
+        }
+        return Ok(state);
+    }
+    Ok(ViewState {
+        field: Some(field.to_string()),
+        size: args.size.unwrap_or(ImageSize { width: 512, height: 512 }),
+        camera: camera_of(args, bounds, frame)?,
+        transfer: transfer.clone(),
+        unit_distance: args.unit_distance,
+        options: RenderOptions {
+            integrator: match args.integrator {
+                IntegratorArg::Exact => IntegratorKind::Exact,
+                IntegratorArg::Bunyk => IntegratorKind::Bunyk,
+                IntegratorArg::Mip => IntegratorKind::Mip,
+            },
+            isosurfaces: args.iso.clone(),
+            lighting: args.shade.then(Lighting::default),
+            clip_planes: args.clip.clone(),
+            early_termination: args.early_termination,
+            ..RenderOptions::default()
+        },
+        background: args.background,
+        colorbar: args.colorbar,
+        outline: args.outline,
+        ui: serde_json::Value::Null,
+    })
+}
+
 pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     if args.frames == 0 {
         return Err(fail("--frames must be at least 1"));
@@ -259,17 +371,27 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     if args.position.is_some() != args.focal.is_some() {
         return Err(fail("--position and --focal go together"));
     }
-    if let Some(dir) = args.output.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !dir.is_dir() {
-            return Err(fail(format!("output directory {} does not exist", dir.display())));
+    for path in [Some(&args.output), args.save_state.as_ref()].into_iter().flatten() {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                return Err(fail(format!("output directory {} does not exist", dir.display())));
+            }
         }
     }
+    // A bad state or transfer-function file fails before the mesh is read.
+    let from_file = args.state.as_deref().map(read_state).transpose()?;
     let png_output = args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if (args.colorbar || args.outline) && !png_output {
-        return Err(fail("--colorbar and --outline draw into a PNG: give -o a .png file"));
+    let annotated = match &from_file {
+        Some(s) => s.colorbar || s.outline,
+        None => args.colorbar || args.outline,
+    };
+    if annotated && !png_output {
+        return Err(fail("a colour bar or outline (--colorbar, --outline) draws into a PNG: give -o a .png file"));
     }
-    // A bad transfer-function file fails before the mesh is read.
-    args.transfer.load()?;
+    let transfer = match &from_file {
+        Some(s) => s.transfer.clone(),
+        None => args.transfer.load()?.0,
+    };
     if let Some(n) = args.threads {
         if n == 0 {
             return Err(fail("--threads must be at least 1"));
@@ -283,10 +405,16 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     // From here on, Ctrl-C stops the render cleanly (see `interrupt`).
     interrupt::install();
     let (mut mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
-    let field = choose_field(&mesh, args.scalar.as_deref(), &name)?;
-    // Errors name the mesh, as the engine's do once it renders.
-    let built = args.transfer.build(field).map_err(|e| fail(format!("{name}: {e}")))?;
-    let field = field.name.clone();
+    let scalar = match &from_file {
+        Some(s) => s.field.as_deref(),
+        None => args.scalar.as_deref(),
+    };
+    let field = choose_field(&mesh, scalar, &name)?.name.clone();
+    // Errors in the view (an empty range, a bad camera) name the mesh and come before Prep I.
+    let bounds = mesh.bounds();
+    state_of(args, from_file.as_ref(), &transfer, &field, &bounds, 0)?
+        .resolve(&mesh)
+        .map_err(|e| fail(format!("{name}: {e}")))?;
     // Only the rendered field is needed from here on (a PLOT3D solution brings seven).
     mesh.retain_fields(|f| f.name == field);
     let (scene, reorder_time) = if args.no_reorder {
@@ -298,55 +426,26 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         }
     };
     let scene = scene.map_err(|e| fail(format!("{name}: {e}")))?;
-    let bounds = scene.mesh.bounds();
     let mut rows = Vec::new();
     for frame in 0..args.frames {
         if interrupt::interrupted() {
             return Err(Box::new(Interrupted));
         }
-        let camera = match (args.position, args.focal) {
-            (Some(position), Some(focal)) => {
-                let projection = if args.ortho {
-                    Projection::Orthographic { parallel_scale: 0.5 * bounds.diagonal() / args.zoom }
-                } else {
-                    Projection::Perspective { view_angle_deg: args.view_angle }
-                };
-                Camera::look_at(position, focal, args.up.unwrap_or([0.0, 1.0, 0.0]), projection)?
+        let state = state_of(args, from_file.as_ref(), &transfer, &field, &bounds, frame)?;
+        if frame == 0 {
+            if let Some(path) = &args.save_state {
+                tetray::image::write_atomically(path, state.to_json().as_bytes())?;
             }
-            _ => {
-                let orbit = Orbit {
-                    azimuth_deg: args.azimuth + 360.0 * frame as f64 / args.frames as f64,
-                    elevation_deg: args.elevation,
-                    roll_deg: args.roll,
-                    zoom: args.zoom,
-                    orthographic: args.ortho,
-                    view_angle_deg: args.view_angle,
-                };
-                Camera::orbit(&bounds, &orbit)?
-            }
-        };
-        let mut settings = RenderSettings::new(camera, args.size);
-        settings.field = Some(field.clone());
-        settings.transfer = built.engine.clone();
-        settings.range = Some(built.range);
-        settings.unit_distance = args.unit_distance;
-        settings.options = RenderOptions {
-            integrator: match args.integrator {
-                IntegratorArg::Exact => IntegratorKind::Exact,
-                IntegratorArg::Bunyk => IntegratorKind::Bunyk,
-                IntegratorArg::Mip => IntegratorKind::Mip,
-            },
-            isosurfaces: args.iso.clone(),
-            lighting: args.shade.then(Lighting::default),
-            clip_planes: args.clip.clone(),
-            early_termination: args.early_termination,
-            progressive: args.progressive,
-            degenerate_fix: match args.degenerate_fix {
-                DegenerateArg::None => DegenerateFix::None,
-                DegenerateArg::Average => DegenerateFix::Average,
-                DegenerateArg::Supersample => DegenerateFix::Supersample,
-            },
-            ..RenderOptions::default()
+        }
+        let resolved = state.resolve(&scene.mesh).map_err(|e| fail(format!("{name}: {e}")))?;
+        let mut settings = resolved.settings.clone();
+        // Neither changes what a state describes: the same pixels in another order, and the paper's
+        // remedy kept for comparison.
+        settings.options.progressive = args.progressive;
+        settings.options.degenerate_fix = match args.degenerate_fix {
+            DegenerateArg::None => DegenerateFix::None,
+            DegenerateArg::Average => DegenerateFix::Average,
+            DegenerateArg::Supersample => DegenerateFix::Supersample,
         };
         let last_percent = AtomicUsize::new(0);
         let progress = |t: &TileReport<'_>| {
@@ -356,7 +455,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
                 eprint!("\rframe {}/{}: {percent:3}%", frame + 1, args.frames);
             }
         };
-        let show_progress = !args.quiet && args.size.width as u64 * args.size.height as u64 >= 1 << 20;
+        let show_progress = !args.quiet && state.size.width as u64 * state.size.height as u64 >= 1 << 20;
         let control = RenderControl {
             cancel: Some(&interrupt::INTERRUPTED),
             on_tile: if show_progress { Some(&progress) } else { None },
@@ -370,21 +469,14 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             e => fail(format!("{name}: {e}")),
         })?;
         let out = numbered(&args.output, frame, args.frames);
-        if args.colorbar || args.outline {
-            let ImageSize { width, height } = args.size;
-            let mut rgba = rendered.image.to_rgba8(args.background);
-            if args.outline {
-                annotate::draw_bounds(&mut rgba, width, height, &settings.camera, &bounds, [255, 255, 255, 160]);
-            }
-            if args.colorbar {
-                annotate::draw_colorbar(&mut rgba, width, height, &built.display, built.range, built.log, &field);
-            }
-            annotate::write_png(&out, &rgba, width, height)?;
+        if state.colorbar || state.outline {
+            let ImageSize { width, height } = state.size;
+            annotate::write_png(&out, &state.rgba8(&rendered.image, &resolved, &bounds), width, height)?;
         } else {
-            rendered.image.save(&out, args.background)?;
+            rendered.image.save(&out, state.background)?;
         }
         if let Some(float_out) = &args.float_output {
-            rendered.image.save(&numbered(float_out, frame, args.frames), args.background)?;
+            rendered.image.save(&numbered(float_out, frame, args.frames), state.background)?;
         }
         let row = FrameRow::new(&name, &scene, read_time, reorder_time, &settings, &rendered, &out);
         if args.stats {

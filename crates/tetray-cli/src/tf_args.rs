@@ -107,54 +107,21 @@ impl TransferArgs {
     }
 }
 
-/// The range to map: the given one (checked), else the field's finite range; positive when `log`.
+/// The range to map: the given one (checked), else the field's finite range; positive when `log`
+/// ([`tetray::state::resolve_range`], the rule every front end shares).
 pub fn resolve_range(given: Option<(f64, f64)>, log: bool, field: &Field) -> Result<(f64, f64), CliError> {
-    let (lo, hi) = match given {
-        Some((lo, hi)) => {
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(fail(format!("scalar range [{lo}, {hi}] must be finite with low < high")));
-            }
-            (lo, hi)
-        }
-        None => {
-            let (lo, hi) = field.finite_range().ok_or_else(|| {
-                fail(format!("field '{}' has no finite values, so it has no range; give one with --range", field.name))
-            })?;
-            if lo >= hi {
-                return Err(fail(format!(
-                    "field '{}' is constant ({lo}), so its range is empty; give one with --range LO HI",
-                    field.name
-                )));
-            }
-            (lo, hi)
-        }
-    };
-    if log && lo <= 0.0 {
-        let smallest = field.values.iter().cloned().filter(|v| v.is_finite() && *v > 0.0).fold(f64::INFINITY, f64::min);
-        let hint = if smallest.is_finite() && smallest < hi {
-            format!(" (the smallest positive value of '{}' is {smallest})", field.name)
-        } else {
-            String::new()
-        };
-        let whose = if given.is_some() { "the range".to_string() } else { format!("field '{}' has range", field.name) };
-        return Err(fail(format!(
-            "a logarithmic scale needs a positive range, and {whose} [{lo}, {hi}]; give one with --range LO HI{hint}"
-        )));
-    }
-    Ok((lo, hi))
+    Ok(tetray::state::resolve_range(given, log, field)?)
 }
 
-/// The field to render: `--scalar NAME`, else `density` when there is one (PLOT3D), else the first.
+/// The field to render: `--scalar NAME`, else `density` when there is one (PLOT3D), else the first
+/// ([`tetray::state::choose_field`]); errors name the mesh.
 pub fn choose_field<'a>(mesh: &'a Mesh, scalar: Option<&str>, mesh_name: &str) -> Result<&'a Field, CliError> {
     if mesh.fields().is_empty() {
         return Err(fail(format!(
             "{mesh_name}: the mesh has no scalar field (a PLOT3D grid needs its solution file: --q FILE)"
         )));
     }
-    match scalar {
-        Some(name) => Ok(mesh.field(name).map_err(|e| fail(format!("{mesh_name}: {e}")))?),
-        None => Ok(mesh.field("density").unwrap_or(&mesh.fields()[0])),
-    }
+    tetray::state::choose_field(mesh, scalar).map_err(|e| fail(format!("{mesh_name}: {e}")))
 }
 
 #[cfg(test)]

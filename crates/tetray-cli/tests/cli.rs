@@ -200,3 +200,60 @@ fn an_interrupt_stops_the_render_and_writes_nothing() {
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert!(left.is_empty(), "files left behind: {left:?}");
 }
+
+#[test]
+fn a_saved_state_renders_the_same_pixels_and_a_bad_one_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let first = [
+        "render",
+        "--size",
+        "80x60",
+        "--azimuth",
+        "70",
+        "--elevation",
+        "-10",
+        "--colormap",
+        "magma",
+        "--log-scale",
+        "--range",
+        "0.01",
+        "1.2",
+        "--iso",
+        "0.4:1,0.5,0:0.6",
+        "--clip",
+        "0,0,0:1,0.2,0",
+        "--colorbar",
+        "--outline",
+        "-o",
+        "a.png",
+        "--float-output",
+        "a.npy",
+        "--save-state",
+        "view.json",
+        "-q",
+    ];
+    let out = tetray(&first, d);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = tetray(&["render", "--state", "view.json", "-o", "b.png", "--float-output", "b.npy", "-q"], d);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(std::fs::read(d.join("a.npy")).unwrap(), std::fs::read(d.join("b.npy")).unwrap());
+    assert_eq!(std::fs::read(d.join("a.png")).unwrap(), std::fs::read(d.join("b.png")).unwrap());
+    let state = std::fs::read_to_string(d.join("view.json")).unwrap();
+    assert!(state.contains("\"tetray_state\": 1") && state.contains("\"log\": true"), "{state}");
+
+    // --size changes the state's size and nothing else; view options cannot be mixed in.
+    let out = tetray(&["render", "--state", "view.json", "--size", "40x30", "-o", "c.png", "-q"], d);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(decode_png(&d.join("c.png")).0, 40);
+    let out = tetray(&["render", "--state", "view.json", "--azimuth", "3"], d);
+    assert!(!out.status.success() && stderr(&out).contains("--azimuth"), "{}", stderr(&out));
+
+    std::fs::write(d.join("bad.json"), state.replace("\"integrator\": \"exact\"", "\"integrator\": \"fast\"")).unwrap();
+    let out = tetray(&["render", "--state", "bad.json", "-o", "bad.png"], d);
+    let e = stderr(&out);
+    assert!(out.status.code() == Some(1) && e.contains("bad.json: integrator: 'fast'"), "{e}");
+    assert!(!d.join("bad.png").exists());
+    let out = tetray(&["render", "--state", "missing.json"], d);
+    assert!(out.status.code() == Some(1) && stderr(&out).contains("cannot read missing.json"), "{}", stderr(&out));
+}
