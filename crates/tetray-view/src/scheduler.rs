@@ -1,0 +1,520 @@
+//! One render thread per session: the latest state wins, a new state cancels the frame in flight, an
+//! interacting state gets one coarse frame, a still state the full image refined pass by pass and then
+//! its exact final frame; and flow control, at most [`MAX_UNACKNOWLEDGED`] frames on the wire.
+//!
+//! Three stages, each on its own thread so that none waits on another's work:
+//!
+//! * [`Scheduler::submit`] (the caller's thread, e.g. the WebSocket reader) replaces the pending job and
+//!   raises the cancel flag of the frame in flight;
+//! * the render thread takes the newest job and calls [`tetray::Scene::render`] on the rayon pool; for a
+//!   still state the progress callback collects the pixels of the coarse passes (strides 8, 4, 2) and
+//!   hands each finished pass to the encoder;
+//! * the encoder thread turns pixels into JPEG / PNG / rgba32f payloads in order (so a refining frame never
+//!   overtakes its state's final frame) and offers them to the [`Outbox`], which sends or holds them.
+//!
+//! Only std threads and locks: no async runtime, so the Python widget can use it unchanged.
+
+use crate::encode;
+use crate::model::Model;
+use crate::protocol::Outgoing;
+use serde_json::{json, Map, Value};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use tetray::frame::ImageSize;
+use tetray::image::{Background, Image};
+use tetray::render::{RenderControl, TileReport};
+use tetray::{RenderError, RenderSettings, Rendered};
+
+/// Frames sent but not yet acknowledged, at most.
+pub const MAX_UNACKNOWLEDGED: usize = 2;
+
+/// The time a coarse frame (Prep II + ray casting) should take while the user drags.
+pub const COARSE_BUDGET: Duration = Duration::from_millis(30);
+
+/// Coarse strides, finest first.
+pub const COARSE_STRIDES: [u32; 3] = [4, 8, 16];
+
+/// The stride of the first coarse frame, before any frame has been timed.
+pub const FIRST_COARSE_STRIDE: u32 = 8;
+
+/// A coarse frame in flight is let finish when the next state is also interacting, unless it has run this
+/// long: coarse frames are short by design, and cancelling each one as the next mouse move arrives would
+/// show nothing while dragging.
+const COARSE_GRACE: Duration = Duration::from_millis(100);
+
+/// Strides of the refining frames, one after each progressive pass but the last.
+const PASS_STRIDES: [u32; 3] = [8, 4, 2];
+
+/// How a final frame is encoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FinalFormat {
+    /// 8-bit PNG composited over the state's background (the default).
+    Png,
+    /// Raw little-endian premultiplied `f32` RGBA: exactly the engine's floats.
+    Rgba32f,
+}
+
+impl FinalFormat {
+    pub fn name(self) -> &'static str {
+        match self {
+            FinalFormat::Png => "png",
+            FinalFormat::Rgba32f => "rgba32f",
+        }
+    }
+}
+
+/// One state to render.
+#[derive(Clone, Debug)]
+pub struct Job {
+    /// The `seq` of the state message.
+    pub state_seq: u64,
+    /// The resolved engine settings at the state's full size.
+    pub settings: RenderSettings,
+    pub background: Background,
+    /// True while the user drags: one coarse frame only.
+    pub interacting: bool,
+    /// When the state message arrived (for `latency_ms`).
+    pub received: Instant,
+}
+
+/// A frame ready to be sent: its header (without `seq` and `latency_ms`, set when it goes out) and payload.
+struct Frame {
+    header: Map<String, Value>,
+    payload: Vec<u8>,
+    received: Instant,
+}
+
+/// Flow control: frames go out while fewer than [`MAX_UNACKNOWLEDGED`] wait for an `ack`; meanwhile only
+/// the newest frame is kept (frames come in state order, so a kept final frame is only replaced by a
+/// frame of a newer state).
+pub struct Outbox {
+    inner: Mutex<OutboxInner>,
+    sink: Arc<dyn Fn(Outgoing) + Send + Sync>,
+}
+
+struct OutboxInner {
+    next_seq: u64,
+    in_flight: VecDeque<u64>,
+    held: Option<Frame>,
+}
+
+impl Outbox {
+    fn new(sink: Arc<dyn Fn(Outgoing) + Send + Sync>) -> Outbox {
+        Outbox { inner: Mutex::new(OutboxInner { next_seq: 1, in_flight: VecDeque::new(), held: None }), sink }
+    }
+
+    fn offer(&self, frame: Frame) {
+        let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        if inner.in_flight.len() < MAX_UNACKNOWLEDGED {
+            self.send(&mut inner, frame);
+        } else {
+            inner.held = Some(frame);
+        }
+    }
+
+    /// Sends under the lock, so that sequence numbers go out in order.
+    fn send(&self, inner: &mut OutboxInner, mut frame: Frame) {
+        let seq = inner.next_seq;
+        inner.next_seq += 1;
+        inner.in_flight.push_back(seq);
+        frame.header.insert("seq".into(), json!(seq));
+        frame.header.insert("latency_ms".into(), json!(ms(frame.received.elapsed())));
+        (self.sink)(Outgoing::Binary(encode::envelope(&Value::Object(frame.header), &frame.payload)));
+    }
+
+    /// Acknowledges every frame up to `seq` (acknowledgements are cumulative, so a lost one costs nothing)
+    /// and sends the held frame if there is room now.
+    pub fn ack(&self, seq: u64) -> Result<(), String> {
+        let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        if seq >= inner.next_seq {
+            return Err(format!("ack {seq}: no frame with that seq has been sent (the last is {})", inner.next_seq - 1));
+        }
+        while inner.in_flight.front().is_some_and(|&s| s <= seq) {
+            inner.in_flight.pop_front();
+        }
+        if inner.in_flight.len() < MAX_UNACKNOWLEDGED {
+            if let Some(frame) = inner.held.take() {
+                self.send(&mut inner, frame);
+            }
+        }
+        Ok(())
+    }
+
+    /// Frames sent and not acknowledged.
+    pub fn unacknowledged(&self) -> usize {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner()).in_flight.len()
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    (d.as_secs_f64() * 1e6).round() / 1e3
+}
+
+/// What the render thread knows of the time a ray takes, from the frames it has finished.
+#[derive(Clone, Copy, Debug, Default)]
+struct Cost {
+    /// Wall-clock ray casting time per ray (all threads working), seconds.
+    per_ray: Option<f64>,
+    /// Prep II of the last coarse frame, seconds.
+    coarse_prep2: Option<f64>,
+}
+
+impl Cost {
+    fn learn(&mut self, rendered: &Rendered, coarse: bool) {
+        let s = &rendered.stats;
+        if s.rays.rays > 0 {
+            let per_ray = s.ray_casting.as_secs_f64() / s.rays.rays as f64;
+            // Halfway towards the newest figure: follows a change of view quickly, smooths noise.
+            self.per_ray = Some(self.per_ray.map_or(per_ray, |old| 0.5 * (old + per_ray)));
+        }
+        if coarse {
+            self.coarse_prep2 = Some(s.prep2.as_secs_f64());
+        }
+    }
+
+    /// The finest stride whose predicted frame time is under the budget.
+    fn stride(&self, size: ImageSize) -> u32 {
+        let Some(per_ray) = self.per_ray else { return FIRST_COARSE_STRIDE };
+        let prep2 = self.coarse_prep2.unwrap_or(0.0);
+        for s in COARSE_STRIDES {
+            let rays = size.width.div_ceil(s) as f64 * size.height.div_ceil(s) as f64;
+            if prep2 + rays * per_ray <= COARSE_BUDGET.as_secs_f64() {
+                return s;
+            }
+        }
+        COARSE_STRIDES[COARSE_STRIDES.len() - 1]
+    }
+}
+
+struct InFlight {
+    cancel: Arc<AtomicBool>,
+    interacting: bool,
+    started: Instant,
+}
+
+struct Control {
+    pending: Option<Job>,
+    in_flight: Option<InFlight>,
+    final_format: FinalFormat,
+    shutdown: bool,
+}
+
+struct Shared {
+    control: Mutex<Control>,
+    wake: Condvar,
+}
+
+/// What the encoder thread turns into a frame.
+struct EncodeJob {
+    header: Map<String, Value>,
+    image: Image,
+    format: &'static str,
+    background: Background,
+    received: Instant,
+    /// Dropped unencoded once raised (a refining frame of a cancelled render).
+    cancel: Option<Arc<AtomicBool>>,
+}
+
+/// A session's render and encoder threads and its outbox.
+pub struct Scheduler {
+    shared: Arc<Shared>,
+    outbox: Arc<Outbox>,
+    render_thread: Option<JoinHandle<()>>,
+    encode_thread: Option<JoinHandle<()>>,
+}
+
+impl Scheduler {
+    /// Starts the threads; frames go to `sink` as [`Outgoing::Binary`] envelopes, render errors as
+    /// [`Outgoing::Text`] `error` messages.
+    pub fn new(model: Arc<Model>, sink: Arc<dyn Fn(Outgoing) + Send + Sync>) -> Scheduler {
+        let shared = Arc::new(Shared {
+            control: Mutex::new(Control {
+                pending: None,
+                in_flight: None,
+                final_format: FinalFormat::Png,
+                shutdown: false,
+            }),
+            wake: Condvar::new(),
+        });
+        let outbox = Arc::new(Outbox::new(sink.clone()));
+        let (to_encoder, jobs) = mpsc::channel::<EncodeJob>();
+        let encode_thread = {
+            let (outbox, sink) = (outbox.clone(), sink.clone());
+            std::thread::Builder::new()
+                .name("tetray-view encode".into())
+                .spawn(move || encode_loop(jobs, &outbox, &*sink))
+                .expect("spawning the encoder thread")
+        };
+        let render_thread = {
+            let shared = shared.clone();
+            std::thread::Builder::new()
+                .name("tetray-view render".into())
+                .spawn(move || render_loop(&shared, &model, &to_encoder, &*sink))
+                .expect("spawning the render thread")
+        };
+        Scheduler { shared, outbox, render_thread: Some(render_thread), encode_thread: Some(encode_thread) }
+    }
+
+    /// Makes `job` the next to render (replacing a pending one) and cancels the frame in flight, except a
+    /// young coarse frame when `job` is interacting too (see [`COARSE_GRACE`]).
+    pub fn submit(&self, job: Job) {
+        let mut control = self.shared.control.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(f) = &control.in_flight {
+            if !(f.interacting && job.interacting && f.started.elapsed() < COARSE_GRACE) {
+                f.cancel.store(true, Ordering::Relaxed);
+            }
+        }
+        control.pending = Some(job);
+        self.shared.wake.notify_all();
+    }
+
+    /// The encoding of the next final frames.
+    pub fn set_final_format(&self, format: FinalFormat) {
+        self.shared.control.lock().unwrap_or_else(|e| e.into_inner()).final_format = format;
+    }
+
+    pub fn final_format(&self) -> FinalFormat {
+        self.shared.control.lock().unwrap_or_else(|e| e.into_inner()).final_format
+    }
+
+    /// See [`Outbox::ack`].
+    pub fn ack(&self, seq: u64) -> Result<(), String> {
+        self.outbox.ack(seq)
+    }
+
+    pub fn unacknowledged(&self) -> usize {
+        self.outbox.unacknowledged()
+    }
+}
+
+impl Drop for Scheduler {
+    fn drop(&mut self) {
+        {
+            let mut control = self.shared.control.lock().unwrap_or_else(|e| e.into_inner());
+            control.shutdown = true;
+            control.pending = None;
+            if let Some(f) = &control.in_flight {
+                f.cancel.store(true, Ordering::Relaxed);
+            }
+            self.shared.wake.notify_all();
+        }
+        // The render thread stops at the engine's next tile; then the encoder's channel closes.
+        for thread in [self.render_thread.take(), self.encode_thread.take()].into_iter().flatten() {
+            let _ = thread.join();
+        }
+    }
+}
+
+fn render_loop(shared: &Shared, model: &Model, encoder: &mpsc::Sender<EncodeJob>, sink: &(dyn Fn(Outgoing) + Sync)) {
+    let mut cost = Cost::default();
+    loop {
+        let (job, cancel, final_format) = {
+            let mut control = shared.control.lock().unwrap_or_else(|e| e.into_inner());
+            control.in_flight = None;
+            loop {
+                if control.shutdown {
+                    return;
+                }
+                if let Some(job) = control.pending.take() {
+                    // Taken and marked in flight under one lock: a state submitted from now on cancels it.
+                    let cancel = Arc::new(AtomicBool::new(false));
+                    control.in_flight =
+                        Some(InFlight { cancel: cancel.clone(), interacting: job.interacting, started: Instant::now() });
+                    break (job, cancel, control.final_format);
+                }
+                control = shared.wake.wait(control).unwrap_or_else(|e| e.into_inner());
+            }
+        };
+        let result = if job.interacting {
+            render_coarse(model, &job, &cancel, &mut cost, encoder)
+        } else {
+            render_still(model, &job, &cancel, final_format, &mut cost, encoder)
+        };
+        match result {
+            Ok(()) | Err(RenderError::Cancelled(_)) => {}
+            Err(e) => {
+                let message = json!({"type": "error", "seq": job.state_seq, "message": format!("{}: {e}", model.name())});
+                sink(Outgoing::Text(message.to_string()));
+            }
+        }
+    }
+}
+
+fn header(job: &Job, quality: &str, stride: u32, is_final: bool, render: Duration) -> Map<String, Value> {
+    let ImageSize { width, height } = job.settings.size;
+    let mut h = Map::new();
+    h.insert("kind".into(), json!("frame"));
+    h.insert("state_seq".into(), json!(job.state_seq));
+    h.insert("stride".into(), json!(stride));
+    h.insert("final".into(), json!(is_final));
+    h.insert("quality".into(), json!(quality));
+    h.insert("image_width".into(), json!(width));
+    h.insert("image_height".into(), json!(height));
+    h.insert("render_ms".into(), json!(ms(render)));
+    h
+}
+
+/// The coarse frame of an interacting state: the same camera at ceil(W/s) x ceil(H/s) pixels.
+fn render_coarse(
+    model: &Model,
+    job: &Job,
+    cancel: &AtomicBool,
+    cost: &mut Cost,
+    encoder: &mpsc::Sender<EncodeJob>,
+) -> Result<(), RenderError> {
+    let stride = cost.stride(job.settings.size);
+    let mut settings = job.settings.clone();
+    settings.size = coarse_size(job.settings.size, stride);
+    settings.options.progressive = false;
+    let rendered = model.scene().render(&settings, RenderControl { cancel: Some(cancel), on_tile: None })?;
+    cost.learn(&rendered, true);
+    let render = rendered.stats.prep2 + rendered.stats.ray_casting;
+    let _ = encoder.send(EncodeJob {
+        header: header(job, "coarse", stride, false, render),
+        image: rendered.image,
+        format: "jpeg",
+        background: job.background,
+        received: job.received,
+        cancel: None,
+    });
+    Ok(())
+}
+
+/// The size of a coarse frame at `stride`.
+pub fn coarse_size(size: ImageSize, stride: u32) -> ImageSize {
+    ImageSize { width: size.width.div_ceil(stride), height: size.height.div_ceil(stride) }
+}
+
+/// The pixels of the passes done so far, on the grid of stride 2 (the last pass computes the rest).
+struct PassGrid {
+    width: u32,
+    pixels: Vec<[f32; 4]>,
+    tiles_done: [usize; 3],
+}
+
+/// A still state: the progressive render, a refining frame after each of its first three passes, then
+/// the final frame.
+fn render_still(
+    model: &Model,
+    job: &Job,
+    cancel: &Arc<AtomicBool>,
+    final_format: FinalFormat,
+    cost: &mut Cost,
+    encoder: &mpsc::Sender<EncodeJob>,
+) -> Result<(), RenderError> {
+    let ImageSize { width, height } = job.settings.size;
+    let mut settings = job.settings.clone();
+    settings.options.progressive = true;
+    let grid_width = width.div_ceil(2);
+    let grid = Mutex::new(PassGrid {
+        width: grid_width,
+        pixels: vec![[0.0; 4]; grid_width as usize * height.div_ceil(2) as usize],
+        tiles_done: [0; 3],
+    });
+    let start = Instant::now();
+    let on_tile = |t: &TileReport<'_>| {
+        if t.pass >= PASS_STRIDES.len() {
+            return;
+        }
+        let mut g = grid.lock().unwrap_or_else(|e| e.into_inner());
+        for &(index, rgba) in t.pixels {
+            let (x, y) = (index % width, index / width);
+            // Passes 0..2 compute exactly the pixels with even x and y.
+            let i = (y / 2 * g.width + x / 2) as usize;
+            g.pixels[i] = rgba;
+        }
+        // Counted under the lock after the pixels are in: the tile that completes a pass sees them all.
+        g.tiles_done[t.pass] += 1;
+        if g.tiles_done[t.pass] == t.tiles_total / t.passes {
+            let stride = PASS_STRIDES[t.pass];
+            let (pixels, w, h) = encode::subsample(&g.pixels, g.width, height.div_ceil(2), stride / 2);
+            drop(g);
+            let _ = encoder.send(EncodeJob {
+                header: header(job, "refining", stride, false, start.elapsed()),
+                image: Image { width: w, height: h, pixels },
+                format: "jpeg",
+                background: job.background,
+                received: job.received,
+                cancel: Some(cancel.clone()),
+            });
+        }
+    };
+    let rendered = model.scene().render(&settings, RenderControl { cancel: Some(cancel), on_tile: Some(&on_tile) })?;
+    drop(grid);
+    cost.learn(&rendered, false);
+    let s = &rendered.stats;
+    let mut header = header(job, "exact", 1, true, s.prep2 + s.ray_casting);
+    header.insert("stats".into(), stats_json(&rendered));
+    let _ = encoder.send(EncodeJob {
+        header,
+        image: rendered.image,
+        format: final_format.name(),
+        background: job.background,
+        received: job.received,
+        cancel: None,
+    });
+    Ok(())
+}
+
+/// The figures of the paper's Table 2 for one frame, as `tetray render --stats-json` names them.
+pub fn stats_json(rendered: &Rendered) -> Value {
+    let s = &rendered.stats;
+    let threads = rayon::current_num_threads();
+    let ray_casting = s.ray_casting.as_secs_f64();
+    json!({
+        "prep2_s": s.prep2.as_secs_f64(),
+        "ray_casting_s": ray_casting,
+        "rays": s.rays.rays,
+        "active_pixels": s.rays.active_pixels,
+        "cell_steps": s.rays.cell_steps,
+        "steps_per_second_per_core": s.rays.cell_steps as f64 / ray_casting.max(1e-9) / threads as f64,
+        "exact_rays": s.rays.exact_rays,
+        "tie_rays": s.rays.tie_rays,
+        "planar_rays": s.rays.planar_rays,
+        "failed_rays": s.rays.failed_rays,
+        "nan_segments": s.rays.nan_segments,
+        "visible_boundary_faces": s.visible_boundary_faces,
+        "entries": s.entry_count,
+        "frame_bytes": s.frame_bytes,
+        "threads": threads,
+        "range": s.mapping.map(|m| json!([m.lo, m.hi])),
+        "unit_distance": s.mapping.map(|m| m.unit_distance),
+    })
+}
+
+fn encode_loop(jobs: mpsc::Receiver<EncodeJob>, outbox: &Outbox, sink: &(dyn Fn(Outgoing) + Sync)) {
+    for job in jobs {
+        if job.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed)) {
+            continue;
+        }
+        let Image { width, height, .. } = job.image;
+        let payload = match job.format {
+            "rgba32f" => Ok(encode::rgba32f(&job.image.pixels)),
+            format => {
+                let rgba = job.image.to_rgba8(job.background);
+                if format == "png" {
+                    encode::png(&rgba, width, height)
+                } else {
+                    encode::jpeg(&rgba, width, height, encode::JPEG_QUALITY)
+                }
+            }
+        };
+        let mut header = job.header;
+        let payload = match payload {
+            Ok(p) => p,
+            Err(e) => {
+                let seq = header.get("state_seq").cloned().unwrap_or(Value::Null);
+                sink(Outgoing::Text(json!({"type": "error", "seq": seq, "message": e.to_string()}).to_string()));
+                continue;
+            }
+        };
+        header.insert("format".into(), json!(job.format));
+        header.insert("width".into(), json!(width));
+        header.insert("height".into(), json!(height));
+        outbox.offer(Frame { header, payload, received: job.received });
+    }
+}

@@ -1,0 +1,516 @@
+//! The HTTP and WebSocket server of `tetray view` (feature `server`): a thin shell that serves the
+//! embedded page, checks every request, and pumps each WebSocket into a [`Session`].
+//!
+//! Checks, in this order, on every request including the WebSocket upgrade:
+//! 1. `Host` must name the bound address (`127.0.0.1:PORT`, `localhost:PORT`, `[::1]:PORT`, the `--host`
+//!    name with the port, or one of [`ServerConfig::allowed_hosts`]), else 403: a DNS-rebinding page
+//!    reaches the port under its own name.
+//! 2. A present `Origin` must be `http://` + such a host, else 403: a foreign page cannot drive the
+//!    viewer (cross-site WebSocket hijacking). A missing `Origin` is accepted: browsers always send it
+//!    on WebSocket upgrades and cross-origin requests, so only non-browser clients omit it, and those
+//!    must hold the token.
+//! 3. The token: `?token=T`, the cookie `tetray_token_PORT`, or `Authorization: Bearer T`, compared in
+//!    constant time; missing 401, wrong 403. `GET /` sets the cookie (HttpOnly, SameSite=Strict), so the
+//!    page's modules and its WebSocket need no token in their URLs. The cookie name carries the port
+//!    because cookies are per host, not per port: two viewers open at once keep their own.
+
+use crate::assets;
+use crate::model::Model;
+use crate::protocol::{random_hex, screenshot_png, Limits, Outgoing, Session};
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Query, Request, State};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
+use std::collections::HashMap;
+use std::net::{IpAddr, SocketAddr, ToSocketAddrs};
+use std::sync::{Arc, Mutex, Weak};
+use std::time::Duration;
+
+/// How to serve.
+#[derive(Clone, Debug)]
+pub struct ServerConfig {
+    /// The address to bind (default `127.0.0.1`); anything but a loopback address gets a warning on
+    /// stderr, since the token is then all that protects the viewer.
+    pub host: String,
+    /// 0 takes any free port.
+    pub port: u16,
+    /// The access token; `None` draws 32 random hex digits.
+    pub token: Option<String>,
+    /// Open the page in a browser (`xdg-open` or `open`, when one is installed; never an error).
+    pub open_browser: bool,
+    /// Further `Host` names accepted (with or without `:PORT`), e.g. the machine's name when binding
+    /// 0.0.0.0.
+    pub allowed_hosts: Vec<String>,
+    pub limits: Limits,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        ServerConfig {
+            host: "127.0.0.1".into(),
+            port: 0,
+            token: None,
+            open_browser: false,
+            allowed_hosts: Vec::new(),
+            limits: Limits::default(),
+        }
+    }
+}
+
+/// Why the server could not start or stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    #[error("cannot resolve host '{host}': {source}")]
+    Resolve {
+        host: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot listen on {addr}: {source}")]
+    Bind {
+        addr: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("the token must be 16 to 256 characters of [A-Za-z0-9_-]")]
+    BadToken,
+    #[error("server: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+struct App {
+    model: Arc<Model>,
+    token: String,
+    cookie: String,
+    hosts: Vec<String>,
+    limits: Limits,
+    sessions: Mutex<HashMap<String, Weak<Session>>>,
+}
+
+/// A bound, not yet running server: the address and token are known, so a caller can print the URL or a
+/// test can connect once it runs.
+pub struct Server {
+    app: Arc<App>,
+    listener: std::net::TcpListener,
+    addr: SocketAddr,
+    open_browser: bool,
+}
+
+/// A server running on its own thread ([`Server::spawn`]); dropping it stops it.
+pub struct ServerHandle {
+    addr: SocketAddr,
+    token: String,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<Result<(), ServeError>>>,
+}
+
+fn host_with_port(ip: IpAddr, port: u16) -> String {
+    match ip {
+        IpAddr::V4(v4) => format!("{v4}:{port}"),
+        IpAddr::V6(v6) => format!("[{v6}]:{port}"),
+    }
+}
+
+impl Server {
+    /// Binds the listening socket.
+    pub fn bind(model: Arc<Model>, config: ServerConfig) -> Result<Server, ServeError> {
+        let token = match config.token {
+            Some(t) => {
+                let ok = (16..=256).contains(&t.len())
+                    && t.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+                if !ok {
+                    return Err(ServeError::BadToken);
+                }
+                t
+            }
+            None => random_hex(16),
+        };
+        let candidates: Vec<SocketAddr> = (config.host.as_str(), config.port)
+            .to_socket_addrs()
+            .map_err(|source| ServeError::Resolve { host: config.host.clone(), source })?
+            .collect();
+        let listener = std::net::TcpListener::bind(&candidates[..]).map_err(|source| ServeError::Bind {
+            addr: format!("{}:{}", config.host, config.port),
+            source,
+        })?;
+        let addr = listener.local_addr()?;
+        if !addr.ip().is_loopback() {
+            eprintln!(
+                "tetray view: warning: listening on {addr}, not a loopback address: anyone who can reach it and \
+                 has the token can use the viewer"
+            );
+        }
+        let port = addr.port();
+        let mut hosts = vec![
+            format!("127.0.0.1:{port}"),
+            format!("localhost:{port}"),
+            format!("[::1]:{port}"),
+            host_with_port(addr.ip(), port),
+        ];
+        let configured = if config.host.contains(':') && !config.host.starts_with('[') {
+            format!("[{}]:{port}", config.host)
+        } else {
+            format!("{}:{port}", config.host)
+        };
+        hosts.push(configured);
+        for h in &config.allowed_hosts {
+            hosts.push(if h.rsplit_once(':').is_some_and(|(_, p)| p.parse::<u16>().is_ok()) && !h.ends_with(']') {
+                h.clone()
+            } else {
+                format!("{h}:{port}")
+            });
+        }
+        for h in &mut hosts {
+            h.make_ascii_lowercase();
+        }
+        hosts.sort();
+        hosts.dedup();
+        let app = Arc::new(App {
+            model,
+            cookie: format!("tetray_token_{port}"),
+            token,
+            hosts,
+            limits: config.limits,
+            sessions: Mutex::new(HashMap::new()),
+        });
+        Ok(Server { app, listener, addr, open_browser: config.open_browser })
+    }
+
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    pub fn token(&self) -> &str {
+        &self.app.token
+    }
+
+    /// The page's address with the token: what to open.
+    pub fn url(&self) -> String {
+        let ip = match self.addr.ip() {
+            ip if ip.is_unspecified() && ip.is_ipv4() => IpAddr::from([127, 0, 0, 1]),
+            ip if ip.is_unspecified() => IpAddr::from(std::net::Ipv6Addr::LOCALHOST),
+            ip => ip,
+        };
+        format!("http://{}/?token={}", host_with_port(ip, self.addr.port()), self.app.token)
+    }
+
+    /// Serves on this thread until the process ends (a runtime of its own).
+    pub fn run(self) -> Result<(), ServeError> {
+        self.run_until(std::future::pending())
+    }
+
+    fn run_until(self, stop: impl std::future::Future<Output = ()> + Send + 'static) -> Result<(), ServeError> {
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .thread_name("tetray-view http")
+            .enable_all()
+            .build()?;
+        if self.open_browser {
+            open_browser(&self.url());
+        }
+        let Server { app, listener, .. } = self;
+        let result = runtime.block_on(async move {
+            listener.set_nonblocking(true)?;
+            let listener = tokio::net::TcpListener::from_std(listener)?;
+            axum::serve(listener, router(app)).with_graceful_shutdown(stop).await
+        });
+        // Open WebSockets are not waited for: their tasks end with the runtime, and their sessions with them.
+        runtime.shutdown_timeout(Duration::from_secs(1));
+        Ok(result?)
+    }
+
+    /// Serves on a new thread; the handle stops it ([`ServerHandle::stop`], or on drop).
+    pub fn spawn(self) -> ServerHandle {
+        let (addr, token) = (self.addr, self.app.token.clone());
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let thread = std::thread::Builder::new()
+            .name("tetray-view server".into())
+            .spawn(move || {
+                self.run_until(async move {
+                    let _ = stopped.await;
+                })
+            })
+            .expect("spawning the server thread");
+        ServerHandle { addr, token, stop: Some(stop), thread: Some(thread) }
+    }
+}
+
+impl ServerHandle {
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    pub fn token(&self) -> &str {
+        &self.token
+    }
+
+    /// Stops the server and waits for it.
+    pub fn stop(mut self) -> Result<(), ServeError> {
+        self.stop_now()
+    }
+
+    fn stop_now(&mut self) -> Result<(), ServeError> {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        match self.thread.take().map(|t| t.join()) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(ServeError::Io(std::io::Error::other("the server thread panicked"))),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for ServerHandle {
+    fn drop(&mut self) {
+        let _ = self.stop_now();
+    }
+}
+
+/// `tetray view`: binds, prints `tetray view: URL` on stdout, opens a browser if asked, and serves until
+/// the process ends.
+pub fn serve(model: Arc<Model>, config: ServerConfig) -> Result<(), ServeError> {
+    let server = Server::bind(model, config)?;
+    println!("tetray view: {}", server.url());
+    server.run()
+}
+
+/// Starts `xdg-open` or `open` on `url` when one is on the PATH; says so on stderr when neither is.
+fn open_browser(url: &str) {
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    let found = ["xdg-open", "open"]
+        .into_iter()
+        .find(|name| std::env::split_paths(&path).any(|dir| dir.join(name).is_file()));
+    let Some(program) = found else {
+        eprintln!("tetray view: no xdg-open or open to start a browser; open the address above");
+        return;
+    };
+    let child = std::process::Command::new(program)
+        .arg(url)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn();
+    match child {
+        // Reaped on a thread of its own, so it never lingers as a zombie.
+        Ok(mut child) => {
+            std::thread::spawn(move || child.wait());
+        }
+        Err(e) => eprintln!("tetray view: cannot start {program}: {e}; open the address above"),
+    }
+}
+
+fn router(app: Arc<App>) -> Router {
+    Router::new()
+        .route("/", get(index))
+        .route("/api/meta", get(meta))
+        .route("/api/state", get(state))
+        .route("/api/screenshot", get(screenshot))
+        .route("/ws", get(ws))
+        .route("/{file}", get(asset))
+        .layer(axum::middleware::from_fn_with_state(app.clone(), guard))
+        // No route reads a body; this bounds what a client can make the server buffer.
+        .layer(axum::extract::DefaultBodyLimit::max(64 * 1024))
+        .with_state(app)
+}
+
+fn refuse(status: StatusCode, message: &str) -> Response {
+    (status, [(header::CONTENT_TYPE, "text/plain; charset=utf-8")], format!("{message}\n")).into_response()
+}
+
+/// Equal strings, in a time that depends only on their lengths.
+fn same_token(given: &[u8], token: &[u8]) -> bool {
+    given.len() == token.len() && given.iter().zip(token).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+}
+
+fn presented_token<'a>(headers: &'a HeaderMap, query: Option<&'a str>, cookie: &str) -> Option<&'a str> {
+    if let Some(q) = query {
+        if let Some(t) = q.split('&').find_map(|kv| kv.strip_prefix("token=")) {
+            return Some(t);
+        }
+    }
+    if let Some(v) = headers.get(header::AUTHORIZATION).and_then(|v| v.to_str().ok()) {
+        if let Some(t) = v.strip_prefix("Bearer ") {
+            return Some(t.trim());
+        }
+    }
+    for v in headers.get_all(header::COOKIE) {
+        let Ok(v) = v.to_str() else { continue };
+        for pair in v.split(';') {
+            if let Some((name, value)) = pair.trim().split_once('=') {
+                if name == cookie {
+                    return Some(value);
+                }
+            }
+        }
+    }
+    None
+}
+
+async fn guard(State(app): State<Arc<App>>, request: Request, next: Next) -> Response {
+    let headers = request.headers();
+    let host = headers.get(header::HOST).and_then(|v| v.to_str().ok()).map(str::to_ascii_lowercase);
+    match host {
+        Some(h) if app.hosts.contains(&h) => {}
+        Some(_) => return refuse(StatusCode::FORBIDDEN, "the Host header does not name this server"),
+        None => return refuse(StatusCode::FORBIDDEN, "a Host header is required"),
+    }
+    if let Some(origin) = headers.get(header::ORIGIN) {
+        let allowed = origin
+            .to_str()
+            .ok()
+            .and_then(|o| o.to_ascii_lowercase().strip_prefix("http://").map(str::to_string))
+            .is_some_and(|o| app.hosts.contains(&o));
+        if !allowed {
+            return refuse(StatusCode::FORBIDDEN, "requests from other origins are refused");
+        }
+    }
+    match presented_token(headers, request.uri().query(), &app.cookie) {
+        None => refuse(StatusCode::UNAUTHORIZED, "this viewer needs its token: open the address tetray view printed"),
+        Some(t) if !same_token(t.as_bytes(), app.token.as_bytes()) => refuse(StatusCode::FORBIDDEN, "wrong token"),
+        Some(_) => {
+            let mut response = next.run(request).await;
+            // The page and its API hold a mesh the user opened: never cached, never framed elsewhere.
+            let h = response.headers_mut();
+            h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+            h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+            h.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
+            h.insert(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer"));
+            response
+        }
+    }
+}
+
+async fn index(State(app): State<Arc<App>>) -> Response {
+    let cookie = format!("{}={}; HttpOnly; SameSite=Strict; Path=/", app.cookie, app.token);
+    let cookie = HeaderValue::from_str(&cookie).expect("the token and cookie name are plain ASCII");
+    match assets::get("index.html") {
+        Some(a) => ([(header::CONTENT_TYPE, HeaderValue::from_static(a.content_type)), (header::SET_COOKIE, cookie)], a.bytes)
+            .into_response(),
+        None => refuse(StatusCode::NOT_FOUND, "this build has no web/index.html"),
+    }
+}
+
+async fn asset(axum::extract::Path(file): axum::extract::Path<String>) -> Response {
+    match assets::get(&file) {
+        Some(a) => ([(header::CONTENT_TYPE, a.content_type)], a.bytes).into_response(),
+        None => refuse(StatusCode::NOT_FOUND, &format!("no file '{file}'")),
+    }
+}
+
+fn json_response(value: &serde_json::Value) -> Response {
+    ([(header::CONTENT_TYPE, "application/json")], value.to_string()).into_response()
+}
+
+async fn meta(State(app): State<Arc<App>>) -> Response {
+    json_response(app.model.meta())
+}
+
+/// The state of `?session=ID`, the initial state without one; `Err` answers an unknown id.
+fn session_state(app: &App, query: &HashMap<String, String>) -> Result<tetray::state::ViewState, Response> {
+    let Some(id) = query.get("session") else { return Ok(app.model.initial_state().clone()) };
+    let session = app.sessions.lock().unwrap_or_else(|e| e.into_inner()).get(id).and_then(Weak::upgrade);
+    match session {
+        Some(s) => Ok(s.state()),
+        None => Err(refuse(StatusCode::NOT_FOUND, &format!("no session '{id}' (sessions end when their page closes)"))),
+    }
+}
+
+async fn state(State(app): State<Arc<App>>, Query(query): Query<HashMap<String, String>>) -> Response {
+    match session_state(&app, &query) {
+        Ok(state) => json_response(&state.to_value()),
+        Err(response) => response,
+    }
+}
+
+async fn screenshot(State(app): State<Arc<App>>, Query(query): Query<HashMap<String, String>>) -> Response {
+    let state = match session_state(&app, &query) {
+        Ok(state) => state,
+        Err(response) => return response,
+    };
+    let side = |key: &str, default: u32| -> Result<u32, Response> {
+        match query.get(key) {
+            None => Ok(default),
+            Some(v) => v.parse::<u32>().map_err(|_| {
+                refuse(StatusCode::BAD_REQUEST, &format!("{key}={v}: expected a whole number of pixels"))
+            }),
+        }
+    };
+    let (width, height) = match (side("width", state.size.width), side("height", state.size.height)) {
+        (Ok(w), Ok(h)) => (w, h),
+        (Err(r), _) | (_, Err(r)) => return r,
+    };
+    let task = tokio::task::spawn_blocking(move || screenshot_png(&app.model, &state, width, height, &app.limits, None));
+    match task.await {
+        Ok(Ok((png, _))) => ([(header::CONTENT_TYPE, "image/png")], png).into_response(),
+        Ok(Err(message)) => refuse(StatusCode::BAD_REQUEST, &message),
+        Err(_) => refuse(StatusCode::INTERNAL_SERVER_ERROR, "the screenshot failed"),
+    }
+}
+
+async fn ws(State(app): State<Arc<App>>, upgrade: WebSocketUpgrade) -> Response {
+    // Messages over the protocol's limit get an `error` reply; twice that closes the connection.
+    let cap = app.limits.max_message_bytes.saturating_mul(2);
+    upgrade.max_message_size(cap).max_frame_size(cap).on_upgrade(move |socket| pump(app, socket))
+}
+
+/// Connects one WebSocket to a new session: outgoing messages through a channel to the socket, incoming
+/// text to a thread that calls [`Session::handle_text`] (which may take a while: histograms, parsing),
+/// so the runtime never waits on the engine.
+async fn pump(app: Arc<App>, mut socket: WebSocket) {
+    let (to_socket, mut outgoing) = tokio::sync::mpsc::unbounded_channel::<Outgoing>();
+    let session = Arc::new(Session::with_limits(
+        app.model.clone(),
+        app.limits.clone(),
+        Box::new(move |m| {
+            let _ = to_socket.send(m);
+        }),
+    ));
+    let id = session.id().to_string();
+    app.sessions.lock().unwrap_or_else(|e| e.into_inner()).insert(id.clone(), Arc::downgrade(&session));
+    let (to_session, incoming) = std::sync::mpsc::channel::<Message>();
+    let worker = {
+        let app = app.clone();
+        std::thread::Builder::new().name("tetray-view session".into()).spawn(move || {
+            for message in incoming {
+                match message {
+                    Message::Text(text) => session.handle_text(&text),
+                    Message::Binary(bytes) => session.handle_binary(&bytes),
+                    _ => {}
+                }
+            }
+            app.sessions.lock().unwrap_or_else(|e| e.into_inner()).remove(session.id());
+            // The session (its render threads) ends here, off the runtime.
+        })
+    };
+    if worker.is_err() {
+        app.sessions.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
+        return;
+    }
+    loop {
+        tokio::select! {
+            message = socket.recv() => match message {
+                Some(Ok(m @ (Message::Text(_) | Message::Binary(_)))) => {
+                    if to_session.send(m).is_err() {
+                        break;
+                    }
+                }
+                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => break,
+                Some(Ok(_)) => {}
+            },
+            out = outgoing.recv() => {
+                let Some(out) = out else { break };
+                let message = match out {
+                    Outgoing::Text(text) => Message::Text(text.into()),
+                    Outgoing::Binary(bytes) => Message::Binary(bytes.into()),
+                };
+                if socket.send(message).await.is_err() {
+                    break;
+                }
+            }
+        }
+    }
+}
