@@ -165,3 +165,22 @@ def test_error_messages_match_the_cli(cli, tmp_path, vtk_file):
     with pytest.raises(FileNotFoundError) as e:
         tetray.render(mesh, size=4).save(tmp_path / "no" / "dir" / "x.npy")
     assert str(e.value).startswith(f"cannot write {tmp_path / 'no' / 'dir' / 'x.npy'}: No such file or directory")
+
+
+def test_a_saved_state_renders_like_the_cli(cli, tmp_path, vtk_file):
+    """`tetray render --save-state` writes a view; Python renders it to the CLI's pixels, as a path, text or dict."""
+    state_path = tmp_path / "view.json"
+    args = [vtk_file, "--scalar", "velocity", "--size", "72x40", "--azimuth", "-35", "--colormap", "inferno",
+            "--iso", "0.6:0.2,0.9,0.4:0.7", "--shade", "--clip", "0,0.2,0:0,1,0.3", "--save-state", state_path]
+    expected = cli_image(cli, tmp_path, args)
+    mesh = tetray.read(vtk_file)
+    for state in (state_path, state_path.read_text(), __import__("json").loads(state_path.read_text())):
+        image = tetray.render(mesh, state=state)
+        np.testing.assert_array_equal(image.rgba, expected)
+        assert image.stats["scalar"] == "velocity"
+    assert tetray.render(mesh, state=state_path, size=(20, 10)).rgba.shape == (10, 20, 4)
+    with pytest.raises(TypeError, match="state fixes camera"):
+        tetray.render(mesh, state=state_path, camera=tetray.Camera.orbit(mesh))
+    bad = state_path.read_text().replace('"integrator": "exact"', '"integrator": "fast"')
+    with pytest.raises(ValueError, match="state: integrator: 'fast'"):
+        tetray.render(mesh, state=bad)

@@ -176,13 +176,37 @@ def _clip_planes(spec):
     return planes
 
 
+def _state_json(state: Union[str, Dict[str, Any], "os.PathLike[str]"], size: Any) -> str:
+    """The JSON text of a state given as a dict, JSON text or a file path, with ``size`` applied."""
+    import json
+
+    if isinstance(state, dict):
+        value = dict(state)
+    else:
+        text = os.fspath(state)
+        if isinstance(text, bytes):
+            text = text.decode()
+        if not text.lstrip().startswith("{"):
+            with open(text, encoding="utf-8") as f:
+                text = f.read()
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"state: not valid JSON: {e}") from None
+        if not isinstance(value, dict):
+            raise ValueError("state: a view state is a JSON object")
+    if size is not None:
+        value["size"] = list(_size(size))
+    return json.dumps(value)
+
+
 def render(
     mesh: Mesh,
     scalar: Optional[str] = None,
     camera: Optional[Camera] = None,
     transfer_function: Optional[TransferFunction] = None,
-    size: Union[int, Sequence[int]] = (512, 512),
-    integrator: str = "exact",
+    size: Union[None, int, Sequence[int]] = None,
+    integrator: Optional[str] = None,
     range: Optional[Tuple[float, float]] = None,
     unit_distance: Optional[float] = None,
     early_termination: Union[None, bool, float] = None,
@@ -193,6 +217,7 @@ def render(
     shade: Union[bool, Tuple[float, float, float, float]] = False,
     clip_planes: Optional[Sequence[Tuple[Sequence[float], Sequence[float]]]] = None,
     degenerate_fix: str = "none",
+    state: Union[None, str, Dict[str, Any], "os.PathLike[str]"] = None,
 ) -> Image:
     """Renders one frame of ``mesh``; the same inputs give the command line's image bit for bit.
 
@@ -215,6 +240,10 @@ def render(
       ``(ambient, diffuse, specular, shininess)``.
     - ``clip_planes``: ``[(point, normal), ...]``; each ray keeps the side the normals point to.
     - ``degenerate_fix``: ``"none"``, or the paper's ``"average"`` / ``"supersample"``, for comparison.
+    - ``state``: a saved view (``tetray view``'s "save state", ``tetray render --save-state``): a dict,
+      its JSON text, or the path of its file. It fixes the field, camera, transfer function, range, unit
+      distance, integrator and modes (so those cannot be given with it); ``size`` may change its size.
+      The pixels are the CLI's ``tetray render --state FILE``, bit for bit.
 
     These are the CLI's ``--scalar``, ``--tf``, ``--size``, ``--integrator``, ``--range``,
     ``--unit-distance``, ``--early-termination``, ``--progressive``, ``--iso``, ``--shade``, ``--clip`` and
@@ -240,7 +269,22 @@ def render(
         raise ValueError(
             f"{prefix}the mesh has no scalar field to render (a PLOT3D grid needs its solution file: read(grid, q=FILE))"
         )
-    width, height = _size(size)
+    state_json = None
+    if state is not None:
+        fixed = {
+            "scalar": scalar, "camera": camera, "transfer_function": transfer_function, "integrator": integrator,
+            "range": range, "unit_distance": unit_distance, "early_termination": early_termination,
+            "isosurfaces": isosurfaces, "shade": shade or None, "clip_planes": clip_planes,
+        }
+        given = [name for name, value in fixed.items() if value is not None]
+        if given:
+            raise TypeError(f"state fixes {', '.join(given)}: give either a state or these, not both")
+        state_json = _state_json(state, size)
+        width = height = 1  # the state's size is used
+    else:
+        width, height = _size((512, 512) if size is None else size)
+    if integrator is None:
+        integrator = "exact"
     if camera is None:
         camera = Camera.orbit(mesh)
     if transfer_function is None:
@@ -268,6 +312,7 @@ def render(
             width,
             height,
             scalar=scalar,
+            state=state_json,
             integrator=integrator,
             range=range,
             unit_distance=None if unit_distance is None else float(unit_distance),

@@ -119,6 +119,7 @@ def render(
     width: int,
     height: int,
     scalar: Optional[str] = None,
+    state: Optional[str] = None,
     integrator: str = "exact",
     range: Optional[Tuple[float, float]] = None,
     unit_distance: Optional[float] = None,

@@ -1,4 +1,4 @@
-//! The `tetray` command line: `tetray render` and `tetray info`.
+//! The `tetray` command line: `tetray render`, `tetray info`, `tetray tf` and `tetray view`.
 //!
 //! This crate only parses arguments, reads files through `tetray-io`, calls the engine and prints; it holds
 //! no rendering logic of its own. Every failure is a message on stderr and exit code 1 (2 for bad usage),
@@ -10,6 +10,8 @@ mod render;
 mod stats;
 mod tf;
 mod tf_args;
+mod view;
+mod view_args;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -29,6 +31,8 @@ enum Command {
     Info(info::InfoArgs),
     /// Transfer functions: make one from a histogram (auto), convert between formats, list colour maps.
     Tf(tf::TfArgs),
+    /// Explore a mesh interactively in the browser: progressive, exact rendering served on localhost.
+    View(Box<view::ViewArgs>),
 }
 
 /// glibc raises its mmap threshold each time a large block is freed, after which large blocks come from the
@@ -53,6 +57,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render::run(&args),
         Command::Info(args) => info::run(&args),
         Command::Tf(args) => tf::run(&args),
+        Command::View(args) => view::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

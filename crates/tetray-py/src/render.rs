@@ -87,7 +87,7 @@ fn stats_dict<'py>(
 /// every `poll_interval` seconds, and when the render ends (all tiles, or fewer if it was stopped). Raises ValueError (the CLI's message), `Cancelled`
 /// when `cancel` was set, KeyboardInterrupt on Ctrl-C, or whatever `progress` raised.
 #[pyfunction]
-#[pyo3(signature = (mesh, camera, transfer, width, height, scalar = None, integrator = "exact", range = None, unit_distance = None, early_termination = None, progressive = false, tile_size = 16, isosurfaces = Vec::new(), shade = false, lighting = None, clip_planes = Vec::new(), degenerate_fix = "none", progress = None, cancel = None, poll_interval = 0.02))]
+#[pyo3(signature = (mesh, camera, transfer, width, height, scalar = None, state = None, integrator = "exact", range = None, unit_distance = None, early_termination = None, progressive = false, tile_size = 16, isosurfaces = Vec::new(), shade = false, lighting = None, clip_planes = Vec::new(), degenerate_fix = "none", progress = None, cancel = None, poll_interval = 0.02))]
 #[allow(clippy::too_many_arguments)]
 pub fn render<'py>(
     py: Python<'py>,
@@ -97,6 +97,7 @@ pub fn render<'py>(
     width: u32,
     height: u32,
     scalar: Option<String>,
+    state: Option<String>,
     integrator: &str,
     range: Option<(f64, f64)>,
     unit_distance: Option<f64>,
@@ -196,10 +197,24 @@ pub fn render<'py>(
         clip_planes: planes,
         ..RenderOptions::default()
     };
-    let field_name = match &settings.field {
+    let mut field_name = match &settings.field {
         Some(f) => f.clone(),
         None => scene.mesh.default_field().map(|f| f.name.clone()).unwrap_or_default(),
     };
+    if let Some(text) = state {
+        // A saved view (`tetray view`, `tetray render --save-state`): its settings replace the others,
+        // resolved the way the CLI resolves them, so the pixels are the CLI's.
+        let state = tetray::state::ViewState::parse(&text).map_err(|e| value_error(format!("state: {e}")))?;
+        let resolved = state.resolve(&scene.mesh).map_err(|e| value_error(mesh.prefixed(e)))?;
+        let (progressive, tile_size, degenerate_fix) =
+            (settings.options.progressive, settings.options.tile_size, settings.options.degenerate_fix);
+        settings = resolved.settings;
+        settings.options.progressive = progressive;
+        settings.options.tile_size = tile_size;
+        settings.options.degenerate_fix = degenerate_fix;
+        field_name = resolved.field;
+    }
+    let (width, height) = (settings.size.width, settings.size.height);
 
     // The engine's flag is this render's own: Ctrl-C or a failing callback must not leave the caller's
     // token set. The token is copied into it now and at every poll.

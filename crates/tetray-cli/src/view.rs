@@ -1,0 +1,71 @@
+//! `tetray view`: the interactive viewer. Reads the mesh, does Prep I once, and serves the page of
+//! `tetray-view` on the loopback interface until the process is stopped (Ctrl-C).
+
+use crate::render::load_mesh;
+use crate::view_args::ViewOptions;
+use crate::{fail, CliError};
+use clap::Args;
+use std::path::PathBuf;
+use std::sync::Arc;
+use tetray::frame::ImageSize;
+use tetray_view::{Model, ServerConfig};
+
+#[derive(Args, Debug)]
+pub struct ViewArgs {
+    /// Mesh file (.vtk, .vtu, .msh, .node/.ele, .off, or a PLOT3D grid with --q). Without one, the
+    /// built-in default dataset.
+    pub mesh: Option<PathBuf>,
+    /// PLOT3D solution (Q) file to go with a PLOT3D grid.
+    #[arg(long, value_name = "FILE")]
+    pub q: Option<PathBuf>,
+    /// The view to start from (the page then sizes the image to its window).
+    #[command(flatten)]
+    pub view: ViewOptions,
+    /// Address to listen on. Anything but loopback (127.0.0.1, ::1) lets other machines reach the viewer,
+    /// protected by the token alone.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: String,
+    /// Port to listen on (0: any free port).
+    #[arg(long, default_value_t = 0)]
+    pub port: u16,
+    /// Print the address without starting a browser.
+    #[arg(long)]
+    pub no_browser: bool,
+    /// Worker threads for rendering (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+pub fn run(args: &ViewArgs) -> Result<(), CliError> {
+    let loaded = args.view.load()?;
+    if let Some(n) = args.threads {
+        if n == 0 {
+            return Err(fail("--threads must be at least 1"));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| fail(format!("cannot start {n} threads: {e}")))?;
+    }
+    let (mesh, name, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let field = args.view.field_name(&loaded, &mesh, &name)?;
+    let mut state = args.view.state(&loaded, &field, &mesh.bounds(), 0.0)?;
+    if args.view.size.is_none() && loaded.from_file.is_none() {
+        state.size = ImageSize { width: 960, height: 720 };
+    }
+    // Every field stays: the page switches between them. Prep I runs once, here.
+    eprintln!(
+        "tetray view: {name}: {} points, {} tetrahedra; building the connectivity",
+        mesh.points().len(),
+        mesh.tets().len()
+    );
+    let model = Model::new(mesh, name, state)?;
+    let config = ServerConfig {
+        host: args.host.clone(),
+        port: args.port,
+        open_browser: !args.no_browser,
+        ..ServerConfig::default()
+    };
+    tetray_view::serve(Arc::new(model), config)?;
+    Ok(())
+}
