@@ -1,8 +1,11 @@
-//! Embeds the page: every file directly in `web/` (not its subfolders, which hold the page's tests)
-//! becomes an entry of `assets::FILES`, so a module added to the page is served without a code change.
+//! Embeds the page: every page file directly in `web/` (`.html`, `.js`, `.css`, images; not its
+//! subfolders, which hold the page's tests and tools) and `bundle.list` become entries of
+//! `assets::FILES`, so a module added to the page is served without a code change.
 
 use std::fmt::Write;
 use std::path::Path;
+
+const EMBEDDED: [&str; 6] = [".html", ".js", ".css", ".svg", ".png", ".ico"];
 
 fn main() {
     let web = Path::new(&std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR")).join("web");
@@ -12,7 +15,8 @@ fn main() {
             dir.filter_map(|e| e.ok())
                 .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
                 .filter_map(|e| e.file_name().into_string().ok())
-                .filter(|n| !n.starts_with('.') && n.contains('.'))
+                .filter(|n| !n.starts_with('.'))
+                .filter(|n| n == "bundle.list" || EMBEDDED.iter().any(|ext| n.ends_with(ext)))
                 .collect()
         })
         .unwrap_or_default();

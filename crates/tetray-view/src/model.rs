@@ -54,14 +54,19 @@ impl Model {
     /// the view sessions start from. `initial` must resolve on the mesh (a field to show, a range).
     pub fn new(mesh: Mesh, name: impl Into<String>, initial: ViewState) -> Result<Model, ModelError> {
         let name = name.into();
-        let (scene, _) = Scene::new_reordered(mesh).map_err(|source| ModelError::Mesh { name: name.clone(), source })?;
+        let (scene, _) =
+            Scene::new_reordered(mesh).map_err(|source| ModelError::Mesh { name: name.clone(), source })?;
         initial.resolve(&scene.mesh).map_err(|source| ModelError::State { name: name.clone(), source })?;
         let meta = metadata(&scene.mesh, &name);
         Ok(Model { scene, name, initial, meta, histograms: Mutex::new(HashMap::new()), mean_chord: OnceLock::new() })
     }
 
     /// [`Model::new`] with [`ViewState::initial`] at `size`: the default camera and transfer function.
-    pub fn with_default_view(mesh: Mesh, name: impl Into<String>, size: tetray::frame::ImageSize) -> Result<Model, ModelError> {
+    pub fn with_default_view(
+        mesh: Mesh,
+        name: impl Into<String>,
+        size: tetray::frame::ImageSize,
+    ) -> Result<Model, ModelError> {
         let name = name.into();
         let initial =
             ViewState::initial(&mesh, size).map_err(|source| ModelError::State { name: name.clone(), source })?;
@@ -103,12 +108,7 @@ impl Model {
         let mesh = self.mesh();
         let field = mesh.field(field).map_err(|e| e.to_string())?;
         let range = tetray::state::resolve_range(range, log, field).map_err(|e| e.to_string())?;
-        let key = HistogramKey {
-            field: field.name.clone(),
-            bins,
-            log,
-            range: (range.0.to_bits(), range.1.to_bits()),
-        };
+        let key = HistogramKey { field: field.name.clone(), bins, log, range: (range.0.to_bits(), range.1.to_bits()) };
         if let Some(h) = self.histograms.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
             return Ok(h.clone());
         }

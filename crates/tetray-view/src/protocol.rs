@@ -7,7 +7,7 @@
 
 use crate::encode;
 use crate::model::Model;
-use crate::scheduler::{FinalFormat, Job, Scheduler, MAX_UNACKNOWLEDGED};
+use crate::scheduler::{FinalFormat, Job, ProgressFormat, Scheduler, MAX_UNACKNOWLEDGED};
 use serde_json::{json, Map, Value};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -17,8 +17,8 @@ use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::ImageSize;
 use tetray::histogram::{self, AutoOptions};
 use tetray::presets::{self, TransferFile};
-use tetray::state::ViewState;
 use tetray::render::RenderControl;
+use tetray::state::ViewState;
 
 /// A message from the session to its client.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -310,8 +310,11 @@ impl Session {
     pub fn handle_text(&self, text: &str) {
         let received = Instant::now();
         if text.len() > self.limits.max_message_bytes {
-            let message =
-                format!("a message of {} bytes is over the limit of {} bytes", text.len(), self.limits.max_message_bytes);
+            let message = format!(
+                "a message of {} bytes is over the limit of {} bytes",
+                text.len(),
+                self.limits.max_message_bytes
+            );
             return self.send(json!({"type": "error", "message": message}));
         }
         let value: Value = match serde_json::from_str(text) {
@@ -357,15 +360,26 @@ impl Session {
                 Ok(self.scheduler.ack(f.required_u64("seq")?)?)
             }
             "options" => {
-                f.check_keys(&["final_format"])?;
+                f.check_keys(&["final_format", "progress_format"])?;
+                let mut formats = self.scheduler.formats();
                 match f.str("final_format")? {
                     None => {}
-                    Some("png") => self.scheduler.set_final_format(FinalFormat::Png),
-                    Some("rgba32f") => self.scheduler.set_final_format(FinalFormat::Rgba32f),
+                    Some("png") => formats.final_format = FinalFormat::Png,
+                    Some("rgba32f") => formats.final_format = FinalFormat::Rgba32f,
                     Some(other) => {
                         return Err(f.bad("final_format", "\"png\" or \"rgba32f\"", &Value::String(other.into())))
                     }
                 }
+                match f.str("progress_format")? {
+                    None => {}
+                    Some("jpeg") => formats.progress_format = ProgressFormat::Jpeg,
+                    Some("rgba32f") => formats.progress_format = ProgressFormat::Rgba32f,
+                    Some(other) => {
+                        let found = Value::String(other.into());
+                        return Err(f.bad("progress_format", "\"jpeg\" or \"rgba32f\"", &found));
+                    }
+                }
+                self.scheduler.set_formats(formats);
                 Ok(())
             }
             "histogram" => self.on_histogram(&f, id),
@@ -415,7 +429,8 @@ impl Session {
         let resolved = state.resolve(self.model.mesh()).map_err(|e| format!("state: {e}"))?;
         let ImageSize { width, height } = state.size;
         self.limits.check_render_size("state size", width, height)?;
-        let job = Job { state_seq: seq, settings: resolved.settings, background: state.background, interacting, received };
+        let job =
+            Job { state_seq: seq, settings: resolved.settings, background: state.background, interacting, received };
         current.state = state;
         // Submitted under the session lock: states reach the scheduler in `seq` order.
         self.scheduler.submit(job);
@@ -636,10 +651,7 @@ pub fn screenshot_png(
     cancel: Option<&AtomicBool>,
 ) -> Result<(Vec<u8>, Duration), String> {
     if width == 0 || height == 0 || width > limits.max_screenshot_side || height > limits.max_screenshot_side {
-        return Err(format!(
-            "screenshot {width}x{height}: each side must be from 1 to {}",
-            limits.max_screenshot_side
-        ));
+        return Err(format!("screenshot {width}x{height}: each side must be from 1 to {}", limits.max_screenshot_side));
     }
     limits.check_render_size("screenshot", width, height)?;
     let mut state = state.clone();

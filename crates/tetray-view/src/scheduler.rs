@@ -67,6 +67,37 @@ impl FinalFormat {
     }
 }
 
+/// How coarse and refining frames are encoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgressFormat {
+    /// 8-bit JPEG over the state's background (the default): small, fast, approximate.
+    Jpeg,
+    /// Raw `f32` RGBA, the engine's own values (for clients that analyse progress, and the tests).
+    Rgba32f,
+}
+
+impl ProgressFormat {
+    pub fn name(self) -> &'static str {
+        match self {
+            ProgressFormat::Jpeg => "jpeg",
+            ProgressFormat::Rgba32f => "rgba32f",
+        }
+    }
+}
+
+/// How a session wants its frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Formats {
+    pub final_format: FinalFormat,
+    pub progress_format: ProgressFormat,
+}
+
+impl Default for Formats {
+    fn default() -> Self {
+        Formats { final_format: FinalFormat::Png, progress_format: ProgressFormat::Jpeg }
+    }
+}
+
 /// One state to render.
 #[derive(Clone, Debug)]
 pub struct Job {
@@ -131,7 +162,10 @@ impl Outbox {
     pub fn ack(&self, seq: u64) -> Result<(), String> {
         let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         if seq >= inner.next_seq {
-            return Err(format!("ack {seq}: no frame with that seq has been sent (the last is {})", inner.next_seq - 1));
+            return Err(format!(
+                "ack {seq}: no frame with that seq has been sent (the last is {})",
+                inner.next_seq - 1
+            ));
         }
         while inner.in_flight.front().is_some_and(|&s| s <= seq) {
             inner.in_flight.pop_front();
@@ -199,7 +233,7 @@ struct InFlight {
 struct Control {
     pending: Option<Job>,
     in_flight: Option<InFlight>,
-    final_format: FinalFormat,
+    formats: Formats,
     shutdown: bool,
 }
 
@@ -235,7 +269,7 @@ impl Scheduler {
             control: Mutex::new(Control {
                 pending: None,
                 in_flight: None,
-                final_format: FinalFormat::Png,
+                formats: Formats::default(),
                 shutdown: false,
             }),
             wake: Condvar::new(),
@@ -272,13 +306,13 @@ impl Scheduler {
         self.shared.wake.notify_all();
     }
 
-    /// The encoding of the next final frames.
-    pub fn set_final_format(&self, format: FinalFormat) {
-        self.shared.control.lock().unwrap_or_else(|e| e.into_inner()).final_format = format;
+    /// The encodings of the frames of the next states.
+    pub fn set_formats(&self, formats: Formats) {
+        self.shared.control.lock().unwrap_or_else(|e| e.into_inner()).formats = formats;
     }
 
-    pub fn final_format(&self) -> FinalFormat {
-        self.shared.control.lock().unwrap_or_else(|e| e.into_inner()).final_format
+    pub fn formats(&self) -> Formats {
+        self.shared.control.lock().unwrap_or_else(|e| e.into_inner()).formats
     }
 
     /// See [`Outbox::ack`].
@@ -312,7 +346,7 @@ impl Drop for Scheduler {
 fn render_loop(shared: &Shared, model: &Model, encoder: &mpsc::Sender<EncodeJob>, sink: &(dyn Fn(Outgoing) + Sync)) {
     let mut cost = Cost::default();
     loop {
-        let (job, cancel, final_format) = {
+        let (job, cancel, formats) = {
             let mut control = shared.control.lock().unwrap_or_else(|e| e.into_inner());
             control.in_flight = None;
             loop {
@@ -322,22 +356,26 @@ fn render_loop(shared: &Shared, model: &Model, encoder: &mpsc::Sender<EncodeJob>
                 if let Some(job) = control.pending.take() {
                     // Taken and marked in flight under one lock: a state submitted from now on cancels it.
                     let cancel = Arc::new(AtomicBool::new(false));
-                    control.in_flight =
-                        Some(InFlight { cancel: cancel.clone(), interacting: job.interacting, started: Instant::now() });
-                    break (job, cancel, control.final_format);
+                    control.in_flight = Some(InFlight {
+                        cancel: cancel.clone(),
+                        interacting: job.interacting,
+                        started: Instant::now(),
+                    });
+                    break (job, cancel, control.formats);
                 }
                 control = shared.wake.wait(control).unwrap_or_else(|e| e.into_inner());
             }
         };
         let result = if job.interacting {
-            render_coarse(model, &job, &cancel, &mut cost, encoder)
+            render_coarse(model, &job, &cancel, formats, &mut cost, encoder)
         } else {
-            render_still(model, &job, &cancel, final_format, &mut cost, encoder)
+            render_still(model, &job, &cancel, formats, &mut cost, encoder)
         };
         match result {
             Ok(()) | Err(RenderError::Cancelled(_)) => {}
             Err(e) => {
-                let message = json!({"type": "error", "seq": job.state_seq, "message": format!("{}: {e}", model.name())});
+                let message =
+                    json!({"type": "error", "seq": job.state_seq, "message": format!("{}: {e}", model.name())});
                 sink(Outgoing::Text(message.to_string()));
             }
         }
@@ -363,6 +401,7 @@ fn render_coarse(
     model: &Model,
     job: &Job,
     cancel: &AtomicBool,
+    formats: Formats,
     cost: &mut Cost,
     encoder: &mpsc::Sender<EncodeJob>,
 ) -> Result<(), RenderError> {
@@ -376,7 +415,7 @@ fn render_coarse(
     let _ = encoder.send(EncodeJob {
         header: header(job, "coarse", stride, false, render),
         image: rendered.image,
-        format: "jpeg",
+        format: formats.progress_format.name(),
         background: job.background,
         received: job.received,
         cancel: None,
@@ -402,7 +441,7 @@ fn render_still(
     model: &Model,
     job: &Job,
     cancel: &Arc<AtomicBool>,
-    final_format: FinalFormat,
+    formats: Formats,
     cost: &mut Cost,
     encoder: &mpsc::Sender<EncodeJob>,
 ) -> Result<(), RenderError> {
@@ -436,7 +475,7 @@ fn render_still(
             let _ = encoder.send(EncodeJob {
                 header: header(job, "refining", stride, false, start.elapsed()),
                 image: Image { width: w, height: h, pixels },
-                format: "jpeg",
+                format: formats.progress_format.name(),
                 background: job.background,
                 received: job.received,
                 cancel: Some(cancel.clone()),
@@ -452,7 +491,7 @@ fn render_still(
     let _ = encoder.send(EncodeJob {
         header,
         image: rendered.image,
-        format: final_format.name(),
+        format: formats.final_format.name(),
         background: job.background,
         received: job.received,
         cancel: None,

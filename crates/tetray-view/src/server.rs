@@ -132,10 +132,8 @@ impl Server {
             .to_socket_addrs()
             .map_err(|source| ServeError::Resolve { host: config.host.clone(), source })?
             .collect();
-        let listener = std::net::TcpListener::bind(&candidates[..]).map_err(|source| ServeError::Bind {
-            addr: format!("{}:{}", config.host, config.port),
-            source,
-        })?;
+        let listener = std::net::TcpListener::bind(&candidates[..])
+            .map_err(|source| ServeError::Bind { addr: format!("{}:{}", config.host, config.port), source })?;
         let addr = listener.local_addr()?;
         if !addr.ip().is_loopback() {
             eprintln!(
@@ -281,9 +279,8 @@ pub fn serve(model: Arc<Model>, config: ServerConfig) -> Result<(), ServeError> 
 /// Starts `xdg-open` or `open` on `url` when one is on the PATH; says so on stderr when neither is.
 fn open_browser(url: &str) {
     let path = std::env::var_os("PATH").unwrap_or_default();
-    let found = ["xdg-open", "open"]
-        .into_iter()
-        .find(|name| std::env::split_paths(&path).any(|dir| dir.join(name).is_file()));
+    let found =
+        ["xdg-open", "open"].into_iter().find(|name| std::env::split_paths(&path).any(|dir| dir.join(name).is_file()));
     let Some(program) = found else {
         eprintln!("tetray view: no xdg-open or open to start a browser; open the address above");
         return;
@@ -388,8 +385,10 @@ async fn index(State(app): State<Arc<App>>) -> Response {
     let cookie = format!("{}={}; HttpOnly; SameSite=Strict; Path=/", app.cookie, app.token);
     let cookie = HeaderValue::from_str(&cookie).expect("the token and cookie name are plain ASCII");
     match assets::get("index.html") {
-        Some(a) => ([(header::CONTENT_TYPE, HeaderValue::from_static(a.content_type)), (header::SET_COOKIE, cookie)], a.bytes)
-            .into_response(),
+        Some(a) => {
+            ([(header::CONTENT_TYPE, HeaderValue::from_static(a.content_type)), (header::SET_COOKIE, cookie)], a.bytes)
+                .into_response()
+        }
         None => refuse(StatusCode::NOT_FOUND, "this build has no web/index.html"),
     }
 }
@@ -434,16 +433,17 @@ async fn screenshot(State(app): State<Arc<App>>, Query(query): Query<HashMap<Str
     let side = |key: &str, default: u32| -> Result<u32, Response> {
         match query.get(key) {
             None => Ok(default),
-            Some(v) => v.parse::<u32>().map_err(|_| {
-                refuse(StatusCode::BAD_REQUEST, &format!("{key}={v}: expected a whole number of pixels"))
-            }),
+            Some(v) => v
+                .parse::<u32>()
+                .map_err(|_| refuse(StatusCode::BAD_REQUEST, &format!("{key}={v}: expected a whole number of pixels"))),
         }
     };
     let (width, height) = match (side("width", state.size.width), side("height", state.size.height)) {
         (Ok(w), Ok(h)) => (w, h),
         (Err(r), _) | (_, Err(r)) => return r,
     };
-    let task = tokio::task::spawn_blocking(move || screenshot_png(&app.model, &state, width, height, &app.limits, None));
+    let task =
+        tokio::task::spawn_blocking(move || screenshot_png(&app.model, &state, width, height, &app.limits, None));
     match task.await {
         Ok(Ok((png, _))) => ([(header::CONTENT_TYPE, "image/png")], png).into_response(),
         Ok(Err(message)) => refuse(StatusCode::BAD_REQUEST, &message),
