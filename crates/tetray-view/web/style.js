@@ -62,7 +62,7 @@ export const css = `
 .tetray-viewer .tv-quality[data-quality="refining"] { background: #e0c64a; }
 .tetray-viewer .tv-quality[data-quality="exact"] { background: #4cd37a; }
 .tetray-viewer .tv-side {
-  flex: 0 0 340px; width: 340px; overflow-y: auto; background: var(--tv-panel);
+  flex: 0 0 360px; width: 360px; overflow-y: auto; background: var(--tv-panel);
   border-left: 1px solid var(--tv-border); padding: 0 0 24px 0;
 }
 .tetray-viewer.tv-waiting .tv-side { opacity: 0.5; pointer-events: none; }
@@ -79,7 +79,8 @@ export const css = `
 .tetray-viewer .tv-section[open] > summary::before { content: "▾"; }
 .tetray-viewer .tv-section[open] { padding-bottom: 10px; }
 .tetray-viewer .tv-row { display: flex; align-items: center; gap: 6px; margin: 4px 0; min-height: 24px; }
-.tetray-viewer .tv-row > .tv-label { flex: 0 0 92px; color: var(--tv-dim); }
+.tetray-viewer .tv-row > .tv-label { flex: 0 0 84px; color: var(--tv-dim); }
+.tetray-viewer .tv-row > .tv-num { min-width: 0; flex: 0 1 84px; }
 .tetray-viewer .tv-label { color: var(--tv-dim); }
 .tetray-viewer .tv-note { color: var(--tv-dim); font-size: 11px; }
 .tetray-viewer .tv-mono { font-variant-numeric: tabular-nums; font-family: ui-monospace, "SF Mono", Menlo, Consolas, monospace; font-size: 11px; }
@@ -108,7 +109,7 @@ export const css = `
 .tetray-viewer .tv-list-row .tv-label { flex: 0 0 auto; min-width: 26px; }
 .tetray-viewer .tv-tf { margin: 4px 0 0; }
 .tetray-viewer .tv-tf-plot { display: block; width: 100%; height: 150px; cursor: crosshair; outline: none; border-radius: 4px; }
-.tetray-viewer .tv-tf-strip { display: block; width: 100%; height: 26px; cursor: pointer; outline: none; }
+.tetray-viewer .tv-tf-strip { display: block; width: 100%; height: 28px; cursor: pointer; outline: none; }
 .tetray-viewer .tv-tf-plot:focus, .tetray-viewer .tv-tf-strip:focus { box-shadow: 0 0 0 1px rgba(90,169,255,0.5); }
 .tetray-viewer .tv-tf-scale { display: flex; justify-content: space-between; padding: 0 8px; color: var(--tv-dim); font-size: 11px; font-variant-numeric: tabular-nums; }
 .tetray-viewer .tv-readout { color: var(--tv-dim); font-size: 11px; min-height: 16px; white-space: nowrap; overflow: hidden; text-overflow: ellipsis; font-variant-numeric: tabular-nums; }

@@ -535,7 +535,7 @@ export class TransferEditor {
         ...names.map((n) => el("option", { value: n }, n)),
       );
     }
-    this.logCounts.checked = !!s.ui?.tf_log_counts;
+    this.logCounts.checked = s.ui?.tf_log_counts !== false;
     this.logScale.checked = !!s.transfer?.log;
     if (document.activeElement !== this.maxOpacity) {
       const set = Number(s.ui?.tf_max_opacity);
@@ -572,7 +572,7 @@ export class TransferEditor {
     const s = this.ctx.state();
     // The histogram.
     if (this.histogram && this.histogram.key === this.histogramKey && this.histogram.counts.length) {
-      const heights = histogramHeights(this.histogram.counts, !!s.ui?.tf_log_counts);
+      const heights = histogramHeights(this.histogram.counts, s.ui?.tf_log_counts !== false);
       const n = heights.length;
       ctx.fillStyle = "rgba(140,150,175,0.35)";
       for (let i = 0; i < n; i++) {
@@ -632,31 +632,32 @@ export class TransferEditor {
     const t = this.transfer();
     if (!t || !t.color) return;
     const box = this.plotBox();
-    const stripTop = 4;
-    const stripBottom = height - 2;
+    // The stops are small markers above the gradient, filled with their colour.
+    const markerHeight = 9;
+    const stripTop = markerHeight + 1;
     for (let x = Math.floor(box.x0); x < Math.ceil(box.x1); x++) {
       ctx.fillStyle = cssColor(colorAt(t.color, box.u(x + 0.5)));
-      ctx.fillRect(x, stripTop, 1, stripBottom - stripTop);
+      ctx.fillRect(x, stripTop, 1, height - stripTop);
     }
-    t.color.forEach((n, i) => {
-      const x = Math.round(box.x(n[0])) + 0.5;
-      const selected = this.selected?.list === "color" && this.selected.index === i;
-      ctx.strokeStyle = selected ? "#ffd24a" : "#ffffff";
-      ctx.lineWidth = selected ? 2 : 1;
+    const selected = this.selected?.list === "color" ? this.selected.index : -1;
+    const order = t.color.map((_, i) => i).filter((i) => i !== selected);
+    if (selected >= 0 && selected < t.color.length) order.push(selected);
+    for (const i of order) {
+      const n = t.color[i];
+      const x = box.x(n[0]);
       ctx.beginPath();
-      ctx.moveTo(x, 0);
-      ctx.lineTo(x, height);
-      ctx.stroke();
+      ctx.moveTo(x - 4.5, 0.5);
+      ctx.lineTo(x + 4.5, 0.5);
+      ctx.lineTo(x + 4.5, markerHeight - 4);
+      ctx.lineTo(x, markerHeight + 0.5);
+      ctx.lineTo(x - 4.5, markerHeight - 4);
+      ctx.closePath();
       ctx.fillStyle = cssColor(n.slice(1));
-      ctx.fillRect(x - 4, height / 2 - 4, 8, 8);
-      ctx.strokeStyle = "#000";
-      ctx.lineWidth = 1;
-      ctx.strokeRect(x - 4.5, height / 2 - 4.5, 9, 9);
-      if (selected) {
-        ctx.strokeStyle = "#ffd24a";
-        ctx.strokeRect(x - 5.5, height / 2 - 5.5, 11, 11);
-      }
-    });
+      ctx.fill();
+      ctx.strokeStyle = i === selected ? "#ffd24a" : "rgba(255,255,255,0.8)";
+      ctx.lineWidth = i === selected ? 1.5 : 1;
+      ctx.stroke();
+    }
   }
 
   drawScale() {

@@ -241,7 +241,9 @@ class Viewer {
   /** Redraws every widget and the overlay. @param {object | null} source */
   refresh(source) {
     if (!this.current) return;
-    for (const w of this.widgets) w.refresh(source);
+    // A camera drag changes nothing the panels show but the projection toggle.
+    if (source === this.image) this.toolbar.refresh();
+    else for (const w of this.widgets) w.refresh(source);
     const s = this.current;
     const meta = this.metaValue;
     const transfer = explicitTransfer(s.transfer ?? {}, this.ctx.colormaps);
