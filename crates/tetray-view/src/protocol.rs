@@ -259,19 +259,9 @@ impl Session {
     /// A session with `limits`; sends `hello` to `sink` before returning.
     pub fn with_limits(model: Arc<Model>, limits: Limits, sink: Sink) -> Session {
         let sink: Arc<dyn Fn(Outgoing) + Send + Sync> = Arc::from(sink);
-        let id = random_hex(8);
         let state = model.initial_state().clone();
-        let hello = json!({
-            "type": "hello",
-            "protocol": PROTOCOL_VERSION,
-            "session": id,
-            "meta": model.meta(),
-            "state": state.to_value(),
-            "limits": limits.json(),
-        });
-        sink(Outgoing::Text(hello.to_string()));
-        Session {
-            id,
+        let session = Session {
+            id: random_hex(8),
             scheduler: Scheduler::new(model.clone(), sink.clone()),
             model,
             limits,
@@ -279,7 +269,22 @@ impl Session {
             current: Mutex::new(Current { state, last_seq: None }),
             screenshot: Mutex::new(None),
             screenshot_cancel: Arc::new(AtomicBool::new(false)),
-        }
+        };
+        session.send(session.hello());
+        session
+    }
+
+    /// The `hello` message: session id, metadata, the initial state, the limits. Sent when the session
+    /// starts, and again in answer to `connect` (a notebook view has no connection of its own).
+    pub fn hello(&self) -> Value {
+        json!({
+            "type": "hello",
+            "protocol": PROTOCOL_VERSION,
+            "session": self.id,
+            "meta": self.model.meta(),
+            "state": self.model.initial_state().to_value(),
+            "limits": self.limits.json(),
+        })
     }
 
     /// This session's id (the `session` of `hello`, and `?session=` of the HTTP API).
@@ -400,6 +405,11 @@ impl Session {
             }
             "camera" => self.on_camera(&f, id),
             "screenshot" => self.on_screenshot(&f, id),
+            "connect" => {
+                f.check_keys(&[])?;
+                self.send(self.hello());
+                Ok(())
+            }
             "get_state" => {
                 f.check_keys(&["id"])?;
                 self.send(json!({"type": "state", "id": id, "state": self.state().to_value()}));
@@ -407,7 +417,7 @@ impl Session {
             }
             other => Err(format!(
                 "unknown message type '{other}' (known: state, ack, options, histogram, tf_auto, parse_tf, \
-                 colormap, camera, screenshot, get_state)"
+                 colormap, camera, screenshot, get_state, connect)"
             )
             .into()),
         }
@@ -540,6 +550,7 @@ impl Session {
         }
         let (model, limits, sink, cancel) =
             (self.model.clone(), self.limits.clone(), self.sink.clone(), self.screenshot_cancel.clone());
+        let outbox = self.scheduler.outbox().clone();
         let thread = std::thread::Builder::new().name("tetray-view screenshot".into()).spawn(move || {
             match screenshot_png(&model, &state, width, height, &limits, Some(&cancel)) {
                 Ok((png, render)) => {
@@ -547,7 +558,8 @@ impl Session {
                         "kind": "screenshot", "id": id, "format": "png", "width": width, "height": height,
                         "render_ms": render.as_secs_f64() * 1e3,
                     });
-                    sink(Outgoing::Binary(encode::envelope(&header, &png)));
+                    let Value::Object(header) = header else { unreachable!("json! of an object") };
+                    outbox.send_now(header, &png);
                 }
                 Err(message) if !cancel.load(Ordering::Relaxed) => {
                     sink(Outgoing::Text(json!({"type": "error", "id": id, "message": message}).to_string()));

@@ -157,6 +157,16 @@ impl Outbox {
         (self.sink)(Outgoing::Binary(encode::envelope(&Value::Object(frame.header), &frame.payload)));
     }
 
+    /// Sends a binary message outside flow control (a screenshot, which the client asked for): it takes
+    /// the next `seq`, so that every binary message can be acknowledged alike, but it is never held and
+    /// never counts against [`MAX_UNACKNOWLEDGED`].
+    pub fn send_now(&self, mut header: Map<String, Value>, payload: &[u8]) {
+        let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        header.insert("seq".into(), json!(inner.next_seq));
+        inner.next_seq += 1;
+        (self.sink)(Outgoing::Binary(encode::envelope(&Value::Object(header), payload)));
+    }
+
     /// Acknowledges every frame up to `seq` (acknowledgements are cumulative, so a lost one costs nothing)
     /// and sends the held frame if there is room now.
     pub fn ack(&self, seq: u64) -> Result<(), String> {
@@ -322,6 +332,11 @@ impl Scheduler {
 
     pub fn unacknowledged(&self) -> usize {
         self.outbox.unacknowledged()
+    }
+
+    /// Where this session's binary messages go out.
+    pub fn outbox(&self) -> &Arc<Outbox> {
+        &self.outbox
     }
 }
 

@@ -134,10 +134,10 @@ impl Client {
         }
     }
 
+    /// Acknowledges a binary message, as the page does every one (screenshots included).
     async fn ack(&mut self, header: &Value) {
-        if header["kind"] == "frame" {
-            self.send(json!({"type": "ack", "seq": header["seq"]})).await;
-        }
+        assert!(header["seq"].is_u64(), "every binary message has a seq: {header}");
+        self.send(json!({"type": "ack", "seq": header["seq"]})).await;
     }
 
     /// Every frame up to and including the final frame of `state_seq`, acknowledging each.
@@ -598,6 +598,11 @@ async fn requests_get_their_answers() {
     let image = model.scene().render(&resolved.settings, Default::default()).unwrap().image;
     let rgba = expected_state.rgba8(&image, &resolved, &model.mesh().bounds());
     assert_eq!(png, encode::png(&rgba, 120, 80).unwrap());
+    // Screenshots are acknowledged like frames; a notebook view's `connect` gets the hello again.
+    c.ack(&header).await;
+    c.send(json!({"type": "connect"})).await;
+    let hello = c.reply().await;
+    assert_eq!((hello["type"].as_str(), &hello["session"]), (Some("hello"), &c.hello["session"]));
 }
 
 /// The widget bundle as the page's reference bundler (`web/tools/bundle.mjs`) makes it, byte for byte,
