@@ -1,7 +1,55 @@
 #!/usr/bin/env bash
-# The whole test suite: the Rust workspace (engine, readers, CLI), then the Python package in a
-# throwaway virtual environment. Needs only the Rust and Python toolchains; fetches the rest.
+# The whole test suite: the Rust workspace (engine, readers, CLI, viewer server), the viewer page's
+# JavaScript unit tests (node --test), the Python package in a throwaway virtual environment, and the
+# viewer in headless Chromium (tests/browser/run.sh). Needs the Rust and Python toolchains; fetches the
+# crates and Python packages itself.
+#
+# Outside CI, what needs a program that is not installed is skipped with a message saying what to
+# install: node for the page's unit tests, Debian's chromium and chromium-driver for the browser tests.
+# With CI=true (as .ci/run sets, after installing them) both are required.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+ci=false
+[[ "${CI:-}" == true ]] && ci=true
+start=$SECONDS
+
+section() { printf '\n=== scripts/test.sh [%4ds]: %s\n' "$((SECONDS - start))" "$*"; }
+# Missing a program: a failure in CI, else a skip with the reason.
+missing() {
+    if $ci; then
+        echo "scripts/test.sh: CI=true: $1 is required: $2" >&2
+        exit 1
+    fi
+    echo "scripts/test.sh: skipping $3: $1 is missing ($2)" >&2
+}
+
+section "cargo test --workspace --release"
 cargo test --workspace --release
+
+web=crates/tetray-view/web
+section "the viewer page's unit tests: node --test $web/tests/*.test.js"
+if command -v node >/dev/null; then
+    shopt -s nullglob
+    js_tests=("$web"/tests/*.test.js "$web"/tests/*.test.mjs)
+    shopt -u nullglob
+    if [[ ${#js_tests[@]} -eq 0 ]]; then
+        echo "scripts/test.sh: no $web/tests/*.test.js: that is a failure" >&2
+        exit 1
+    fi
+    echo "node $(node --version), ${#js_tests[@]} files"
+    # From web/, whose package.json makes its .js files ES modules.
+    (cd "$web" && node --test "${js_tests[@]#"$web"/}")
+else
+    missing node "apt-get install nodejs" "the page's JavaScript unit tests"
+fi
+
+section "python/run_tests.sh"
 bash python/run_tests.sh
+
+section "tests/browser/run.sh (tetray view in headless Chromium)"
+if [[ -x "${TETRAY_CHROMIUM:-/usr/bin/chromium}" && -x "${TETRAY_CHROMEDRIVER:-/usr/bin/chromedriver}" ]] || $ci; then
+    bash tests/browser/run.sh
+else
+    missing "chromium or chromedriver" "apt-get install chromium chromium-driver" "the browser tests"
+fi
+section "all passed"
