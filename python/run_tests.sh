@@ -2,7 +2,7 @@
 # The Python package's tests, from a fresh clone with only the toolchains (python3, cargo):
 #   1. a throwaway virtual environment (python3 -m venv),
 #   2. `pip install ./python` (pip runs maturin, which builds crates/tetray-py in release mode),
-#   3. the test dependencies: pytest numpy meshio pyvista matplotlib tqdm,
+#   3. the test dependencies: pytest numpy meshio pyvista matplotlib tqdm anywidget,
 #   4. the CLI binary (cargo build --release -p tetray-cli) for the bit-for-bit comparisons,
 #   5. pytest python/tests; its exit code is this script's, and "no tests collected" (5) is a failure.
 # Environment: PYTHON (default python3), TETRAY_PY_VENV (a venv folder to use and keep instead of a
@@ -30,8 +30,8 @@ pip=("$venv/bin/python" -m pip --disable-pip-version-check)
 step "pip install ./python (maturin builds the native module tetray._tetray in release mode)"
 "${pip[@]}" install --quiet "$root/python"
 
-step "pip install pytest numpy meshio pyvista matplotlib tqdm"
-"${pip[@]}" install --quiet pytest numpy meshio pyvista matplotlib tqdm
+step "pip install pytest numpy meshio pyvista matplotlib tqdm anywidget"
+"${pip[@]}" install --quiet pytest numpy meshio pyvista matplotlib tqdm anywidget
 
 step "cargo build --release -p tetray-cli (the CLI the images are compared with)"
 cargo build --release -p tetray-cli

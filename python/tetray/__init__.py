@@ -16,7 +16,8 @@ bit for bit.
 
 ``image.save("out.png")`` writes a PNG (``.npy`` and ``.pfm`` keep the floats), and in a notebook the
 image shows itself. meshio and PyVista meshes come in through :func:`from_meshio` and :func:`from_pyvista`
-and go back through :meth:`Mesh.to_meshio` and :meth:`Mesh.to_pyvista`.
+and go back through :meth:`Mesh.to_meshio` and :meth:`Mesh.to_pyvista`. In Jupyter, :func:`view` shows an
+interactive, progressive view of a mesh (``pip install 'tetray[widget]'``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from ._errors import Cancelled, FileNotFoundReadError, IsADirectoryReadError, Pe
 from ._mesh import Mesh, read
 from ._render import CancelToken, Image, render
 from ._transfer import TransferFunction
+from ._view import view
 from .adapters import from_meshio, from_pyvista, to_meshio, to_pyvista
 
 __version__: str = _tetray.__version__
@@ -59,4 +61,5 @@ __all__ = [
     "render",
     "to_meshio",
     "to_pyvista",
+    "view",
 ]

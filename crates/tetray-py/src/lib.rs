@@ -1,6 +1,7 @@
 //! # tetray-py: the native module `tetray._tetray`
 //!
-//! Thin PyO3 bindings of the engine (`tetray`) and the readers (`tetray-io`). The public Python API is the
+//! Thin PyO3 bindings of the engine (`tetray`), the readers (`tetray-io`) and the viewer's session
+//! (`tetray-view`, without its server: the notebook widget). The public Python API is the
 //! pure-Python package `tetray` (in `python/tetray`), which wraps these classes and functions; this module
 //! only converts NumPy arrays to and from the engine's types, maps errors onto Python exceptions with the
 //! command line's messages, and runs renders with the GIL released.
@@ -12,6 +13,7 @@
 mod arrays;
 mod errors;
 mod render;
+mod view;
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -621,12 +623,15 @@ fn _tetray(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Camera>()?;
     m.add_class::<TransferFunction>()?;
     m.add_class::<CancelToken>()?;
+    m.add_class::<view::ViewSession>()?;
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(render::render, m)?)?;
     m.add_function(wrap_pyfunction!(encode_png, m)?)?;
     m.add_function(wrap_pyfunction!(to_rgba8, m)?)?;
     m.add_function(wrap_pyfunction!(save_image, m)?)?;
     m.add_function(wrap_pyfunction!(num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(view::viewer_bundle, m)?)?;
+    m.add_function(wrap_pyfunction!(view::initial_state_json, m)?)?;
     m.add("ReadError", py.get_type::<errors::ReadError>())?;
     m.add("Cancelled", py.get_type::<errors::Cancelled>())?;
     Ok(())
