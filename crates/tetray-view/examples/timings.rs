@@ -56,7 +56,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let session = Session::new(model.clone(), Box::new(move |m| drop(tx.lock().unwrap().send(m))));
     let _hello = rx.recv()?;
     let mut seq = 0;
-    let mut next_frame = |timeout: Duration| -> Option<Value> {
+    let next_frame = |timeout: Duration| -> Option<Value> {
         match rx.recv_timeout(timeout).ok()? {
             Outgoing::Binary(b) => Some(encode::open_envelope(&b).expect("an envelope").0),
             Outgoing::Text(t) => panic!("{t}"),

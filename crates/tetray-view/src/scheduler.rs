@@ -572,3 +572,66 @@ fn encode_loop(jobs: mpsc::Receiver<EncodeJob>, outbox: &Outbox, sink: &(dyn Fn(
         outbox.offer(Frame { header, payload, received: job.received });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_coarse_stride_is_the_finest_predicted_under_budget() {
+        let size = ImageSize { width: 1024, height: 768 };
+        assert_eq!(Cost::default().stride(size), FIRST_COARSE_STRIDE);
+        // 1 us a ray: stride 4 is 49152 rays (49 ms), stride 8 is 12288 (12 ms).
+        let cost = Cost { per_ray: Some(1e-6), coarse_prep2: None };
+        assert_eq!(cost.stride(size), 8);
+        assert_eq!(Cost { per_ray: Some(1e-7), coarse_prep2: None }.stride(size), 4);
+        // Prep II alone over budget: the coarsest.
+        assert_eq!(Cost { per_ray: Some(1e-9), coarse_prep2: Some(0.05) }.stride(size), 16);
+        assert_eq!(Cost { per_ray: Some(1e-6), coarse_prep2: Some(0.02) }.stride(size), 16);
+        assert_eq!(coarse_size(ImageSize { width: 17, height: 8 }, 8), ImageSize { width: 3, height: 1 });
+    }
+
+    fn frame(state_seq: u64, is_final: bool) -> Frame {
+        let mut header = Map::new();
+        header.insert("state_seq".into(), json!(state_seq));
+        header.insert("final".into(), json!(is_final));
+        Frame { header, payload: Vec::new(), received: Instant::now() }
+    }
+
+    #[test]
+    fn the_outbox_holds_only_the_newest_frame_while_two_wait() {
+        let sent = Arc::new(Mutex::new(Vec::<Value>::new()));
+        let log = sent.clone();
+        let outbox = Outbox::new(Arc::new(move |m| {
+            if let Outgoing::Binary(b) = m {
+                log.lock().unwrap().push(encode::open_envelope(&b).unwrap().0);
+            }
+        }));
+        let seqs = |sent: &Mutex<Vec<Value>>| -> Vec<(u64, u64)> {
+            sent.lock()
+                .unwrap()
+                .iter()
+                .map(|h| (h["seq"].as_u64().unwrap(), h["state_seq"].as_u64().unwrap()))
+                .collect()
+        };
+        outbox.offer(frame(1, false));
+        outbox.offer(frame(1, false));
+        outbox.offer(frame(1, false));
+        outbox.offer(frame(1, true));
+        assert_eq!(seqs(&sent), vec![(1, 1), (2, 1)]);
+        assert_eq!(outbox.unacknowledged(), 2);
+        outbox.ack(1).unwrap();
+        // The held frame is the final one; the refining frame before it was dropped.
+        assert_eq!(seqs(&sent), vec![(1, 1), (2, 1), (3, 1)]);
+        assert_eq!(sent.lock().unwrap()[2]["final"], true);
+        outbox.offer(frame(2, false));
+        assert_eq!(outbox.unacknowledged(), 2);
+        outbox.send_now(frame(0, false).header, &[]);
+        assert_eq!(outbox.unacknowledged(), 2, "screenshots never count");
+        assert_eq!(seqs(&sent)[3], (4, 0));
+        assert!(outbox.ack(5).is_err());
+        outbox.ack(4).unwrap();
+        assert_eq!(seqs(&sent)[4], (5, 2), "the held frame goes out after the screenshot");
+        assert_eq!(outbox.unacknowledged(), 1);
+    }
+}

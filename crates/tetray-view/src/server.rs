@@ -88,6 +88,8 @@ struct App {
     hosts: Vec<String>,
     limits: Limits,
     sessions: Mutex<HashMap<String, Weak<Session>>>,
+    /// One HTTP screenshot at a time: each may take up to `limits.max_render_bytes`.
+    screenshots: tokio::sync::Semaphore,
 }
 
 /// A bound, not yet running server: the address and token are known, so a caller can print the URL or a
@@ -173,6 +175,7 @@ impl Server {
             hosts,
             limits: config.limits,
             sessions: Mutex::new(HashMap::new()),
+            screenshots: tokio::sync::Semaphore::new(1),
         });
         Ok(Server { app, listener, addr, open_browser: config.open_browser })
     }
@@ -442,8 +445,15 @@ async fn screenshot(State(app): State<Arc<App>>, Query(query): Query<HashMap<Str
         (Ok(w), Ok(h)) => (w, h),
         (Err(r), _) | (_, Err(r)) => return r,
     };
+    let Ok(_permit) = app.screenshots.try_acquire() else {
+        return refuse(
+            StatusCode::TOO_MANY_REQUESTS,
+            "another screenshot is being rendered; try again when it is done",
+        );
+    };
+    let worker = app.clone();
     let task =
-        tokio::task::spawn_blocking(move || screenshot_png(&app.model, &state, width, height, &app.limits, None));
+        tokio::task::spawn_blocking(move || screenshot_png(&worker.model, &state, width, height, &worker.limits, None));
     match task.await {
         Ok(Ok((png, _))) => ([(header::CONTENT_TYPE, "image/png")], png).into_response(),
         Ok(Err(message)) => refuse(StatusCode::BAD_REQUEST, &message),
