@@ -65,7 +65,7 @@
 //! `max_message_bytes` get an `error`; the connection stays up (the server closes it only above twice
 //! that size). Binary messages from the page are refused the same way.
 //!
-//! ## Binary messages (server -> page)
+//! ## Binary frames (server -> page)
 //! One WebSocket binary message (or one Jupyter message buffer): `[u32 little-endian N][N bytes UTF-8 JSON
 //! header][payload]` ([`encode::envelope`], [`encode::open_envelope`]). Header fields:
 //! | field | meaning |
