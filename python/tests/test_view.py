@@ -162,6 +162,24 @@ def test_still_state_refines_then_sends_a_lossless_final_frame(small, make_view)
     assert frames[-1] is header
 
 
+def test_an_interacting_state_gets_one_coarse_frame(small, make_view):
+    widget, page = make_view(small, size=(64, 48))
+    seq = page.send_state(state_of(widget, (320, 240)), interacting=True)
+
+    def coarse():
+        return next(((h, p) for h, p in page.frames if h["state_seq"] == seq), None)
+
+    header, payload = page.wait(coarse, "a coarse frame")
+    assert (header["quality"], header["format"], header["final"]) == ("coarse", "jpeg", False)
+    stride = header["stride"]
+    assert stride in (4, 8, 16)
+    assert (header["width"], header["height"]) == (-(-320 // stride), -(-240 // stride))
+    assert (header["image_width"], header["image_height"]) == (320, 240)
+    assert payload[:2] == b"\xff\xd8"  # JPEG's SOI
+    time.sleep(0.5)
+    assert [h for h, _ in page.frames if h["state_seq"] == seq] == [header]
+
+
 def test_rgba32f_final_frame_is_tetray_render_bit_for_bit(small, make_view):
     camera = tetray.Camera.orbit(small, azimuth=65, elevation=-20, zoom=1.3)
     widget, page = make_view(small, scalar="radius", camera=camera, size=(41, 29), integrator="exact")
@@ -377,7 +395,8 @@ def test_bundle_is_one_es_module_with_a_default_export(tmp_path):
         out = tmp_path / "reference.js"
         r = subprocess.run([node, str(reference), str(out)], cwd=WEB, capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
-        assert out.read_text(encoding="utf-8") == bundle
+        # Fails too when the installed wheel was built from other web files than these: reinstall it.
+        assert out.read_text(encoding="utf-8") == bundle, "the Rust bundle differs from tools/bundle.mjs's"
 
 
 def test_view_without_anywidget_says_how_to_install_it(small, monkeypatch):
@@ -385,3 +404,158 @@ def test_view_without_anywidget_says_how_to_install_it(small, monkeypatch):
     monkeypatch.delitem(sys.modules, "tetray.widget")
     with pytest.raises(ImportError, match=r"pip install 'tetray\[widget\]'"):
         tetray.view(small)
+
+
+# ---- the real page, in headless Chromium, over a stand-in for anywidget's model ----
+
+HARNESS = """<!doctype html>
+<meta charset="utf-8">
+<body style="margin: 0"><div id="host"></div>
+<script type="module">
+// anywidget's side of the comm, played over HTTP: model.send posts (in order), custom messages and
+// frame buffers (as DataViews, as anywidget gives them) come from a long poll.
+import widget from "./bundle.mjs";
+const listeners = [];
+let chain = Promise.resolve();
+const post = (path, body) => { chain = chain.then(() => fetch(path, { method: "POST", body: JSON.stringify(body) })); };
+const model = {
+  get: (key) => (key === "height" ? 500 : undefined),
+  on: (event, cb) => { if (event === "msg:custom") listeners.push(cb); },
+  off: (event, cb) => { const i = listeners.indexOf(cb); if (i >= 0) listeners.splice(i, 1); },
+  send: (message) => post("/send", message),
+};
+widget.render({ model, el: document.getElementById("host") });
+setInterval(() => {
+  const canvas = document.querySelector("canvas.tv-image");
+  const ctx = canvas.getContext("2d");
+  const data = ctx.getImageData(0, 0, canvas.width, canvas.height).data;
+  let lit = 0;
+  for (let i = 0; i < data.length; i += 4) if (data[i] + data[i + 1] + data[i + 2] > 30) lit++;
+  post("/log", { width: canvas.width, height: canvas.height, lit });
+}, 500);
+for (;;) {
+  const list = await (await fetch("/poll")).json();
+  for (const m of list) {
+    if (m.frame !== undefined) {
+      const bytes = Uint8Array.from(atob(m.frame), (c) => c.charCodeAt(0));
+      for (const cb of [...listeners]) cb({ type: "frame_bin" }, [new DataView(bytes.buffer)]);
+    } else {
+      for (const cb of [...listeners]) cb(m.text, []);
+    }
+  }
+}
+</script>
+"""
+
+
+def chromium() -> Optional[str]:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@pytest.mark.skipif(chromium() is None, reason="Chromium is not installed: the page is not run")
+def test_the_page_drives_the_widget_in_chromium(small, tmp_path):
+    import base64
+    import http.server
+    import queue
+
+    widget = tetray.view(small, size=(64, 48))
+    outbox: "queue.Queue[Dict[str, Any]]" = queue.Queue()
+    received: List[Dict[str, Any]] = []
+    logs: List[Dict[str, Any]] = []
+    changed = threading.Condition()
+
+    finals: List[int] = []
+
+    def send(content: Any, buffers: Optional[List[Any]] = None) -> None:
+        if buffers:
+            header, _ = open_frame(bytes(buffers[0]))
+            if header.get("final"):
+                finals.append(header["seq"])
+            outbox.put({"frame": base64.b64encode(bytes(buffers[0])).decode()})
+        else:
+            outbox.put({"text": content})
+
+    widget.send = send  # type: ignore[method-assign]
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def log_message(self, *args: Any) -> None:
+            pass
+
+        def reply(self, body: bytes, content_type: str) -> None:
+            self.send_response(200)
+            self.send_header("Content-Type", content_type)
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def do_GET(self) -> None:
+            if self.path == "/":
+                self.reply(HARNESS.encode(), "text/html; charset=utf-8")
+            elif self.path == "/bundle.mjs":
+                self.reply(Viewer._esm.encode(), "text/javascript; charset=utf-8")
+            elif self.path == "/poll":
+                messages = []
+                try:
+                    messages.append(outbox.get(timeout=0.5))
+                    while True:
+                        messages.append(outbox.get_nowait())
+                except queue.Empty:
+                    pass
+                self.reply(json.dumps(messages).encode(), "application/json")
+            else:
+                self.send_error(404)
+
+        def do_POST(self) -> None:
+            body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+            if self.path == "/send":
+                widget._on_page_message(widget, body, None)
+                with changed:
+                    received.append(body)
+                    changed.notify_all()
+            else:
+                with changed:
+                    logs.append(body)
+                    changed.notify_all()
+            self.reply(b"{}", "application/json")
+
+    class Server(http.server.ThreadingHTTPServer):
+        def handle_error(self, request: Any, client_address: Any) -> None:
+            pass  # the long poll's connection breaks when the browser goes
+
+    server = Server(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    url = f"http://127.0.0.1:{server.server_address[1]}/"
+    browser = subprocess.Popen(
+        [chromium(), "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run", "--remote-debugging-port=0",
+         f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1100,700", url],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        def final_acked() -> Optional[Tuple[List[Dict[str, Any]], List[int], List[Dict[str, Any]]]]:
+            # The page acknowledges a frame once it has parsed it; the canvas shows the mesh once drawn.
+            states = [m for m in received if m.get("type") == "state"]
+            acks = [m["seq"] for m in received if m.get("type") == "ack" and m["seq"] in finals]
+            lit = [entry for entry in logs if entry["lit"] > 100]
+            return (states, acks, lit) if states and acks and lit else None
+
+        deadline = time.monotonic() + TIMEOUT
+        with changed:
+            while final_acked() is None:
+                assert time.monotonic() < deadline, f"the page did not draw a frame: sent {received!r}, logs {logs[-3:]!r}"
+                changed.wait(1.0)
+        states, acks, lit = final_acked()
+        assert received[0] == {"type": "connect"}
+        # The page took hello's state and sent it at its own canvas size.
+        assert states[0]["seq"] == 1 and states[0]["state"]["size"] != [64, 48]
+        assert widget.state["size"] == states[-1]["state"]["size"]
+        assert lit[-1]["width"] == states[-1]["state"]["size"][0]
+    finally:
+        browser.terminate()
+        browser.wait(timeout=10)
+        server.shutdown()
+        server.server_close()
+        widget.close()

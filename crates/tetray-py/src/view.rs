@@ -33,6 +33,9 @@ struct Slot {
     sender: Sender<Outgoing>,
 }
 
+/// A message for the page as Python gets it: `(text, None)` or `(None, frame bytes)`.
+type PageMessage<'py> = (Option<String>, Option<Bound<'py, PyBytes>>);
+
 /// One widget's viewer session: page messages in (`handle`), messages for the page out (`next_message`).
 #[pyclass(frozen, module = "tetray._tetray")]
 pub struct ViewSession {
@@ -157,11 +160,7 @@ impl ViewSession {
     /// (`[u32 LE N][N bytes JSON header][payload]`), or None when there was none in time or the
     /// session is closed and every message was taken.
     #[pyo3(signature = (timeout = 0.1))]
-    fn next_message<'py>(
-        &self,
-        py: Python<'py>,
-        timeout: f64,
-    ) -> PyResult<Option<(Option<String>, Option<Bound<'py, PyBytes>>)>> {
+    fn next_message<'py>(&self, py: Python<'py>, timeout: f64) -> PyResult<Option<PageMessage<'py>>> {
         if !(timeout.is_finite() && timeout >= 0.0) {
             return Err(PyValueError::new_err(format!("timeout {timeout} must be finite and >= 0")));
         }
