@@ -44,7 +44,7 @@ pub const FIRST_COARSE_STRIDE: u32 = 8;
 /// A coarse frame in flight is let finish when the next state is also interacting, unless it has run this
 /// long: coarse frames are short by design, and cancelling each one as the next mouse move arrives would
 /// show nothing while dragging.
-const COARSE_GRACE: Duration = Duration::from_millis(100);
+pub const COARSE_GRACE: Duration = Duration::from_millis(100);
 
 /// Strides of the refining frames, one after each progressive pass but the last.
 const PASS_STRIDES: [u32; 3] = [8, 4, 2];
