@@ -23,12 +23,13 @@
 //! ```no_run
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! use std::sync::Arc;
-//! use tetray_view::{Model, ServerConfig};
+//! use tetray_view::Model;
 //!
 //! let mesh = tetray::structured::default_dataset_with_size([12, 10, 8]);
 //! let initial = tetray::state::ViewState::initial(&mesh, tetray::frame::ImageSize { width: 800, height: 600 })?;
 //! let model = Arc::new(Model::new(mesh, "default dataset", initial)?);
-//! tetray_view::serve(model, ServerConfig { open_browser: true, ..ServerConfig::default() })?; // prints the URL, blocks
+//! # #[cfg(feature = "server")]
+//! tetray_view::serve(model, tetray_view::ServerConfig { open_browser: true, ..Default::default() })?; // prints the URL, blocks
 //! # Ok(()) }
 //! ```
 //! Any other transport (the notebook widget) makes one [`Session`] per client, passes it a sink for the

@@ -1,6 +1,8 @@
 //! The viewer through its real transports: HTTP requests on a raw TCP socket and a WebSocket client
 //! against a server started in-process on a free port.
 
+#![cfg(feature = "server")]
+
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use std::io::{Read, Write};
