@@ -212,8 +212,9 @@ def measure_size(viewer: Viewer, tetray: Path, mesh_args: List[str], size: int, 
     if cancel:
         log(f"{size}²: coarse while a final renders: median {statistics.median(cancel):.1f} ms")
 
-    # Still states to their final frames, each a slightly different view; the CLI renders the same ones.
-    finals, final_server, final_engine, refining, states = [], [], [], [], []
+    # Still states to their final frames, each a slightly different view, and the CLI on the same view
+    # right after it: interleaved, so that a load change on the shared machine hits both alike.
+    finals, final_server, final_engine, refining, cli, progressive, pair_ratios = [], [], [], [], [], [], []
     for j in range(args.final_reps):
         state = state_at(-2.0 - 1.1 * j)
         seq, t0 = viewer.send_state(state, interacting=False)
@@ -223,17 +224,14 @@ def measure_size(viewer: Viewer, tetray: Path, mesh_args: List[str], size: int, 
         final_server.append(header["latency_ms"])
         final_engine.append(1000 * (header["stats"]["prep2_s"] + header["stats"]["ray_casting_s"]))
         refining.append([h["stride"] for h in before])
-        states.append(state)
-    log(f"{size}²: final median {statistics.median(finals):.0f} ms over {len(finals)} (refining strides {refining[0]})")
-
-    cli, progressive = [], []
-    for r in range(args.render_reps):
-        for j, state in enumerate(states):
-            cli.append(cli_frame_seconds(tetray, mesh_args, state, args.threads, work, f"s{size}-v{j}-r{r}", False))
-            progressive.append(cli_frame_seconds(tetray, mesh_args, state, args.threads, work, f"s{size}-v{j}-r{r}p", True))
+        runs = [cli_frame_seconds(tetray, mesh_args, state, args.threads, work, f"s{size}-v{j}-r{r}", False) for r in range(args.render_reps)]
+        cli += runs
+        progressive += [cli_frame_seconds(tetray, mesh_args, state, args.threads, work, f"s{size}-v{j}-r{r}p", True) for r in range(args.render_reps)]
+        pair_ratios.append(finals[-1] / (1000 * statistics.median(r["frame_s"] for r in runs)))
     cli_ms = [1000 * c["frame_s"] for c in cli]
     progressive_ms = [1000 * c["frame_s"] for c in progressive]
-    log(f"{size}²: tetray render median {statistics.median(cli_ms):.0f} ms, --progressive {statistics.median(progressive_ms):.0f} ms, over {len(cli_ms)}")
+    log(f"{size}²: final median {statistics.median(finals):.0f} ms over {len(finals)} (refining strides {refining[0]}); "
+        f"tetray render median {statistics.median(cli_ms):.0f} ms, --progressive {statistics.median(progressive_ms):.0f} ms, over {len(cli_ms)}")
     return {
         "size": size,
         "coarse_ms": summary(coarse),
@@ -251,6 +249,7 @@ def measure_size(viewer: Viewer, tetray: Path, mesh_args: List[str], size: int, 
         "render_progressive_ms": summary(progressive_ms),
         "render_progressive_runs": progressive,
         "final_over_render": statistics.median(finals) / statistics.median(cli_ms),
+        "final_over_render_per_view": pair_ratios,
     }
 
 
@@ -273,7 +272,9 @@ def print_table(results: dict) -> None:
         g = case["render_progressive_ms"]
         rows.append((f"{s}²   same with --progressive", f"{g['median']:.0f}", f"{g['p90']:.0f}", str(g["n"]), "", f"{g['median'] / r['median']:.2f}x", "the viewer's passes 8, 4, 2, 1"))
         ratio = case["final_over_render"]
-        rows.append((f"{s}²   final / tetray render", "", "", "", f"<= {FINAL_TARGET_RATIO}", f"{ratio:.2f}x", ok(ratio <= FINAL_TARGET_RATIO)))
+        per_view = case["final_over_render_per_view"]
+        rows.append((f"{s}²   final / tetray render", "", "", "", f"<= {FINAL_TARGET_RATIO}", f"{ratio:.2f}x",
+                     f"{ok(ratio <= FINAL_TARGET_RATIO)} (per view {', '.join(f'{x:.2f}' for x in per_view)})"))
     widths = [max(len(row[i]) for row in rows) for i in range(6)]
     for row in rows:
         print("  ".join(cell.ljust(widths[i]) if i == 0 else cell.rjust(widths[i]) for i, cell in enumerate(row[:6])) + ("  " + row[6] if row[6] else ""))
