@@ -58,7 +58,13 @@ def percentile(values: List[float], p: float) -> float:
 
 
 def summary(values: List[float]) -> Dict[str, float]:
-    return {"n": len(values), "median": statistics.median(values), "p90": percentile(values, 90), "min": min(values), "max": max(values)}
+    return {
+        "n": len(values),
+        "median": statistics.median(values),
+        "p90": percentile(values, 90),
+        "min": min(values),
+        "max": max(values),
+    }
 
 
 def rotate(camera: dict, degrees: float) -> dict:
@@ -155,15 +161,29 @@ class Viewer:
             self.log_file.close()
 
 
-def cli_frame_seconds(tetray: Path, mesh_args: List[str], state: dict, threads: Optional[int], work: Path, tag: str, progressive: bool) -> dict:
+def cli_frame_seconds(
+    tetray: Path, mesh_args: List[str], state: dict, threads: Optional[int], work: Path, tag: str, progressive: bool
+) -> dict:
     """One `tetray render --state` run: its Prep II + ray casting (and the rest of its statistics);
     `--progressive` renders coarse to fine as the viewer's still states do (the same image)."""
     state_file = work / f"{tag}.state.json"
     stats_file = work / f"{tag}.stats.json"
     state_file.write_text(json.dumps(state))
     width, height = state["size"]
-    args = [str(tetray), "render", *mesh_args, "--state", str(state_file), "--size", f"{width}x{height}",
-            "--stats-json", str(stats_file), "-o", str(work / f"{tag}.png"), "-q"]
+    args = [
+        str(tetray),
+        "render",
+        *mesh_args,
+        "--state",
+        str(state_file),
+        "--size",
+        f"{width}x{height}",
+        "--stats-json",
+        str(stats_file),
+        "-o",
+        str(work / f"{tag}.png"),
+        "-q",
+    ]
     if threads:
         args += ["--threads", str(threads)]
     if progressive:
@@ -171,7 +191,11 @@ def cli_frame_seconds(tetray: Path, mesh_args: List[str], state: dict, threads: 
     subprocess.run(args, check=True, capture_output=True)
     stats = json.loads(stats_file.read_text())
     frame = stats["frames"][0] if isinstance(stats.get("frames"), list) else stats
-    return {"frame_s": frame["prep2_s"] + frame["ray_casting_s"], "prep2_s": frame["prep2_s"], "ray_casting_s": frame["ray_casting_s"]}
+    return {
+        "frame_s": frame["prep2_s"] + frame["ray_casting_s"],
+        "prep2_s": frame["prep2_s"],
+        "ray_casting_s": frame["ray_casting_s"],
+    }
 
 
 def measure_size(viewer: Viewer, tetray: Path, mesh_args: List[str], size: int, args, work: Path) -> dict:
@@ -224,14 +248,22 @@ def measure_size(viewer: Viewer, tetray: Path, mesh_args: List[str], size: int, 
         final_server.append(header["latency_ms"])
         final_engine.append(1000 * (header["stats"]["prep2_s"] + header["stats"]["ray_casting_s"]))
         refining.append([h["stride"] for h in before])
-        runs = [cli_frame_seconds(tetray, mesh_args, state, args.threads, work, f"s{size}-v{j}-r{r}", False) for r in range(args.render_reps)]
+        runs = [
+            cli_frame_seconds(tetray, mesh_args, state, args.threads, work, f"s{size}-v{j}-r{r}", False)
+            for r in range(args.render_reps)
+        ]
         cli += runs
-        progressive += [cli_frame_seconds(tetray, mesh_args, state, args.threads, work, f"s{size}-v{j}-r{r}p", True) for r in range(args.render_reps)]
+        progressive += [
+            cli_frame_seconds(tetray, mesh_args, state, args.threads, work, f"s{size}-v{j}-r{r}p", True)
+            for r in range(args.render_reps)
+        ]
         pair_ratios.append(finals[-1] / (1000 * statistics.median(r["frame_s"] for r in runs)))
     cli_ms = [1000 * c["frame_s"] for c in cli]
     progressive_ms = [1000 * c["frame_s"] for c in progressive]
-    log(f"{size}²: final median {statistics.median(finals):.0f} ms over {len(finals)} (refining strides {refining[0]}); "
-        f"tetray render median {statistics.median(cli_ms):.0f} ms, --progressive {statistics.median(progressive_ms):.0f} ms, over {len(cli_ms)}")
+    log(
+        f"{size}²: final median {statistics.median(finals):.0f} ms over {len(finals)} (refining strides {refining[0]}); "
+        f"tetray render median {statistics.median(cli_ms):.0f} ms, --progressive {statistics.median(progressive_ms):.0f} ms, over {len(cli_ms)}"
+    )
     return {
         "size": size,
         "coarse_ms": summary(coarse),
@@ -259,32 +291,92 @@ def print_table(results: dict) -> None:
         s = case["size"]
         c, f, r = case["coarse_ms"], case["final_ms"], case["render_ms"]
         ok = lambda b: "ok" if b else "MISSED"  # noqa: E731
-        rows.append((f"{s}² state(interacting) -> first coarse", f"{c['median']:.1f}", f"{c['p90']:.1f}", str(c["n"]),
-                     f"< {COARSE_TARGET_MS:.0f} ms", f"{c['median'] / COARSE_TARGET_MS:.2f} of target",
-                     f"{ok(c['p90'] < COARSE_TARGET_MS)} (server {case['coarse_server_latency_ms']['median']:.1f}, render {case['coarse_render_ms']['median']:.1f}, stride {statistics.median(case['coarse_strides']):.0f})"))
+        rows.append(
+            (
+                f"{s}² state(interacting) -> first coarse",
+                f"{c['median']:.1f}",
+                f"{c['p90']:.1f}",
+                str(c["n"]),
+                f"< {COARSE_TARGET_MS:.0f} ms",
+                f"{c['median'] / COARSE_TARGET_MS:.2f} of target",
+                f"{ok(c['p90'] < COARSE_TARGET_MS)} (server {case['coarse_server_latency_ms']['median']:.1f}, render {case['coarse_render_ms']['median']:.1f}, stride {statistics.median(case['coarse_strides']):.0f})",
+            )
+        )
         if case["cancel_ms"]:
             k = case["cancel_ms"]
-            rows.append((f"{s}²   same, cancelling a final in flight", f"{k['median']:.1f}", f"{k['p90']:.1f}", str(k["n"]),
-                         f"< {COARSE_TARGET_MS:.0f} ms", f"{k['median'] / COARSE_TARGET_MS:.2f} of target", ok(k["p90"] < COARSE_TARGET_MS)))
-        rows.append((f"{s}² state(still) -> final frame", f"{f['median']:.0f}", f"{f['p90']:.0f}", str(f["n"]), "", "",
-                     f"server {case['final_server_latency_ms']['median']:.0f}, its Prep II + ray casting {case['final_engine_ms']['median']:.0f}"))
-        rows.append((f"{s}² tetray render --state (Prep II + ray casting)", f"{r['median']:.0f}", f"{r['p90']:.0f}", str(r["n"]), "", "", ""))
+            rows.append(
+                (
+                    f"{s}²   same, cancelling a final in flight",
+                    f"{k['median']:.1f}",
+                    f"{k['p90']:.1f}",
+                    str(k["n"]),
+                    f"< {COARSE_TARGET_MS:.0f} ms",
+                    f"{k['median'] / COARSE_TARGET_MS:.2f} of target",
+                    ok(k["p90"] < COARSE_TARGET_MS),
+                )
+            )
+        rows.append(
+            (
+                f"{s}² state(still) -> final frame",
+                f"{f['median']:.0f}",
+                f"{f['p90']:.0f}",
+                str(f["n"]),
+                "",
+                "",
+                f"server {case['final_server_latency_ms']['median']:.0f}, its Prep II + ray casting {case['final_engine_ms']['median']:.0f}",
+            )
+        )
+        rows.append(
+            (
+                f"{s}² tetray render --state (Prep II + ray casting)",
+                f"{r['median']:.0f}",
+                f"{r['p90']:.0f}",
+                str(r["n"]),
+                "",
+                "",
+                "",
+            )
+        )
         g = case["render_progressive_ms"]
-        rows.append((f"{s}²   same with --progressive", f"{g['median']:.0f}", f"{g['p90']:.0f}", str(g["n"]), "", f"{g['median'] / r['median']:.2f}x", "the viewer's passes 8, 4, 2, 1"))
+        rows.append(
+            (
+                f"{s}²   same with --progressive",
+                f"{g['median']:.0f}",
+                f"{g['p90']:.0f}",
+                str(g["n"]),
+                "",
+                f"{g['median'] / r['median']:.2f}x",
+                "the viewer's passes 8, 4, 2, 1",
+            )
+        )
         ratio = case["final_over_render"]
         per_view = case["final_over_render_per_view"]
-        rows.append((f"{s}²   final / tetray render", "", "", "", f"<= {FINAL_TARGET_RATIO}", f"{ratio:.2f}x",
-                     f"{ok(ratio <= FINAL_TARGET_RATIO)} (per view {', '.join(f'{x:.2f}' for x in per_view)})"))
+        rows.append(
+            (
+                f"{s}²   final / tetray render",
+                "",
+                "",
+                "",
+                f"<= {FINAL_TARGET_RATIO}",
+                f"{ratio:.2f}x",
+                f"{ok(ratio <= FINAL_TARGET_RATIO)} (per view {', '.join(f'{x:.2f}' for x in per_view)})",
+            )
+        )
     widths = [max(len(row[i]) for row in rows) for i in range(6)]
     for row in rows:
-        print("  ".join(cell.ljust(widths[i]) if i == 0 else cell.rjust(widths[i]) for i, cell in enumerate(row[:6])) + ("  " + row[6] if row[6] else ""))
+        print(
+            "  ".join(cell.ljust(widths[i]) if i == 0 else cell.rjust(widths[i]) for i, cell in enumerate(row[:6]))
+            + ("  " + row[6] if row[6] else "")
+        )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tetray", type=Path, default=ROOT / "target" / "release" / "tetray")
     parser.add_argument("--data", type=Path, default=DATA, help="the shared datasets (default ../shared/data)")
-    parser.add_argument("--dataset", choices=["blunt_fin", "default"], help="default: blunt_fin when --data has it, else the built-in dataset")
+    parser.add_argument(
+        "--dataset", choices=["blunt_fin", "default"], help="default: blunt_fin when --data has it, else the built-in dataset"
+    )
     parser.add_argument("--sizes", type=int, nargs="+", default=[512, 1024])
     parser.add_argument("--coarse-reps", type=int, default=40, help="timed coarse frames per size")
     parser.add_argument("--warmup", type=int, default=5, help="coarse frames not timed first (the stride adapts)")
@@ -302,11 +394,20 @@ def main() -> None:
         log(f"{args.data}/blunt_fin is absent: the built-in default dataset instead")
     mesh_args = dataset_args(dataset, args.data)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    dirty = bool(subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "crates"], capture_output=True, text=True).stdout.strip())
+    commit = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    dirty = bool(
+        subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "crates"], capture_output=True, text=True).stdout.strip()
+    )
     results = {
-        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "loadavg_at_start": os.getloadavg(),
-                    "tetray_commit": commit, "tetray_dirty": dirty},
+        "machine": {
+            "cpu": platform.processor() or platform.machine(),
+            "cores": os.cpu_count(),
+            "loadavg_at_start": os.getloadavg(),
+            "tetray_commit": commit,
+            "tetray_dirty": dirty,
+        },
         "setup_s": args.setup_seconds,
         "dataset": dataset,
         "settings": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
@@ -324,8 +425,10 @@ def main() -> None:
         finally:
             viewer.close()
     args.out.write_text(json.dumps(results, indent=1))
-    print(f"\ntetray view latency, {dataset} ({hello['meta']['tets']} tets), {os.cpu_count()} cores, load {results['machine']['loadavg_at_start'][0]:.2f}, "
-          f"tetray {commit}{' (crates dirty)' if dirty else ''}")
+    print(
+        f"\ntetray view latency, {dataset} ({hello['meta']['tets']} tets), {os.cpu_count()} cores, load {results['machine']['loadavg_at_start'][0]:.2f}, "
+        f"tetray {commit}{' (crates dirty)' if dirty else ''}"
+    )
     print_table(results)
     print(f"\n{args.out}")
 

@@ -171,7 +171,7 @@ def start_server(cli: Path, mesh_args: Sequence[str], log_dir: Path, name: str) 
         process.kill()
         process.wait()
         pytest.fail(f"`tetray view` printed {text!r} instead of its address; stderr:\n{log.read_text(errors='replace')}")
-    url = text[len(prefix):]
+    url = text[len(prefix) :]
     port = int(url.split("://", 1)[1].split("/", 1)[0].rsplit(":", 1)[1])
     token = url.split("token=", 1)[1]
     return ViewServer(process, url, port, token, list(mesh_args), log)

@@ -9,10 +9,9 @@ import json
 
 import numpy as np
 import pytest
+from conftest import Page, render_state
 from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.by import By
-
-from conftest import Page, render_state
 
 # Lossless final frame (PNG), drawn 1:1 without smoothing on a canvas of the state's size, opaque
 # background (alpha 255 everywhere, so the canvas's premultiplied storage loses nothing), decoded with
@@ -74,7 +73,9 @@ def test_mouse_drag_changes_camera_and_picture(default_server, browser, screensh
     final = page.when_final()
     after_state = page.state()
     assert after_state["camera"]["position"] != before_state["camera"]["position"], "the drag did not move the camera"
-    assert after_state["camera"]["focal_point"] == pytest.approx(before_state["camera"]["focal_point"]), "a rotation keeps the focal point"
+    assert after_state["camera"]["focal_point"] == pytest.approx(before_state["camera"]["focal_point"]), (
+        "a rotation keeps the focal point"
+    )
     record = page.record()
     interacting = [m for m in record["sent"] if m["type"] == "state" and m["interacting"]]
     assert interacting, "no state with interacting: true was sent while dragging"

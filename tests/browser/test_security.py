@@ -33,7 +33,9 @@ def raw_status(port: int, path: str, headers: Dict[str, Optional[str]]) -> int:
     return int(parts[1])
 
 
-def upgrade_headers(server, origin: Optional[str], host: Optional[str] = None, token: Optional[str] = "good") -> Dict[str, Optional[str]]:
+def upgrade_headers(
+    server, origin: Optional[str], host: Optional[str] = None, token: Optional[str] = "good"
+) -> Dict[str, Optional[str]]:
     return {
         "Host": host or f"127.0.0.1:{server.port}",
         "Upgrade": "websocket",
@@ -98,13 +100,20 @@ def test_urllib_without_token(default_server):
         assert error.value.code == code, url
 
 
-@pytest.mark.parametrize("host", ["evil.example:{port}", "evil.example", "127.0.0.1:{other}", "127.0.0.2:{port}", "localhost.evil.example:{port}"])
+@pytest.mark.parametrize(
+    "host", ["evil.example:{port}", "evil.example", "127.0.0.1:{other}", "127.0.0.2:{port}", "localhost.evil.example:{port}"]
+)
 def test_bad_host_is_403(default_server, host):
     """DNS rebinding: the token is right, but the Host names another server."""
     port = default_server.port
     headers = {"Host": host.format(port=port, other=port + 1), "Authorization": f"Bearer {default_server.token}"}
     assert raw_status(port, "/api/meta", headers) == 403
-    assert raw_status(port, "/ws", upgrade_headers(default_server, f"http://127.0.0.1:{port}", host=host.format(port=port, other=port + 1))) == 403
+    assert (
+        raw_status(
+            port, "/ws", upgrade_headers(default_server, f"http://127.0.0.1:{port}", host=host.format(port=port, other=port + 1))
+        )
+        == 403
+    )
 
 
 @pytest.mark.parametrize("host", ["127.0.0.1:{port}", "localhost:{port}", "LOCALHOST:{port}"])
@@ -130,7 +139,12 @@ def test_foreign_origin_websocket_is_403(default_server, origin):
     o = origin.format(port=port, other=port + 1)
     assert raw_status(port, "/ws", upgrade_headers(default_server, o)) == 403
     # and the same Origin on an API request
-    assert raw_status(port, "/api/state", {"Host": f"127.0.0.1:{port}", "Origin": o, "Authorization": f"Bearer {default_server.token}"}) == 403
+    assert (
+        raw_status(
+            port, "/api/state", {"Host": f"127.0.0.1:{port}", "Origin": o, "Authorization": f"Bearer {default_server.token}"}
+        )
+        == 403
+    )
 
 
 @pytest.mark.parametrize("origin", ["http://127.0.0.1:{port}", "http://localhost:{port}"])
