@@ -30,7 +30,10 @@ pub fn jpeg(rgba: &[u8], width: u32, height: u32, quality: u8) -> Result<Vec<u8>
         return Err(error(format!("{} bytes of RGBA given", rgba.len())));
     }
     let mut out = Vec::with_capacity(rgba.len() / 8);
-    let encoder = jpeg_encoder::Encoder::new(&mut out, quality);
+    let mut encoder = jpeg_encoder::Encoder::new(&mut out, quality);
+    // No chroma subsampling: coarse frames are small and scaled up 4-16 times, where 4:2:0 shows as
+    // coloured blocks on the dark background; at these sizes full chroma costs little.
+    encoder.set_sampling_factor(jpeg_encoder::SamplingFactor::F_1_1);
     encoder.encode(rgba, w, h, jpeg_encoder::ColorType::Rgba).map_err(|e| error(e.to_string()))?;
     Ok(out)
 }

@@ -205,15 +205,25 @@ struct Cost {
     per_ray: Option<f64>,
     /// Prep II of the last coarse frame, seconds.
     coarse_prep2: Option<f64>,
+    /// Whether `per_ray` was measured on a full frame (else on a coarse one).
+    from_full_frame: bool,
 }
 
 impl Cost {
     fn learn(&mut self, rendered: &Rendered, coarse: bool) {
         let s = &rendered.stats;
-        if s.rays.rays > 0 {
+        // The cost per ray comes from full frames: a coarse frame has so few rays that the fixed costs of
+        // a frame (threads, tiles) would count as ray cost, and the stride would stay coarse for good.
+        // Until a full frame has been timed, a coarse frame's figure is an upper bound to start from.
+        if s.rays.rays > 0 && (!coarse || self.per_ray.is_none()) {
             let per_ray = s.ray_casting.as_secs_f64() / s.rays.rays as f64;
-            // Halfway towards the newest figure: follows a change of view quickly, smooths noise.
-            self.per_ray = Some(self.per_ray.map_or(per_ray, |old| 0.5 * (old + per_ray)));
+            self.per_ray = Some(match self.per_ray {
+                // Halfway towards the newest figure: follows a change of view quickly, smooths noise.
+                Some(old) if self.from_full_frame => 0.5 * (old + per_ray),
+                // The first figure, or the first full frame's replacing a coarse frame's.
+                _ => per_ray,
+            });
+            self.from_full_frame |= !coarse;
         }
         if coarse {
             self.coarse_prep2 = Some(s.prep2.as_secs_f64());
@@ -582,13 +592,36 @@ mod tests {
         let size = ImageSize { width: 1024, height: 768 };
         assert_eq!(Cost::default().stride(size), FIRST_COARSE_STRIDE);
         // 1 us a ray: stride 4 is 49152 rays (49 ms), stride 8 is 12288 (12 ms).
-        let cost = Cost { per_ray: Some(1e-6), coarse_prep2: None };
+        let cost = Cost { per_ray: Some(1e-6), coarse_prep2: None, from_full_frame: true };
         assert_eq!(cost.stride(size), 8);
-        assert_eq!(Cost { per_ray: Some(1e-7), coarse_prep2: None }.stride(size), 4);
+        assert_eq!(Cost { per_ray: Some(1e-7), coarse_prep2: None, from_full_frame: true }.stride(size), 4);
         // Prep II alone over budget: the coarsest.
-        assert_eq!(Cost { per_ray: Some(1e-9), coarse_prep2: Some(0.05) }.stride(size), 16);
-        assert_eq!(Cost { per_ray: Some(1e-6), coarse_prep2: Some(0.02) }.stride(size), 16);
+        assert_eq!(Cost { per_ray: Some(1e-9), coarse_prep2: Some(0.05), from_full_frame: true }.stride(size), 16);
+        assert_eq!(Cost { per_ray: Some(1e-6), coarse_prep2: Some(0.02), from_full_frame: true }.stride(size), 16);
         assert_eq!(coarse_size(ImageSize { width: 17, height: 8 }, 8), ImageSize { width: 3, height: 1 });
+    }
+
+    #[test]
+    fn the_cost_per_ray_comes_from_full_frames_once_there_is_one() {
+        let frame = |rays: u64, ms: u64, prep2_ms: u64| {
+            let mut stats = tetray::FrameStats::default();
+            stats.rays.rays = rays;
+            stats.ray_casting = Duration::from_millis(ms);
+            stats.prep2 = Duration::from_millis(prep2_ms);
+            Rendered { image: tetray::image::Image::new(1, 1), stats }
+        };
+        let mut cost = Cost::default();
+        // A coarse frame first: 4096 rays in 8 ms, fixed costs included (2 us a ray).
+        cost.learn(&frame(4096, 8, 5), true);
+        assert_eq!((cost.per_ray, cost.coarse_prep2), (Some(8e-3 / 4096.0), Some(5e-3)));
+        // A full frame replaces it (1 us a ray), and later coarse frames no longer move it.
+        cost.learn(&frame(1_000_000, 1000, 50), false);
+        assert_eq!(cost.per_ray, Some(1e-6));
+        cost.learn(&frame(4096, 8, 4), true);
+        assert_eq!((cost.per_ray, cost.coarse_prep2), (Some(1e-6), Some(4e-3)));
+        // Full frames are averaged.
+        cost.learn(&frame(1_000_000, 2000, 50), false);
+        assert_eq!(cost.per_ray, Some(1.5e-6));
     }
 
     fn frame(state_seq: u64, is_final: bool) -> Frame {
