@@ -67,7 +67,7 @@ export const css = `
 }
 .tetray-viewer.tv-waiting .tv-side { opacity: 0.5; pointer-events: none; }
 .tetray-viewer .tv-title { padding: 10px 12px 8px; border-bottom: 1px solid var(--tv-border); }
-.tetray-viewer .tv-title strong { font-size: 13px; color: #fff; }
+.tetray-viewer .tv-title strong { font-size: 13px; color: #fff; display: block; overflow: hidden; text-overflow: ellipsis; white-space: nowrap; }
 .tetray-viewer .tv-title .tv-note { display: block; }
 .tetray-viewer .tv-section { border-bottom: 1px solid var(--tv-border); padding: 0 12px; }
 .tetray-viewer .tv-section[hidden] { display: none; }

@@ -297,7 +297,10 @@ class Viewer {
     this.image.setPlaceholder("rendering…");
     const meta = this.metaValue;
     const title = this.title.querySelector(".tv-note");
-    /** @type {HTMLElement} */ (this.title.firstChild).textContent = meta?.name ?? "tetray";
+    const name = /** @type {HTMLElement} */ (this.title.firstChild);
+    // A path names the mesh by its file; the whole path is the tooltip.
+    name.textContent = (meta?.name ?? "tetray").split(/[\\/]/).pop() || "tetray";
+    name.title = meta?.name ?? "";
     if (title && meta) title.textContent = `${meta.points.toLocaleString("en")} points, ${meta.tets.toLocaleString("en")} tetrahedra`;
     const state = /** @type {ViewState} */ (this.current);
     state.size = this.image.wantedSize();

@@ -4,7 +4,7 @@
 // and the state. Not run by `node --test` (its name does not end in .test.js): it needs a running
 // `tetray view` and Chromium.
 //
-//   node --experimental-websocket tests/browser.mjs URL OUT_DIR [--size 1400x900] [--compare REF.png]
+//   node --experimental-websocket tests/browser.mjs URL OUT_DIR [--size 1400x900] [--dpr 1] [--compare REF.png]
 //
 // URL is the page with its token (`tetray view` prints it). OUT_DIR receives page.png (the whole
 // page), canvas.rgba (the canvas's RGBA bytes as getImageData returns them), canvas.json (its size and
@@ -19,10 +19,13 @@ import { mkdirSync, writeFileSync, mkdtempSync, readFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
 import { decodePng } from "./png.mjs";
+import { bundleWebFolder } from "../tools/bundle.mjs";
 
 const [url, out = "/tmp/tetray-browser"] = process.argv.slice(2);
 const sizeArg = process.argv.indexOf("--size");
 const compareArg = process.argv.indexOf("--compare");
+const dprArg = process.argv.indexOf("--dpr");
+const dpr = dprArg > 0 ? Number(process.argv[dprArg + 1]) : 1;
 const compareWith = compareArg > 0 ? process.argv[compareArg + 1] : null;
 const [winW, winH] = (sizeArg > 0 ? process.argv[sizeArg + 1] : "1400x900").split("x").map(Number);
 if (!url) {
@@ -39,7 +42,7 @@ const chrome = spawn(
     "--no-sandbox",
     "--disable-gpu",
     "--hide-scrollbars",
-    "--force-device-scale-factor=1",
+    `--force-device-scale-factor=${dpr}`,
     "--force-color-profile=srgb",
     `--remote-debugging-port=${port}`,
     `--user-data-dir=${mkdtempSync(join(tmpdir(), "tetray-chrome-"))}`,
@@ -115,7 +118,7 @@ async function connect() {
     });
   /** @param {string} expression @returns {Promise<any>} */
   const evaluate = async (expression) => {
-    const r = await send("Runtime.evaluate", { expression, awaitPromise: true, returnByValue: true });
+    const r = await send("Runtime.evaluate", { expression, awaitPromise: true, returnByValue: true, userGesture: true });
     if (r.exceptionDetails) throw new Error(`${expression}: ${r.exceptionDetails.exception?.description ?? r.exceptionDetails.text}`);
     return r.result.value;
   };
@@ -171,15 +174,24 @@ try {
   check("a final frame arrived", !!first && first.final === true, { seq: first?.seq, state_seq: first?.state_seq });
   const pixels = await cdp.evaluate(`(() => {
     const v = window.tetrayViewer, c = v.canvas, s = v.state();
-    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
-    let b = ""; for (let i = 0; i < d.length; i += 8192) b += String.fromCharCode.apply(null, d.subarray(i, i + 8192));
-    return { width: c.width, height: c.height, size: s.size, state: s, header: v.lastFrame(), rgba: btoa(b),
+    window.__pixels = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    return { width: c.width, height: c.height, size: s.size, state: s, header: v.lastFrame(),
              received: v.framesReceived(), drawn: v.framesDrawn(), errors: v.errors() };
   })()`);
+  // The pixels come over in pieces: one DevTools message of several MB stalls.
+  const pieces = [];
+  const total = pixels.width * pixels.height * 4;
+  for (let at = 0; at < total; at += 1 << 20) {
+    pieces.push(Buffer.from(await cdp.evaluate(`(() => { const d = window.__pixels.subarray(${at}, ${at + (1 << 20)});
+      let b = ""; for (let i = 0; i < d.length; i += 8192) b += String.fromCharCode.apply(null, d.subarray(i, i + 8192)); return btoa(b); })()`), "base64"));
+  }
+  pixels.rgba = Buffer.concat(pieces).toString("base64");
   writeFileSync(join(out, "canvas.rgba"), Buffer.from(pixels.rgba, "base64"));
   writeFileSync(join(out, "canvas.json"), JSON.stringify({ width: pixels.width, height: pixels.height, header: pixels.header }, null, 2));
   writeFileSync(join(out, "state.json"), JSON.stringify(pixels.state, null, 2) + "\n");
   check("the canvas is the state's size", pixels.width === pixels.size[0] && pixels.height === pixels.size[1], { canvas: [pixels.width, pixels.height], size: pixels.size });
+  const pane = await cdp.evaluate(`(() => { const r = document.querySelector(".tv-pane"); return [r.clientWidth, r.clientHeight, window.devicePixelRatio]; })()`);
+  check("the state's size is the image pane's CSS size times devicePixelRatio", pixels.size[0] === Math.round(pane[0] * pane[2]) && pixels.size[1] === Math.round(pane[1] * pane[2]), { pane });
   check("the final frame shown is the state's", pixels.header.final && pixels.header.state_seq === (await cdp.evaluate("window.tetrayViewer.seq()")));
   check("no error messages", pixels.errors.length === 0, pixels.errors);
   await screenshot(cdp, "page.png");
@@ -332,7 +344,7 @@ try {
   writeFileSync(loadFile, JSON.stringify(toLoad));
   const chooser = cdp.once("Page.fileChooserOpened");
   await cdp.evaluate(`[...document.querySelectorAll("button")].find(b => b.textContent === "Load state…").click()`);
-  const opened = await chooser;
+  const opened = await Promise.race([chooser, sleep(10000).then(() => { throw new Error("no file chooser opened for Load state"); })]);
   await cdp.send("DOM.setFileInputFiles", { files: [loadFile], backendNodeId: opened.backendNodeId });
   await sleep(500);
   const loaded = await final();
@@ -345,12 +357,82 @@ try {
   writeFileSync(tfFile, JSON.stringify({ color: [[0, 1, 0, 0], [1, 0, 0, 1]], opacity: [[0, 0], [1, 3]] }));
   const chooser2 = cdp.once("Page.fileChooserOpened");
   await cdp.evaluate(`[...document.querySelectorAll("button")].find(b => b.textContent === "Import…").click()`);
-  const opened2 = await chooser2;
+  const opened2 = await Promise.race([chooser2, sleep(10000).then(() => { throw new Error("no file chooser opened for Import"); })]);
   await cdp.send("DOM.setFileInputFiles", { files: [tfFile], backendNodeId: opened2.backendNodeId });
   await sleep(800);
   const imported = await final();
   check("Import reads a tetray JSON transfer function", JSON.stringify(imported.s.transfer.color) === JSON.stringify([[0, 1, 0, 0], [1, 0, 0, 1]]), imported.s.transfer);
   await screenshot(cdp, "imported.png");
+
+  // A ParaView preset file with two presets: the first is applied and a picker offers both.
+  const pvFile = join(out, "presets.json");
+  writeFileSync(pvFile, JSON.stringify([
+    { Name: "Red to blue", ColorSpace: "RGB", RGBPoints: [0, 1, 0, 0, 1, 0, 0, 1] },
+    { Name: "Green to white", ColorSpace: "RGB", RGBPoints: [0, 0, 1, 0, 1, 1, 1, 1] },
+  ]));
+  const chooser3 = cdp.once("Page.fileChooserOpened");
+  await cdp.evaluate(`[...document.querySelectorAll("button")].find(b => b.textContent === "Import…").click()`);
+  const opened3 = await Promise.race([chooser3, sleep(10000).then(() => { throw new Error("no file chooser opened for Import"); })]);
+  await cdp.send("DOM.setFileInputFiles", { files: [pvFile], backendNodeId: opened3.backendNodeId });
+  await sleep(800);
+  const picker = await cdp.evaluate(`(() => { const sel = document.querySelector("select[title='the presets in the imported file']"); return { hidden: sel.hidden, options: [...sel.options].map(o => o.value) }; })()`);
+  check("a ParaView file with two presets shows a preset picker", !picker.hidden && picker.options.length === 2, picker);
+  const second = await cdp.evaluate(`(async () => { const sel = document.querySelector("select[title='the presets in the imported file']"); sel.value = sel.options[1].value; sel.dispatchEvent(new Event("change")); await new Promise(r => setTimeout(r, 800)); return window.tetrayViewer.state().transfer.color; })()`);
+  check("choosing the second preset applies it", JSON.stringify(second[0]) === JSON.stringify([0, 0, 1, 0]), second);
+
+  // Export downloads the transfer function.
+  await cdp.evaluate(`[...document.querySelectorAll("button")].find(b => b.textContent === "Export").click()`);
+  const tfOut = await takeDownload();
+  const exported = tfOut ? JSON.parse(Buffer.from(tfOut.base64, "base64").toString("utf8")) : null;
+  check("Export downloads tetray-tf.json with the current nodes", !!exported && tfOut.name === "tetray-tf.json" && JSON.stringify(exported.color) === JSON.stringify(second), exported);
+
+  // The log scale toggle sets transfer.log (density's range is positive) and the frame follows.
+  await final(`(() => { const sel = document.querySelector(".tv-section select.tv-wide"); sel.value = "density"; sel.dispatchEvent(new Event("change")); })()`);
+  const logged = await final(`(() => { const box = [...document.querySelectorAll("label")].find(l => l.textContent.trim() === "log scale").querySelector("input"); box.click(); })()`);
+  check("log scale sets transfer.log and renders", logged.s.transfer.log === true && logged.h.final && logged.errors.length === bad.errors.length, { log: logged.s.transfer.log, errors: logged.errors.slice(bad.errors.length) });
+  await screenshot(cdp, "log-scale.png");
+
+  // The notebook widget: the one-file bundle loaded as a module, rendered by its default export with a
+  // stand-in for anywidget's model that carries the messages over a WebSocket of this page's origin,
+  // binary frames as {type: "frame_bin"} with a DataView buffer, as Jupyter hands them.
+  const widget = await cdp.evaluate(`(async () => {
+    const text = ${JSON.stringify(bundleWebFolder())};
+    const url = URL.createObjectURL(new Blob([text], { type: "text/javascript" }));
+    const mod = await import(url);
+    const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
+    ws.binaryType = "arraybuffer";
+    const handlers = [];
+    const sent = [];
+    const model = {
+      get: (k) => (k === "height" ? 420 : undefined),
+      send: (m) => { sent.push(m.type); if (m.type !== "connect" && ws.readyState === 1) ws.send(JSON.stringify(m)); },
+      on: (e, cb) => handlers.push(cb),
+      off: () => handlers.splice(0),
+    };
+    ws.onmessage = (ev) => {
+      if (typeof ev.data === "string") for (const h of handlers) h(JSON.parse(ev.data), []);
+      else { const pad = new Uint8Array(ev.data.byteLength + 16); pad.set(new Uint8Array(ev.data), 8);
+             for (const h of handlers) h({ type: "frame_bin" }, [new DataView(pad.buffer, 8, ev.data.byteLength)]); }
+    };
+    await new Promise((r) => (ws.onopen = r));
+    const host = document.createElement("div");
+    host.id = "widget-host";
+    Object.assign(host.style, { position: "fixed", left: "40px", top: "60px", width: "900px", zIndex: 100, border: "1px solid #555" });
+    document.body.append(host);
+    const cleanup = mod.default.render({ model, el: host });
+    const canvas = host.querySelector("canvas.tv-image");
+    for (let i = 0; i < 600; i++) {
+      await new Promise((r) => setTimeout(r, 100));
+      const q = host.querySelector(".tv-quality");
+      if (q && q.textContent === "exact" && canvas.width > 16) break;
+    }
+    const quality = host.querySelector(".tv-quality").textContent;
+    const pane = host.querySelector(".tv-pane");
+    return { quality, canvas: [canvas.width, canvas.height], pane: [pane.clientWidth * devicePixelRatio, pane.clientHeight * devicePixelRatio], sent: sent.slice(0, 3),
+             height: host.firstElementChild.getBoundingClientRect().height, hasCleanup: typeof cleanup === "function" };
+  })()`);
+  check("the widget bundle renders in anywidget's way and shows an exact frame", widget.quality === "exact" && widget.canvas[0] === Math.round(widget.pane[0]) && widget.canvas[1] === Math.round(widget.pane[1]) && widget.sent[0] === "connect" && widget.hasCleanup && widget.height === 420, widget);
+  await screenshot(cdp, "widget.png");
   report.console = cdp.consoleLines;
 } catch (e) {
   check("the run finished", false, String(/** @type {Error} */ (e).stack ?? e));
