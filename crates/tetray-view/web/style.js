@@ -27,7 +27,7 @@ export const css = `
   color-scheme: dark;
 }
 .tetray-viewer *, .tetray-viewer *::before, .tetray-viewer *::after { box-sizing: border-box; }
-.tetray-viewer .tv-main { flex: 1 1 auto; display: flex; flex-direction: column; min-width: 0; }
+.tetray-viewer .tv-main { flex: 1 1 auto; display: flex; flex-direction: column; min-width: 0; position: relative; }
 .tetray-viewer .tv-pane {
   flex: 1 1 auto; position: relative; overflow: hidden; min-height: 0;
   background: #000; outline: none; touch-action: none; cursor: grab; user-select: none;

@@ -150,7 +150,7 @@ class Viewer {
       "div",
       { class: "tetray-viewer tv-waiting", style: options.height ? { height: options.height } : undefined },
       el("style", {}, css),
-      el("div", { class: "tv-main" }, this.image.pane, this.status.element),
+      el("div", { class: "tv-main" }, this.image.pane, this.status.element, this.status.toasts),
       el(
         "aside",
         { class: "tv-side" },
@@ -164,7 +164,6 @@ class Viewer {
         this.output.element,
         this.stats.element,
       ),
-      this.status.toasts,
     );
     host.append(this.root);
 
