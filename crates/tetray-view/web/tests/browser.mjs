@@ -4,17 +4,19 @@
 // and the state. Not run by `node --test` (its name does not end in .test.js): it needs a running
 // `tetray view` and Chromium.
 //
-//   node --experimental-websocket tests/browser.mjs URL OUT_DIR [--size 1400x900] [--dpr 1] [--compare REF.png]
+//   node --experimental-websocket tests/browser.mjs URL OUT_DIR [--size 1400x900] [--dpr 1]
+//       [--compare REF.png | --render 'tetray render MESH [--q Q]']
 //
 // URL is the page with its token (`tetray view` prints it). OUT_DIR receives page.png (the whole
 // page), canvas.rgba (the canvas's RGBA bytes as getImageData returns them), canvas.json (its size and
 // the last frame's header), state.json (the state the final frame shows: `tetray render --state` it and
-// compare with canvas.rgba; --compare REF.png does it), screenshots of each step (after-drag.png,
+// compare with canvas.rgba; --compare REF.png does it, and --render CMD runs
+// `CMD --state OUT_DIR/state.json -o OUT_DIR/reference.png` first), screenshots of each step (after-drag.png,
 // parallel.png, colormap.png, ...) and report.json. It then exercises the controls: drags, camera
 // presets, the transfer-function editor, colour maps, tf auto, fields, an isosurface, a clip plane,
 // a refused state and a screenshot download. Exit status 0 when every check passed.
 
-import { spawn } from "node:child_process";
+import { execSync, spawn } from "node:child_process";
 import { mkdirSync, writeFileSync, mkdtempSync, readFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
@@ -26,7 +28,9 @@ const sizeArg = process.argv.indexOf("--size");
 const compareArg = process.argv.indexOf("--compare");
 const dprArg = process.argv.indexOf("--dpr");
 const dpr = dprArg > 0 ? Number(process.argv[dprArg + 1]) : 1;
-const compareWith = compareArg > 0 ? process.argv[compareArg + 1] : null;
+let compareWith = compareArg > 0 ? process.argv[compareArg + 1] : null;
+const renderArg = process.argv.indexOf("--render");
+const renderCommand = renderArg > 0 ? process.argv[renderArg + 1] : null;
 const [winW, winH] = (sizeArg > 0 ? process.argv[sizeArg + 1] : "1400x900").split("x").map(Number);
 if (!url) {
   console.error("usage: node --experimental-websocket tests/browser.mjs URL OUT_DIR [--size WxH]");
@@ -195,6 +199,11 @@ try {
   check("the final frame shown is the state's", pixels.header.final && pixels.header.state_seq === (await cdp.evaluate("window.tetrayViewer.seq()")));
   check("no error messages", pixels.errors.length === 0, pixels.errors);
   await screenshot(cdp, "page.png");
+  if (renderCommand) {
+    // `tetray render MESH ... --state OUT/state.json -o OUT/reference.png`: the reference to compare with.
+    compareWith = join(out, "reference.png");
+    execSync(`${renderCommand} --state ${JSON.stringify(join(out, "state.json"))} -o ${JSON.stringify(compareWith)}`, { stdio: "inherit" });
+  }
   if (compareWith) {
     const ref = decodePng(readFileSync(compareWith));
     const canvas = Buffer.from(pixels.rgba, "base64");
