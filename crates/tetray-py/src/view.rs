@@ -82,7 +82,7 @@ impl ViewSession {
 
 #[pymethods]
 impl ViewSession {
-    /// A session over a copy of `mesh`'s scene: `state_json` (a view state's JSON text) is the view
+    /// A session over `mesh`'s scene: `state_json` (a view state's JSON text) is the view
     /// sessions start from, else the default view at `size` (width, height). `name` is what the page
     /// and errors call the mesh (default: the mesh's name, else "mesh"). Sends `hello` (queued).
     #[new]
@@ -96,16 +96,17 @@ impl ViewSession {
     ) -> PyResult<ViewSession> {
         let name = name.or_else(|| mesh.name.clone()).unwrap_or_else(|| "mesh".to_string());
         let initial = state_json.map(ViewSession::parse_state).transpose()?;
+        // The model shares the Python mesh's scene (no copy, no second Prep I), so frames are the pixels
+        // of `tetray.render` on the same mesh.
         let scene = mesh.scene();
-        // The model renumbers the mesh as `tetray render` does (Prep I again, on a copy); the Python
-        // mesh's scene is already in that order, which the renumbering keeps, so frames are the pixels of
-        // `tetray.render` on the same mesh.
-        let engine_mesh = scene.mesh.clone();
-        drop(scene);
         let model = py
-            .detach(move || match initial {
-                Some(state) => Model::new(engine_mesh, name, state),
-                None => Model::with_default_view(engine_mesh, name, ImageSize { width: size.0, height: size.1 }),
+            .detach(move || {
+                let initial = match initial {
+                    Some(state) => state,
+                    None => ViewState::initial(&scene.mesh, ImageSize { width: size.0, height: size.1 })
+                        .map_err(|source| tetray_view::ModelError::State { name: name.clone(), source })?,
+                };
+                Model::from_scene(scene, name, initial)
             })
             .map_err(|e| value_error(e.to_string()))?;
         let model = Arc::new(model);

@@ -41,7 +41,7 @@ struct HistogramKey {
 
 /// A mesh ready to be viewed by any number of sessions.
 pub struct Model {
-    scene: Scene,
+    scene: Arc<Scene>,
     name: String,
     initial: ViewState,
     meta: Value,
@@ -56,6 +56,13 @@ impl Model {
         let name = name.into();
         let (scene, _) =
             Scene::new_reordered(mesh).map_err(|source| ModelError::Mesh { name: name.clone(), source })?;
+        Model::from_scene(Arc::new(scene), name, initial)
+    }
+
+    /// A model over a scene that already exists (the Python mesh's): no second copy, no Prep I, and
+    /// frames are the pixels of any other render of that scene.
+    pub fn from_scene(scene: Arc<Scene>, name: impl Into<String>, initial: ViewState) -> Result<Model, ModelError> {
+        let name = name.into();
         initial.resolve(&scene.mesh).map_err(|source| ModelError::State { name: name.clone(), source })?;
         let meta = metadata(&scene.mesh, &name);
         Ok(Model { scene, name, initial, meta, histograms: Mutex::new(HashMap::new()), mean_chord: OnceLock::new() })
