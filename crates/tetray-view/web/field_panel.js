@@ -7,6 +7,10 @@ import { el, numberValue, row, section, setValueQuietly } from "./dom.js";
 
 /** @typedef {import("./viewer.js").ViewerContext} ViewerContext */
 
+/** Six significant digits fit the range boxes; the state keeps the exact values unless the user types new ones.
+ * @param {number} v */
+const shown = (v) => String(Number(v.toPrecision(6)));
+
 export class FieldPanel {
   /** @param {ViewerContext} ctx */
   constructor(ctx) {
@@ -38,8 +42,11 @@ export class FieldPanel {
 
   customRange() {
     const current = effectiveRange(this.ctx.state(), this.ctx.meta());
-    const lo = numberValue(this.lo, current ? current[0] : null);
-    const hi = numberValue(this.hi, current ? current[1] : null);
+    // A box the user did not touch still shows its value rounded: keep the exact one.
+    const read = (/** @type {HTMLInputElement} */ box, /** @type {number | null} */ exact) =>
+      exact !== null && box.value === shown(exact) ? exact : numberValue(box, exact);
+    const lo = read(this.lo, current ? current[0] : null);
+    const hi = read(this.hi, current ? current[1] : null);
     if (lo === null || hi === null) return;
     if (!(lo < hi)) {
       this.ctx.toast(`the range needs low < high (got ${formatScalar(lo)} and ${formatScalar(hi)})`);
@@ -72,8 +79,10 @@ export class FieldPanel {
     if (field) setValueQuietly(this.fieldSelect, field.name);
     this.dataRange.textContent = field && field.range ? `${formatScalar(field.range[0])} – ${formatScalar(field.range[1])}` : "no finite values";
     const range = effectiveRange(s, meta);
-    setValueQuietly(this.lo, range ? String(range[0]) : "");
-    setValueQuietly(this.hi, range ? String(range[1]) : "");
+    setValueQuietly(this.lo, range ? shown(range[0]) : "");
+    setValueQuietly(this.hi, range ? shown(range[1]) : "");
+    this.lo.title = range ? `lowest scalar of the transfer function: ${range[0]}` : "lowest scalar of the transfer function";
+    this.hi.title = range ? `highest scalar of the transfer function: ${range[1]}` : "highest scalar of the transfer function";
     const custom = Array.isArray(s.transfer?.range);
     this.autoButton.disabled = !custom;
     this.element.classList.toggle("tv-custom-range", custom);
