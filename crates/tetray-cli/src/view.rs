@@ -25,6 +25,11 @@ pub struct ViewArgs {
     /// protected by the token alone.
     #[arg(long, default_value = "127.0.0.1")]
     pub host: String,
+    /// A further name the page may be reached by (the `Host` header other machines send), e.g. this
+    /// machine's full DNS name or its IP address with `--host 0.0.0.0`; repeatable. Bound to 0.0.0.0 or
+    /// ::, the machine's host name is allowed without it.
+    #[arg(long = "allow-host", value_name = "NAME")]
+    pub allow_host: Vec<String>,
     /// Port to listen on (0: any free port).
     #[arg(long, default_value_t = 0)]
     pub port: u16,
@@ -63,6 +68,7 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
     let config = ServerConfig {
         host: args.host.clone(),
         port: args.port,
+        allowed_hosts: args.allow_host.clone(),
         open_browser: !args.no_browser,
         ..ServerConfig::default()
     };

@@ -111,8 +111,9 @@
 //!
 //! ## HTTP (feature `server`)
 //! Every request needs the token and passes the checks of the `server` module: `Host` must name the
-//! bound address (`127.0.0.1:PORT`, `localhost:PORT`, `[::1]:PORT`, the `--host` one, or an allowed
-//! name), else 403 (DNS rebinding); a present `Origin` must be `http://` + such a host, else 403 (a
+//! bound address (`127.0.0.1:PORT`, `localhost:PORT`, `[::1]:PORT`, the `--host` one, a name given with
+//! `--allow-host NAME`, or, bound to `0.0.0.0` or `::`, the machine's host name, whose address is then
+//! printed too), else 403 (DNS rebinding); a present `Origin` must be `http://` + such a host, else 403 (a
 //! missing one is accepted: browsers always send it on WebSocket upgrades, so only non-browser clients,
 //! which must hold the token, omit it); the token comes as `?token=T`, the cookie `tetray_token_PORT`
 //! (set HttpOnly, SameSite=Strict by `GET /`; the port is in the name because cookies are per host, not

@@ -41,8 +41,9 @@ pub struct ServerConfig {
     pub token: Option<String>,
     /// Open the page in a browser (`xdg-open` or `open`, when one is installed; never an error).
     pub open_browser: bool,
-    /// Further `Host` names accepted (with or without `:PORT`), e.g. the machine's name when binding
-    /// 0.0.0.0.
+    /// Further `Host` names accepted (with or without `:PORT`; `tetray view --allow-host NAME`), e.g. the
+    /// name other machines reach this one by. Bound to an unspecified address (`0.0.0.0`, `::`), the
+    /// machine's own host name (`/etc/hostname`, else `$HOSTNAME`) is accepted too.
     pub allowed_hosts: Vec<String>,
     pub limits: Limits,
 }
@@ -99,6 +100,8 @@ pub struct Server {
     listener: std::net::TcpListener,
     addr: SocketAddr,
     open_browser: bool,
+    /// The machine's host name, when bound to an unspecified address and the name is known.
+    hostname: Option<String>,
 }
 
 /// A server running on its own thread ([`Server::spawn`]); dropping it stops it.
@@ -156,6 +159,11 @@ impl Server {
             format!("{}:{port}", config.host)
         };
         hosts.push(configured);
+        // Bound to every interface, other machines reach the viewer by this machine's name.
+        let hostname = if addr.ip().is_unspecified() { machine_hostname() } else { None };
+        if let Some(name) = &hostname {
+            hosts.push(format!("{name}:{port}"));
+        }
         for h in &config.allowed_hosts {
             hosts.push(if h.rsplit_once(':').is_some_and(|(_, p)| p.parse::<u16>().is_ok()) && !h.ends_with(']') {
                 h.clone()
@@ -177,7 +185,7 @@ impl Server {
             sessions: Mutex::new(HashMap::new()),
             screenshots: tokio::sync::Semaphore::new(1),
         });
-        Ok(Server { app, listener, addr, open_browser: config.open_browser })
+        Ok(Server { app, listener, addr, open_browser: config.open_browser, hostname })
     }
 
     pub fn addr(&self) -> SocketAddr {
@@ -196,6 +204,13 @@ impl Server {
             ip => ip,
         };
         format!("http://{}/?token={}", host_with_port(ip, self.addr.port()), self.app.token)
+    }
+
+    /// The page's address by the machine's host name, when bound to an unspecified address (`0.0.0.0`,
+    /// `::`) and that name is known: what another machine opens.
+    pub fn hostname_url(&self) -> Option<String> {
+        let name = self.hostname.as_ref()?;
+        Some(format!("http://{name}:{}/?token={}", self.addr.port(), self.app.token))
     }
 
     /// Serves on this thread until the process ends (a runtime of its own).
@@ -271,12 +286,38 @@ impl Drop for ServerHandle {
     }
 }
 
-/// `tetray view`: binds, prints `tetray view: URL` on stdout, opens a browser if asked, and serves until
-/// the process ends.
+/// `tetray view`: binds, prints `tetray view: URL` on stdout (and a second line with the machine's host
+/// name when bound to an unspecified address), opens a browser if asked, and serves until the process
+/// ends.
 pub fn serve(model: Arc<Model>, config: ServerConfig) -> Result<(), ServeError> {
     let server = Server::bind(model, config)?;
     println!("tetray view: {}", server.url());
+    if let Some(url) = server.hostname_url() {
+        println!("tetray view: {url}");
+    }
     server.run()
+}
+
+/// This machine's host name: `/etc/hostname`, else `$HOSTNAME`; `None` when neither holds a plausible
+/// name (letters, digits, `-`, `.`, at most 253 characters).
+fn machine_hostname() -> Option<String> {
+    let file = std::fs::read_to_string("/etc/hostname").ok();
+    hostname_from(file.as_deref(), std::env::var("HOSTNAME").ok().as_deref())
+}
+
+fn hostname_from(file: Option<&str>, env: Option<&str>) -> Option<String> {
+    let plausible = |name: &&str| {
+        !name.is_empty()
+            && name.len() <= 253
+            && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'.')
+            && !name.starts_with(['-', '.'])
+    };
+    let first_line = |text: &str| text.lines().next().unwrap_or("").trim().to_string();
+    [file.map(first_line), env.map(|e| e.trim().to_string())]
+        .into_iter()
+        .flatten()
+        .find(|name| plausible(&name.as_str()))
+        .map(|name| name.to_ascii_lowercase())
 }
 
 /// Starts `xdg-open` or `open` on `url` when one is on the PATH; says so on stderr when neither is.
@@ -522,5 +563,19 @@ async fn pump(app: Arc<App>, mut socket: WebSocket) {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_host_name_comes_from_the_file_then_the_environment() {
+        assert_eq!(hostname_from(Some("Box-1.lan\n"), Some("other")), Some("box-1.lan".into()));
+        assert_eq!(hostname_from(Some("\n"), Some("other")), Some("other".into()));
+        assert_eq!(hostname_from(None, Some("bad name")), None);
+        assert_eq!(hostname_from(Some("-x"), None), None);
+        assert_eq!(hostname_from(None, None), None);
     }
 }

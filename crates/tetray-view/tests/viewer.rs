@@ -243,6 +243,20 @@ fn foreign_hosts_and_origins_are_refused() {
 }
 
 #[test]
+fn allowed_host_names_are_accepted_and_no_others() {
+    let config = ServerConfig { allowed_hosts: vec!["viewer.example".into()], ..ServerConfig::default() };
+    let server = Server::bind(model(), config).unwrap().spawn();
+    let port = server.addr().port();
+    let meta = format!("/api/meta?token={}", server.token());
+    assert_eq!(http_get(&server, &meta, &[("Host", &format!("viewer.example:{port}"))]).0, 200);
+    assert_eq!(http_get(&server, &meta, &[("Host", &format!("VIEWER.example:{port}"))]).0, 200);
+    assert_eq!(http_get(&server, &meta, &[("Host", &format!("other.example:{port}"))]).0, 403);
+    assert_eq!(http_get(&server, &meta, &[("Host", "viewer.example:1")]).0, 403);
+    let origin = format!("http://viewer.example:{port}");
+    assert_eq!(http_get(&server, &meta, &[("Host", &format!("viewer.example:{port}")), ("Origin", &origin)]).0, 200);
+}
+
+#[test]
 fn assets_are_served_with_their_types_and_unknown_files_are_404() {
     let (server, _) = start();
     let t = server.token();
