@@ -320,7 +320,10 @@ fn hostname_from(file: Option<&str>, env: Option<&str>) -> Option<String> {
         .map(|name| name.to_ascii_lowercase())
 }
 
-/// Starts `xdg-open` or `open` on `url` when one is on the PATH; says so on stderr when neither is.
+/// Starts `xdg-open` or `open` on a redirect file to `url` when one is on the PATH; says so on stderr
+/// when neither is. The token never appears in a process's arguments (where any user of the machine can
+/// read it): the browser gets the path of a file only this user can read, which redirects to `url`
+/// (what Jupyter does). The file and its directory are removed 10 s later.
 fn open_browser(url: &str) {
     let path = std::env::var_os("PATH").unwrap_or_default();
     let found =
@@ -329,19 +332,69 @@ fn open_browser(url: &str) {
         eprintln!("tetray view: no xdg-open or open to start a browser; open the address above");
         return;
     };
+    let (dir, file) = match write_redirect_file(url) {
+        Ok(paths) => paths,
+        Err(e) => {
+            eprintln!("tetray view: cannot write the page that opens the viewer: {e}; open the address above");
+            return;
+        }
+    };
     let child = std::process::Command::new(program)
-        .arg(url)
+        .arg(&file)
         .stdin(std::process::Stdio::null())
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn();
+    let started = std::time::Instant::now();
     match child {
-        // Reaped on a thread of its own, so it never lingers as a zombie.
+        // Reaped on a thread of its own, so it never lingers as a zombie; the browser has read the file
+        // 10 s after it was started (xdg-open and open return before it has).
         Ok(mut child) => {
-            std::thread::spawn(move || child.wait());
+            std::thread::spawn(move || {
+                let _ = child.wait();
+                std::thread::sleep(Duration::from_secs(10).saturating_sub(started.elapsed()));
+                let _ = std::fs::remove_dir_all(&dir);
+            });
         }
-        Err(e) => eprintln!("tetray view: cannot start {program}: {e}; open the address above"),
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&dir);
+            eprintln!("tetray view: cannot start {program}: {e}; open the address above");
+        }
     }
+}
+
+/// The page that sends the browser on to `url`.
+fn redirect_html(url: &str) -> String {
+    let url = url.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;").replace('>', "&gt;");
+    format!(
+        "<!doctype html>\n<html><head><meta charset=\"utf-8\">\n<meta http-equiv=\"refresh\" content=\"0;url={url}\">\n\
+         <title>tetray view</title></head>\n<body><p>Opening <a href=\"{url}\">the tetray viewer</a>.</p></body></html>\n"
+    )
+}
+
+/// Writes [`redirect_html`] to `tetray-view-RANDOM/open.html` under the temporary directory: on Unix the
+/// directory is made with mode 0700 and the file with 0600, both new (never an existing one). Returns
+/// (directory, file).
+fn write_redirect_file(url: &str) -> std::io::Result<(std::path::PathBuf, std::path::PathBuf)> {
+    use std::io::Write;
+    let dir = std::env::temp_dir().join(format!("tetray-view-{}", random_hex(8)));
+    let mut builder = std::fs::DirBuilder::new();
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
+        builder.mode(0o700);
+        options.mode(0o600);
+    }
+    builder.create(&dir)?;
+    let file = dir.join("open.html");
+    let written = options.open(&file).and_then(|mut f| f.write_all(redirect_html(url).as_bytes()));
+    if let Err(e) = written {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Err(e);
+    }
+    Ok((dir, file))
 }
 
 fn router(app: Arc<App>) -> Router {
@@ -577,5 +630,23 @@ mod tests {
         assert_eq!(hostname_from(None, Some("bad name")), None);
         assert_eq!(hostname_from(Some("-x"), None), None);
         assert_eq!(hostname_from(None, None), None);
+    }
+
+    #[test]
+    fn the_redirect_file_is_private_and_leads_to_the_url() {
+        let url = "http://127.0.0.1:8080/?token=0123456789abcdef&x=\"<";
+        let (dir, file) = write_redirect_file(url).unwrap();
+        let html = std::fs::read_to_string(&file).unwrap();
+        let escaped = "http://127.0.0.1:8080/?token=0123456789abcdef&amp;x=&quot;&lt;";
+        assert!(html.contains(&format!("<meta http-equiv=\"refresh\" content=\"0;url={escaped}\">")), "{html}");
+        assert!(html.contains(&format!("<a href=\"{escaped}\">")), "{html}");
+        assert!(dir.starts_with(std::env::temp_dir()) && file.starts_with(&dir));
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            assert_eq!(std::fs::metadata(&dir).unwrap().permissions().mode() & 0o777, 0o700);
+            assert_eq!(std::fs::metadata(&file).unwrap().permissions().mode() & 0o777, 0o600);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
