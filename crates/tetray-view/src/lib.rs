@@ -117,7 +117,10 @@
 //! missing one is accepted: browsers always send it on WebSocket upgrades, so only non-browser clients,
 //! which must hold the token, omit it); the token comes as `?token=T`, the cookie `tetray_token_PORT`
 //! (set HttpOnly, SameSite=Strict by `GET /`; the port is in the name because cookies are per host, not
-//! per port), or `Authorization: Bearer T`, compared in constant time: missing 401, wrong 403.
+//! per port), or `Authorization: Bearer T`, compared in constant time: missing 401, wrong 403; a request
+//! holding only the cookie with `Sec-Fetch-Site: cross-site` or `same-site` gets 403 (an `<img>` or
+//! `<script>` on another site, or on another port of localhost, which is same-site; `same-origin` and
+//! `none`, a typed address, pass).
 //! | route | answer |
 //! |---|---|
 //! | `GET /` | the page (`index.html`), and the cookie |
@@ -127,8 +130,10 @@
 //! | `GET /api/screenshot?session=ID&width=W&height=H` | PNG of that session's state at W x H (default the state's size), as the `screenshot` message makes it; 400 with the reason when refused |
 //! | `GET /ws` | the WebSocket upgrade: a new session (each tab its own) |
 //!
-//! Responses carry `Cache-Control: no-store`, `X-Frame-Options: DENY`, `X-Content-Type-Options:
-//! nosniff` and `Referrer-Policy: no-referrer`. No route reads a request body (bodies are limited to 64
+//! Responses, refusals included, carry `Cache-Control: no-store`, `X-Frame-Options: DENY`,
+//! `X-Content-Type-Options: nosniff`, `Referrer-Policy: no-referrer` and `Cross-Origin-Resource-Policy:
+//! same-origin`; the page also `Content-Security-Policy: default-src 'self'; img-src 'self' blob: data:;
+//! style-src 'self' 'unsafe-inline'; connect-src 'self' ws: wss:`. No route reads a request body (bodies are limited to 64
 //! KiB); WebSocket messages to twice `max_message_bytes` (2 MiB by default).
 
 pub mod assets;

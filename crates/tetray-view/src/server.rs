@@ -13,13 +13,21 @@
 //!    constant time; missing 401, wrong 403. `GET /` sets the cookie (HttpOnly, SameSite=Strict), so the
 //!    page's modules and its WebSocket need no token in their URLs. The cookie name carries the port
 //!    because cookies are per host, not per port: two viewers open at once keep their own.
+//! 4. A request holding only the cookie whose `Sec-Fetch-Site` is `cross-site` or `same-site` gets 403:
+//!    browsers send no `Origin` on `<img>`/`<script>` loads, and a page on another port of `localhost`
+//!    is same-site, so the Strict cookie goes along. `same-origin` (the page) and `none` (a typed
+//!    address) pass, and so does a token in the URL or header, which the requester knows.
+//!
+//! Every response, refusals included, carries `Cross-Origin-Resource-Policy: same-origin`,
+//! `X-Content-Type-Options: nosniff`, `Cache-Control: no-store`, `X-Frame-Options: DENY` and
+//! `Referrer-Policy: no-referrer`; the page also a Content-Security-Policy ([`PAGE_CSP`]).
 
 use crate::assets;
 use crate::model::Model;
 use crate::protocol::{random_hex, screenshot_png, Limits, Outgoing, Session};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, Request, State};
-use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::http::{header, HeaderMap, HeaderName, HeaderValue, StatusCode};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -420,15 +428,24 @@ fn same_token(given: &[u8], token: &[u8]) -> bool {
     given.len() == token.len() && given.iter().zip(token).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
 }
 
-fn presented_token<'a>(headers: &'a HeaderMap, query: Option<&'a str>, cookie: &str) -> Option<&'a str> {
+/// How a request presented its token.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Presented {
+    /// In the query or the `Authorization` header: the requester knows the token.
+    Explicit,
+    /// The cookie: the browser adds it to whatever it sends here, whoever asked.
+    Cookie,
+}
+
+fn presented_token<'a>(headers: &'a HeaderMap, query: Option<&'a str>, cookie: &str) -> Option<(&'a str, Presented)> {
     if let Some(q) = query {
         if let Some(t) = q.split('&').find_map(|kv| kv.strip_prefix("token=")) {
-            return Some(t);
+            return Some((t, Presented::Explicit));
         }
     }
     if let Some(v) = headers.get(header::AUTHORIZATION).and_then(|v| v.to_str().ok()) {
         if let Some(t) = v.strip_prefix("Bearer ") {
-            return Some(t.trim());
+            return Some((t.trim(), Presented::Explicit));
         }
     }
     for v in headers.get_all(header::COOKIE) {
@@ -436,7 +453,7 @@ fn presented_token<'a>(headers: &'a HeaderMap, query: Option<&'a str>, cookie: &
         for pair in v.split(';') {
             if let Some((name, value)) = pair.trim().split_once('=') {
                 if name == cookie {
-                    return Some(value);
+                    return Some((value, Presented::Cookie));
                 }
             }
         }
@@ -444,7 +461,20 @@ fn presented_token<'a>(headers: &'a HeaderMap, query: Option<&'a str>, cookie: &
     None
 }
 
+/// The checks of the module doc, then the headers every response carries, refusals included.
 async fn guard(State(app): State<Arc<App>>, request: Request, next: Next) -> Response {
+    let mut response = check(&app, request, next).await;
+    // The page and its API hold a mesh the user opened: never cached, never framed or embedded elsewhere.
+    let h = response.headers_mut();
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    h.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
+    h.insert(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer"));
+    h.insert(HeaderName::from_static("cross-origin-resource-policy"), HeaderValue::from_static("same-origin"));
+    response
+}
+
+async fn check(app: &App, request: Request, next: Next) -> Response {
     let headers = request.headers();
     let host = headers.get(header::HOST).and_then(|v| v.to_str().ok()).map(str::to_ascii_lowercase);
     match host {
@@ -462,28 +492,37 @@ async fn guard(State(app): State<Arc<App>>, request: Request, next: Next) -> Res
             return refuse(StatusCode::FORBIDDEN, "requests from other origins are refused");
         }
     }
+    // Browsers send no Origin on plain <img>/<script> loads, and a page on another port of localhost is
+    // same-site, so SameSite=Strict still sends the cookie: such requests are told apart by
+    // `Sec-Fetch-Site` (`none` is a typed address or a bookmark). A token in the URL is the requester's
+    // own, so it may come from anywhere (the redirect file the browser is opened on is a `file:` page).
+    let fetch_site = headers.get("sec-fetch-site").map(|v| v.as_bytes().to_ascii_lowercase());
+    let foreign = fetch_site.is_some_and(|site| site == b"cross-site" || site == b"same-site");
     match presented_token(headers, request.uri().query(), &app.cookie) {
         None => refuse(StatusCode::UNAUTHORIZED, "this viewer needs its token: open the address tetray view printed"),
-        Some(t) if !same_token(t.as_bytes(), app.token.as_bytes()) => refuse(StatusCode::FORBIDDEN, "wrong token"),
-        Some(_) => {
-            let mut response = next.run(request).await;
-            // The page and its API hold a mesh the user opened: never cached, never framed elsewhere.
-            let h = response.headers_mut();
-            h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
-            h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
-            h.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
-            h.insert(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer"));
-            response
+        Some((t, _)) if !same_token(t.as_bytes(), app.token.as_bytes()) => refuse(StatusCode::FORBIDDEN, "wrong token"),
+        Some((_, Presented::Cookie)) if foreign => {
+            refuse(StatusCode::FORBIDDEN, "requests from other sites are refused")
         }
+        Some(_) => next.run(request).await,
     }
 }
+
+/// The page's Content-Security-Policy: its own modules, frames decoded from blobs, the style it injects,
+/// its WebSocket.
+const PAGE_CSP: &str =
+    "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'; connect-src 'self' ws: wss:";
 
 async fn index(State(app): State<Arc<App>>) -> Response {
     let cookie = format!("{}={}; HttpOnly; SameSite=Strict; Path=/", app.cookie, app.token);
     let cookie = HeaderValue::from_str(&cookie).expect("the token and cookie name are plain ASCII");
     match assets::get("index.html") {
         Some(a) => {
-            ([(header::CONTENT_TYPE, HeaderValue::from_static(a.content_type)), (header::SET_COOKIE, cookie)], a.bytes)
+            let csp = (header::CONTENT_SECURITY_POLICY, HeaderValue::from_static(PAGE_CSP));
+            (
+                [(header::CONTENT_TYPE, HeaderValue::from_static(a.content_type)), (header::SET_COOKIE, cookie), csp],
+                a.bytes,
+            )
                 .into_response()
         }
         None => refuse(StatusCode::NOT_FOUND, "this build has no web/index.html"),

@@ -257,6 +257,36 @@ fn allowed_host_names_are_accepted_and_no_others() {
 }
 
 #[test]
+fn cookie_requests_from_other_sites_are_refused_and_every_response_is_same_origin_only() {
+    let (server, _) = start();
+    let cookie = format!("tetray_token_{}={}", server.addr().port(), server.token());
+    let with_site = |site: &str| http_get(&server, "/api/meta", &[("Cookie", &cookie), ("Sec-Fetch-Site", site)]);
+    assert_eq!(with_site("same-site").0, 403);
+    assert_eq!(with_site("cross-site").0, 403);
+    assert_eq!(with_site("same-origin").0, 200);
+    assert_eq!(with_site("none").0, 200);
+    assert_eq!(http_get(&server, "/api/meta", &[("Cookie", &cookie)]).0, 200);
+    // A token in the URL is the requester's own (the browser is opened on a `file:` redirect page).
+    let page = format!("/?token={}", server.token());
+    assert_eq!(http_get(&server, &page, &[("Sec-Fetch-Site", "cross-site")]).0, 200);
+    let has = |head: &str, line: &str| head.to_ascii_lowercase().lines().any(|l| l.trim() == line);
+    for (status, head) in [
+        (403, with_site("same-site").1),
+        (401, http_get(&server, "/api/meta", &[]).1),
+        (200, with_site("same-origin").1),
+    ] {
+        assert!(head.starts_with(&format!("HTTP/1.1 {status}")), "{head}");
+        assert!(has(&head, "cross-origin-resource-policy: same-origin"), "{head}");
+        assert!(has(&head, "x-content-type-options: nosniff"), "{head}");
+    }
+    let (status, head, _) = http_get(&server, &page, &[]);
+    assert_eq!(status, 200);
+    let csp = "content-security-policy: default-src 'self'; img-src 'self' blob: data:; style-src 'self' \
+               'unsafe-inline'; connect-src 'self' ws: wss:";
+    assert!(has(&head, csp), "{head}");
+}
+
+#[test]
 fn assets_are_served_with_their_types_and_unknown_files_are_404() {
     let (server, _) = start();
     let t = server.token();
