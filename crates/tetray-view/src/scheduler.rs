@@ -41,11 +41,6 @@ pub const COARSE_STRIDES: [u32; 3] = [4, 8, 16];
 /// The stride of the first coarse frame, before any frame has been timed.
 pub const FIRST_COARSE_STRIDE: u32 = 8;
 
-/// A coarse frame in flight is let finish when the next state is also interacting, unless it has run this
-/// long: coarse frames are short by design, and cancelling each one as the next mouse move arrives would
-/// show nothing while dragging.
-pub const COARSE_GRACE: Duration = Duration::from_millis(100);
-
 /// Strides of the refining frames, one after each progressive pass but the last.
 const PASS_STRIDES: [u32; 3] = [8, 4, 2];
 
@@ -247,7 +242,6 @@ impl Cost {
 struct InFlight {
     cancel: Arc<AtomicBool>,
     interacting: bool,
-    started: Instant,
 }
 
 struct Control {
@@ -314,11 +308,13 @@ impl Scheduler {
     }
 
     /// Makes `job` the next to render (replacing a pending one) and cancels the frame in flight, except a
-    /// young coarse frame when `job` is interacting too (see [`COARSE_GRACE`]).
+    /// coarse frame when `job` is interacting too: mouse moves come faster than coarse frames, and
+    /// cancelling each as the next move arrives would show nothing while dragging (a slow mesh's coarse
+    /// frames would never finish). The newest move waits for it, the ones between are dropped.
     pub fn submit(&self, job: Job) {
         let mut control = self.shared.control.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(f) = &control.in_flight {
-            if !(f.interacting && job.interacting && f.started.elapsed() < COARSE_GRACE) {
+            if !(f.interacting && job.interacting) {
                 f.cancel.store(true, Ordering::Relaxed);
             }
         }
@@ -381,29 +377,34 @@ fn render_loop(shared: &Shared, model: &Model, encoder: &mpsc::Sender<EncodeJob>
                 if let Some(job) = control.pending.take() {
                     // Taken and marked in flight under one lock: a state submitted from now on cancels it.
                     let cancel = Arc::new(AtomicBool::new(false));
-                    control.in_flight = Some(InFlight {
-                        cancel: cancel.clone(),
-                        interacting: job.interacting,
-                        started: Instant::now(),
-                    });
+                    control.in_flight = Some(InFlight { cancel: cancel.clone(), interacting: job.interacting });
                     break (job, cancel, control.formats);
                 }
                 control = shared.wake.wait(control).unwrap_or_else(|e| e.into_inner());
             }
         };
-        let result = if job.interacting {
-            render_coarse(model, &job, &cancel, formats, &mut cost, encoder)
-        } else {
-            render_still(model, &job, &cancel, formats, &mut cost, encoder)
-        };
-        match result {
-            Ok(()) | Err(RenderError::Cancelled(_)) => {}
-            Err(e) => {
-                let message =
-                    json!({"type": "error", "seq": job.state_seq, "message": format!("{}: {e}", model.name())});
-                sink(Outgoing::Text(message.to_string()));
+        // A panic is a bug, but it must not leave the page waiting forever on a dead render thread: it is
+        // reported like an error and the next state renders.
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            if job.interacting {
+                render_coarse(model, &job, &cancel, formats, &mut cost, encoder)
+            } else {
+                render_still(model, &job, &cancel, formats, &mut cost, encoder)
             }
-        }
+        }));
+        let message = match result {
+            Ok(Ok(())) | Ok(Err(RenderError::Cancelled(_))) => continue,
+            Ok(Err(e)) => format!("{}: {e}", model.name()),
+            Err(panic) => {
+                let what = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".to_string());
+                format!("{}: the renderer failed (a bug; please report it): {what}", model.name())
+            }
+        };
+        sink(Outgoing::Text(json!({"type": "error", "seq": job.state_seq, "message": message}).to_string()));
     }
 }
 
@@ -550,6 +551,16 @@ pub fn stats_json(rendered: &Rendered) -> Value {
     })
 }
 
+/// The background an 8-bit frame is composited over. JPEG has no alpha: over a transparent background
+/// it shows the premultiplied colour over black (the un-premultiplied colour a transparent PNG holds
+/// would light up every faint pixel at full strength).
+fn background_for(format: &str, background: Background) -> Background {
+    match (format, background) {
+        ("jpeg", Background::Transparent) => Background::Color([0.0; 3]),
+        (_, b) => b,
+    }
+}
+
 fn encode_loop(jobs: mpsc::Receiver<EncodeJob>, outbox: &Outbox, sink: &(dyn Fn(Outgoing) + Sync)) {
     for job in jobs {
         if job.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed)) {
@@ -559,7 +570,7 @@ fn encode_loop(jobs: mpsc::Receiver<EncodeJob>, outbox: &Outbox, sink: &(dyn Fn(
         let payload = match job.format {
             "rgba32f" => Ok(encode::rgba32f(&job.image.pixels)),
             format => {
-                let rgba = job.image.to_rgba8(job.background);
+                let rgba = job.image.to_rgba8(background_for(format, job.background));
                 if format == "png" {
                     encode::png(&rgba, width, height)
                 } else {
@@ -599,6 +610,19 @@ mod tests {
         assert_eq!(Cost { per_ray: Some(1e-9), coarse_prep2: Some(0.05), from_full_frame: true }.stride(size), 16);
         assert_eq!(Cost { per_ray: Some(1e-6), coarse_prep2: Some(0.02), from_full_frame: true }.stride(size), 16);
         assert_eq!(coarse_size(ImageSize { width: 17, height: 8 }, 8), ImageSize { width: 3, height: 1 });
+    }
+
+    #[test]
+    fn jpeg_frames_of_a_transparent_view_show_premultiplied_colour_over_black() {
+        assert_eq!(background_for("jpeg", Background::Transparent), Background::Color([0.0; 3]));
+        assert_eq!(background_for("png", Background::Transparent), Background::Transparent);
+        let grey = Background::Color([0.5; 3]);
+        assert_eq!(background_for("jpeg", grey), grey);
+        // A faint red pixel: over black it stays faint; un-premultiplied it would be full red.
+        let mut faint = Image::new(1, 1);
+        faint.pixels[0] = [0.02, 0.0, 0.0, 0.02];
+        assert_eq!(faint.to_rgba8(background_for("jpeg", Background::Transparent))[0], 5);
+        assert_eq!(faint.to_rgba8(Background::Transparent)[0], 255);
     }
 
     #[test]

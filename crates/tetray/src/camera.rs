@@ -83,6 +83,8 @@ pub enum CameraError {
     BadZoom(f64),
     #[error("camera {0} has a non-finite component")]
     NonFinite(&'static str),
+    #[error("the camera's position and focal point (or its view-up) are too large to form a view basis")]
+    TooLarge,
 }
 
 impl Camera {
@@ -135,6 +137,10 @@ impl Camera {
         let forward = sub(focal_point, position);
         if dot(forward, forward) == 0.0 {
             return Err(CameraError::ZeroViewDirection);
+        }
+        // Finite coordinates can still be too far apart for the view basis (1e308 and -1e308).
+        if !dot(forward, forward).is_finite() || !dot(view_up, view_up).is_finite() {
+            return Err(CameraError::TooLarge);
         }
         let right = cross(forward, view_up);
         if dot(right, right) <= 1e-24 * dot(forward, forward) * dot(view_up, view_up) {
@@ -194,5 +200,8 @@ mod tests {
         assert_eq!(Camera::look_at([0.0; 3], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], p), Err(CameraError::BadViewUp));
         let b = Bounds { min: [0.0; 3], max: [1.0; 3] };
         assert!(Camera::orbit(&b, &Orbit { zoom: 0.0, ..Orbit::default() }).is_err());
+        let far = Camera::look_at([1e308, 0.0, 0.0], [-1e308, 0.0, 0.0], [0.0, 1.0, 0.0], p);
+        assert_eq!(far, Err(CameraError::TooLarge));
+        assert!(Camera::look_at([0.0; 3], [1.0, 0.0, 0.0], [0.0, 1e200, 1e200], p).is_err());
     }
 }
