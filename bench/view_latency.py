@@ -1,4 +1,4 @@
-"""How long `tetray view` makes the user wait: a WebSocket client (the page's protocol, DESIGN.md) against
+"""How long `tetray view` makes the user wait: a WebSocket client (the page's protocol, crates/tetray-view/src/lib.rs) against
 a running `tetray view`, timing
 
 * **coarse**: a camera `state` with `interacting: true` sent -> its first coarse frame received (what a

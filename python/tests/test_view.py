@@ -35,7 +35,7 @@ TIMEOUT = 120.0
 
 
 def open_frame(data: bytes) -> Tuple[Dict[str, Any], bytes]:
-    """``[u32 LE N][N bytes JSON header][payload]`` (DESIGN.md, binary frames)."""
+    """``[u32 LE N][N bytes JSON header][payload]`` (tetray-view crate doc, binary frames)."""
     assert len(data) >= 4
     (n,) = struct.unpack_from("<I", data, 0)
     assert 4 + n <= len(data)

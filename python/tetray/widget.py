@@ -2,7 +2,7 @@
 
 Use :func:`tetray.view`, which builds the view state and returns a :class:`Viewer`. The page is the
 viewer's own ES modules joined into one (``crates/tetray-view/web/bundle.md``); its messages go to a
-native ``tetray._tetray.ViewSession`` (the protocol of ``crates/tetray-view/DESIGN.md``), which renders
+native ``tetray._tetray.ViewSession`` (the protocol in the crate doc of ``crates/tetray-view/src/lib.rs``), which renders
 on its own threads outside the GIL. A daemon thread here takes the session's outgoing messages (waiting
 with the GIL released) and sends them to the page: JSON text as a message, binary frames as
 ``{"type": "frame_bin"}`` with the frame's bytes as the message's one buffer.

@@ -1,4 +1,4 @@
-"""The server's request checks (DESIGN.md, "HTTP"), with plain HTTP requests written byte by byte: a
+"""The server's request checks (the tetray-view crate doc, "HTTP"), with plain HTTP requests written byte by byte: a
 missing token gets 401 and a wrong one 403 on every route, a foreign Host (DNS rebinding) gets 403, and a
 WebSocket upgrade from a foreign Origin gets 403 while the page's own Origin gets 101."""
 

@@ -3,7 +3,8 @@
 //! `tetray view MESH [render options]` serves an interactive, progressive viewer of the exact renderer to
 //! a browser; the Python package shows the same viewer in a notebook. This crate is a thin shell around
 //! the engine (trame and jupyter_rfb are the models): the engine never learns it is served, and every
-//! final frame is bit for bit the image `tetray render --state` writes for the same state.
+//! final frame is bit for bit the image `tetray render --state` writes for the same state (its float
+//! image; its PNG too, unless the state asks for a colour bar or outline, which frames leave to the page).
 //!
 //! ## Modules
 //! | module | job | depends on |
@@ -128,13 +129,14 @@
 //! | `GET /api/meta` | `{name, points, tets, bounds: {min, max}, fields: [{name, association: "point" or "cell", range: [lo, hi] or null, constant}], default_field, colormaps, times: null}` |
 //! | `GET /api/state?session=ID` | that session's current state (without `session`: the initial state; an unknown id: 404) |
 //! | `GET /api/screenshot?session=ID&width=W&height=H` | PNG of that session's state at W x H (default the state's size), as the `screenshot` message makes it; 400 with the reason when refused |
-//! | `GET /ws` | the WebSocket upgrade: a new session (each tab its own) |
+//! | `GET /ws` | the WebSocket upgrade: a new session (each tab its own); at most [`server::MAX_SESSIONS`] (32) at once, further upgrades get 503 until one closes |
 //!
 //! Responses, refusals included, carry `Cache-Control: no-store`, `X-Frame-Options: DENY`,
 //! `X-Content-Type-Options: nosniff`, `Referrer-Policy: no-referrer` and `Cross-Origin-Resource-Policy:
 //! same-origin`; the page also `Content-Security-Policy: default-src 'self'; img-src 'self' blob: data:;
 //! style-src 'self' 'unsafe-inline'; connect-src 'self' ws: wss:`. No route reads a request body (bodies are limited to 64
-//! KiB); WebSocket messages to twice `max_message_bytes` (2 MiB by default).
+//! KiB); WebSocket messages to twice `max_message_bytes` (2 MiB by default), at most 16 of them waiting
+//! for their session (the socket is not read meanwhile).
 
 pub mod assets;
 pub mod encode;

@@ -1,5 +1,5 @@
 // @ts-check
-// The wire protocol of `tetray view` as the page sees it (DESIGN.md, "Binary frames" and "Messages"):
+// The wire protocol of `tetray view` as the page sees it (the crate doc of tetray-view, src/lib.rs: "Binary frames" and "Messages"):
 // the types of the state and of the messages, decoding of binary frames, the rule for which frame to
 // draw, and request/reply matching by `id`. No DOM here, so node's test runner loads it as it is.
 
@@ -170,7 +170,7 @@ export function encodeFrame(header, payload) {
 }
 
 /**
- * Whether a decoded frame replaces the one on screen (DESIGN.md, "Scheduling"): frames of a newer
+ * Whether a decoded frame replaces the one on screen (the crate doc, "Scheduling"): frames of a newer
  * state always do; within one state a later frame does, except that nothing but a final frame
  * replaces a final frame. Decoding is asynchronous, so this is asked after decoding, when frames may
  * finish out of order.
