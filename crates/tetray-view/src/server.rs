@@ -37,6 +37,13 @@ use std::net::{IpAddr, SocketAddr, ToSocketAddrs};
 use std::sync::{Arc, Mutex, Weak};
 use std::time::Duration;
 
+/// WebSocket sessions at once, by default ([`ServerConfig::max_sessions`]); further upgrades get 503.
+pub const MAX_SESSIONS: usize = 32;
+
+/// Incoming messages a session may have waiting; the socket is not read meanwhile (TCP pushes back), so
+/// a flood of large messages holds at most this many (each up to twice `max_message_bytes`).
+const INCOMING_QUEUE: usize = 16;
+
 /// How to serve.
 #[derive(Clone, Debug)]
 pub struct ServerConfig {
@@ -53,6 +60,8 @@ pub struct ServerConfig {
     /// name other machines reach this one by. Bound to an unspecified address (`0.0.0.0`, `::`), the
     /// machine's own host name (`/etc/hostname`, else `$HOSTNAME`) is accepted too.
     pub allowed_hosts: Vec<String>,
+    /// WebSocket sessions at once ([`MAX_SESSIONS`] by default); a closed one frees its slot.
+    pub max_sessions: usize,
     pub limits: Limits,
 }
 
@@ -64,6 +73,7 @@ impl Default for ServerConfig {
             token: None,
             open_browser: false,
             allowed_hosts: Vec::new(),
+            max_sessions: MAX_SESSIONS,
             limits: Limits::default(),
         }
     }
@@ -99,6 +109,8 @@ struct App {
     sessions: Mutex<HashMap<String, Weak<Session>>>,
     /// One HTTP screenshot at a time: each may take up to `limits.max_render_bytes`.
     screenshots: tokio::sync::Semaphore,
+    /// One permit per WebSocket session, held until its worker has dropped it.
+    session_slots: Arc<tokio::sync::Semaphore>,
 }
 
 /// A bound, not yet running server: the address and token are known, so a caller can print the URL or a
@@ -192,6 +204,7 @@ impl Server {
             limits: config.limits,
             sessions: Mutex::new(HashMap::new()),
             screenshots: tokio::sync::Semaphore::new(1),
+            session_slots: Arc::new(tokio::sync::Semaphore::new(config.max_sessions)),
         });
         Ok(Server { app, listener, addr, open_browser: config.open_browser, hostname })
     }
@@ -597,13 +610,20 @@ async fn screenshot(State(app): State<Arc<App>>, Query(query): Query<HashMap<Str
 async fn ws(State(app): State<Arc<App>>, upgrade: WebSocketUpgrade) -> Response {
     // Messages over the protocol's limit get an `error` reply; twice that closes the connection.
     let cap = app.limits.max_message_bytes.saturating_mul(2);
-    upgrade.max_message_size(cap).max_frame_size(cap).on_upgrade(move |socket| pump(app, socket))
+    let Ok(slot) = app.session_slots.clone().try_acquire_owned() else {
+        return refuse(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "too many viewer sessions are open; close a page of this viewer and reload",
+        );
+    };
+    upgrade.max_message_size(cap).max_frame_size(cap).on_upgrade(move |socket| pump(app, socket, slot))
 }
 
 /// Connects one WebSocket to a new session: outgoing messages through a channel to the socket, incoming
 /// text to a thread that calls [`Session::handle_text`] (which may take a while: histograms, parsing),
 /// so the runtime never waits on the engine.
-async fn pump(app: Arc<App>, mut socket: WebSocket) {
+/// `slot` is held until the session is dropped.
+async fn pump(app: Arc<App>, mut socket: WebSocket, slot: tokio::sync::OwnedSemaphorePermit) {
     let (to_socket, mut outgoing) = tokio::sync::mpsc::unbounded_channel::<Outgoing>();
     let session = Arc::new(Session::with_limits(
         app.model.clone(),
@@ -614,11 +634,12 @@ async fn pump(app: Arc<App>, mut socket: WebSocket) {
     ));
     let id = session.id().to_string();
     app.sessions.lock().unwrap_or_else(|e| e.into_inner()).insert(id.clone(), Arc::downgrade(&session));
-    let (to_session, incoming) = std::sync::mpsc::channel::<Message>();
+    // Bounded: a full queue makes the pump wait (off any thread: `send` is awaited) before reading more.
+    let (to_session, mut incoming) = tokio::sync::mpsc::channel::<Message>(INCOMING_QUEUE);
     let worker = {
         let app = app.clone();
         std::thread::Builder::new().name("tetray-view session".into()).spawn(move || {
-            for message in incoming {
+            while let Some(message) = incoming.blocking_recv() {
                 match message {
                     Message::Text(text) => session.handle_text(&text),
                     Message::Binary(bytes) => session.handle_binary(&bytes),
@@ -626,7 +647,9 @@ async fn pump(app: Arc<App>, mut socket: WebSocket) {
                 }
             }
             app.sessions.lock().unwrap_or_else(|e| e.into_inner()).remove(session.id());
-            // The session (its render threads) ends here, off the runtime.
+            // The session (its render threads) ends here, off the runtime; then its slot is free.
+            drop(session);
+            drop(slot);
         })
     };
     if worker.is_err() {
@@ -637,7 +660,7 @@ async fn pump(app: Arc<App>, mut socket: WebSocket) {
         tokio::select! {
             message = socket.recv() => match message {
                 Some(Ok(m @ (Message::Text(_) | Message::Binary(_)))) => {
-                    if to_session.send(m).is_err() {
+                    if to_session.send(m).await.is_err() {
                         break;
                     }
                 }

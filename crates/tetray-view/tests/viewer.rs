@@ -320,6 +320,36 @@ async fn websocket_upgrades_need_the_token_and_a_local_origin() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sessions_are_capped_and_a_closed_one_frees_its_slot() {
+    let config = ServerConfig { max_sessions: 2, ..ServerConfig::default() };
+    let server = Server::bind(model(), config).unwrap().spawn();
+    let origin = format!("http://127.0.0.1:{}", server.addr().port());
+    let mut first = Client::connect(&server).await;
+    let _second = Client::connect(&server).await;
+    match connect_with(&server, Some(server.token()), Some(&origin)).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(response)) => {
+            assert_eq!(response.status().as_u16(), 503);
+            let body = String::from_utf8_lossy(response.body().as_deref().unwrap_or_default()).to_string();
+            assert!(body.contains("too many"), "{body}");
+        }
+        Err(e) => panic!("{e}"),
+        Ok(_) => panic!("a third session was let in"),
+    }
+    first.socket.close(None).await.unwrap();
+    drop(first);
+    let end = Instant::now() + Duration::from_secs(20);
+    loop {
+        match connect_with(&server, Some(server.token()), Some(&origin)).await {
+            Ok(_) => break,
+            Err(tokio_tungstenite::tungstenite::Error::Http(r)) if r.status() == 503 && Instant::now() < end => {
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+            Err(e) => panic!("the closed session's slot was not freed: {e}"),
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn each_connection_is_its_own_session_and_the_api_reads_it() {
     let (server, model) = start();
     let mut a = Client::connect(&server).await;
