@@ -1,14 +1,10 @@
 //! `tetray view`: the interactive viewer. Reads the mesh, does Prep I once, and serves the page of
 //! `tetray-view` on the loopback interface until the process is stopped (Ctrl-C).
 
-use crate::render::load_mesh;
 use crate::view_args::ViewOptions;
 use crate::{fail, CliError};
 use clap::Args;
 use std::path::PathBuf;
-use std::sync::Arc;
-use tetray::frame::ImageSize;
-use tetray_view::{Model, ServerConfig};
 
 #[derive(Args, Debug)]
 pub struct ViewArgs {
@@ -41,7 +37,21 @@ pub struct ViewArgs {
     pub threads: Option<usize>,
 }
 
+#[cfg(not(feature = "view"))]
+pub fn run(_: &ViewArgs) -> Result<(), CliError> {
+    Err(fail(
+        "this tetray was built without the viewer (cargo's --no-default-features); build it with the default \
+         features: cargo install --path crates/tetray-cli",
+    ))
+}
+
+#[cfg(feature = "view")]
 pub fn run(args: &ViewArgs) -> Result<(), CliError> {
+    use crate::render::load_mesh;
+    use std::sync::Arc;
+    use tetray::frame::ImageSize;
+    use tetray_view::{Model, ServerConfig};
+
     let loaded = args.view.load()?;
     if let Some(n) = args.threads {
         if n == 0 {
