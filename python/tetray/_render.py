@@ -5,6 +5,7 @@ from __future__ import annotations
 import numbers
 import os
 import sys
+import warnings
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -19,6 +20,10 @@ ProgressCallback = Callable[[int, int], Any]
 
 CancelToken = _tetray.CancelToken
 CancelToken.__module__ = "tetray"
+
+
+#: The command line's default background (``tetray::defaults::BACKGROUND``): a dark slate.
+DEFAULT_BACKGROUND = (0.12, 0.12, 0.15)
 
 
 class Image:
@@ -64,21 +69,22 @@ class Image:
         a = self.rgba
         return a if a.dtype == np.float32 and a.dtype.isnative else a.astype(np.float32)
 
-    def save(self, path: Union[str, "os.PathLike[str]"], background: Background = (0.0, 0.0, 0.0)) -> None:
+    def save(self, path: Union[str, "os.PathLike[str]"], background: Background = DEFAULT_BACKGROUND) -> None:
         """Writes the image, the format from the extension, exactly as the CLI writes it.
 
-        ``.png``: 8-bit, composited over ``background`` (an ``(r, g, b)`` in [0, 1]; the PNG is opaque) or,
+        ``.png``: 8-bit, composited over ``background`` (an ``(r, g, b)`` in [0, 1], default the CLI's
+        ``DEFAULT_BACKGROUND``; the PNG is opaque) or,
         with ``background="transparent"``, with the opacity in alpha. ``.npy``: the float image (H x W x 4
         float32, premultiplied; ``np.load`` reads it). ``.pfm``: the colour channels as floats. The file is
         written aside and renamed into place. Errors are OSErrors with the CLI's message.
         """
         _tetray.save_image(os.fspath(path), self._f32(), background)
 
-    def to_png(self, background: Background = (0.0, 0.0, 0.0)) -> bytes:
+    def to_png(self, background: Background = DEFAULT_BACKGROUND) -> bytes:
         """The PNG file's bytes (see :meth:`save`)."""
         return _tetray.encode_png(self._f32(), background)
 
-    def to_rgba8(self, background: Background = (0.0, 0.0, 0.0)) -> np.ndarray:
+    def to_rgba8(self, background: Background = DEFAULT_BACKGROUND) -> np.ndarray:
         """The PNG's pixels as a (height, width, 4) uint8 array, for ``matplotlib.pyplot.imshow``."""
         return _tetray.to_rgba8(self._f32(), background)
 
@@ -221,9 +227,13 @@ def render(
 ) -> Image:
     """Renders one frame of ``mesh``; the same inputs give the command line's image bit for bit.
 
-    - ``scalar``: the field to render; None takes ``density`` when the mesh has it, else the first field.
+    - ``scalar``: the field to render; None takes ``density`` when it varies, else the first field that
+      varies (the CLI's rule); a mesh whose fields are all constant, or that has none, renders its shape
+      as a uniform translucent medium.
     - ``camera``: a :class:`Camera`; None is ``Camera.orbit(mesh)`` (azimuth 30, elevation 20).
-    - ``transfer_function``: None is :meth:`TransferFunction.default`.
+    - ``transfer_function``: None makes one from the field's histogram, as the CLI does without
+      ``--tf`` (``tetray.defaults`` in the Rust library: clear where most of the volume is, opaque where
+      values are rare, cool-warm colours, optical depth 3 along a mean chord).
     - ``size``: ``(width, height)`` in pixels, or one number for a square.
     - ``integrator``: ``"exact"`` (closed-form emission-absorption), ``"bunyk"`` (the paper's formula) or
       ``"mip"`` (maximum intensity projection).
@@ -264,11 +274,18 @@ def render(
     if not isinstance(mesh, Mesh):
         raise TypeError(f"mesh must be a tetray.Mesh (see tetray.Mesh, read, from_meshio, from_pyvista), not {type(mesh).__name__}")
     if not mesh.fields:
-        # The CLI's message (it says --q FILE).
-        prefix = f"{mesh.name}: " if mesh.name else ""
-        raise ValueError(
-            f"{prefix}the mesh has no scalar field to render (a PLOT3D grid needs its solution file: read(grid, q=FILE))"
+        if scalar is not None:
+            # The CLI's message (it says --q FILE).
+            prefix = f"{mesh.name}: " if mesh.name else ""
+            raise ValueError(
+                f"{prefix}the mesh has no scalar field to render (a PLOT3D grid needs its solution file: read(grid, q=FILE))"
+            )
+        # As the CLI does: the shape as a uniform medium, on a copy that carries a constant field.
+        warnings.warn(
+            f"{mesh.name + ': ' if mesh.name else ''}the mesh has no field: rendering its shape as a uniform medium",
+            stacklevel=2,
         )
+        mesh = Mesh(mesh.points, mesh.cells, point_data={"uniform": np.zeros(mesh.n_points)})
     state_json = None
     if state is not None:
         fixed = {
@@ -287,8 +304,6 @@ def render(
         integrator = "exact"
     if camera is None:
         camera = Camera.orbit(mesh)
-    if transfer_function is None:
-        transfer_function = TransferFunction.default()
     if early_termination is True:
         early_termination = 0.999
     elif early_termination is False:
@@ -308,7 +323,7 @@ def render(
         rgba, stats = _tetray.render(
             mesh._native,
             camera._native,
-            transfer_function._native,
+            None if transfer_function is None else transfer_function._native,
             width,
             height,
             scalar=scalar,

@@ -115,7 +115,7 @@ class CancelToken:
 def render(
     mesh: Mesh,
     camera: Camera,
-    transfer: TransferFunction,
+    transfer: Optional[TransferFunction],
     width: int,
     height: int,
     scalar: Optional[str] = None,

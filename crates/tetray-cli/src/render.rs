@@ -100,6 +100,21 @@ pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String,
     }
 }
 
+/// " (a PLOT3D grid's fields are in its solution file: --q FILE)" for a PLOT3D grid read without one.
+pub fn plot3d_hint(mesh_path: Option<&Path>, q: Option<&Path>, mesh: &Mesh) -> &'static str {
+    let is_plot3d = || {
+        let path = mesh_path?;
+        let mut head = [0u8; 64];
+        let n = std::io::Read::read(&mut std::fs::File::open(path).ok()?, &mut head).ok()?;
+        Some(matches!(tetray_io::detect_format(path, &head[..n]), Some(tetray_io::Format::Plot3d)))
+    };
+    if q.is_none() && mesh.fields().is_empty() && is_plot3d() == Some(true) {
+        " (a PLOT3D grid's fields are in its solution file: --q FILE)"
+    } else {
+        ""
+    }
+}
+
 pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     if args.frames == 0 {
         return Err(fail("--frames must be at least 1"));
@@ -130,10 +145,22 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     // From here on, Ctrl-C stops the render cleanly (see `interrupt`).
     interrupt::install();
     let (mut mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
-    let field = args.view.field_name(&loaded, &mesh, &name)?;
-    // Errors in the view (an empty range, a bad camera) name the mesh and come before Prep I.
+    let choice = args.view.field_choice(&loaded, &mesh, &name)?;
+    if let Some(note) = choice.note() {
+        if !args.quiet {
+            eprintln!("{name}: {note}{}", plot3d_hint(args.mesh.as_deref(), args.q.as_deref(), &mesh));
+        }
+    }
+    if choice.field() == tetray::defaults::UNIFORM_FIELD {
+        tetray::defaults::uniform_field(&mut mesh).map_err(|e| fail(format!("{name}: {e}")))?;
+    }
+    let field = choice.field().to_string();
+    // Errors in the view (an empty range, a bad camera) name the mesh and come before Prep I (tetray's
+    // own transfer function, made after it, always resolves).
     let bounds = mesh.bounds();
-    args.view.state(&loaded, &field, &bounds, 0.0)?.resolve(&mesh).map_err(|e| fail(format!("{name}: {e}")))?;
+    if !loaded.chosen && !matches!(choice, tetray::defaults::FieldChoice::Uniform { .. }) {
+        args.view.state(&loaded, &field, &bounds, 0.0)?.resolve(&mesh).map_err(|e| fail(format!("{name}: {e}")))?;
+    }
     // Only the rendered field is needed from here on (a PLOT3D solution brings seven).
     mesh.retain_fields(|f| f.name == field);
     let (scene, reorder_time) = if args.no_reorder {
@@ -145,6 +172,10 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         }
     };
     let scene = scene.map_err(|e| fail(format!("{name}: {e}")))?;
+    let mut loaded = loaded;
+    args.view.choose_transfer(&mut loaded, &scene, &choice).map_err(|e| fail(format!("{name}: {e}")))?;
+    // tetray's colour bar goes only into PNG output (one asked for with --colorbar needs a PNG, above).
+    loaded.chosen &= png_output;
     let mut rows = Vec::new();
     for frame in 0..args.frames {
         if interrupt::interrupted() {

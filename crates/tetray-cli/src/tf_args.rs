@@ -94,6 +94,41 @@ impl TransferArgs {
         Ok((file, source))
     }
 
+    /// Whether tetray chooses the transfer function (no `--tf`): then it is made from the field's
+    /// histogram once the scene exists ([`TransferArgs::chosen`]).
+    pub fn is_default(&self) -> bool {
+        self.tf.is_none()
+    }
+
+    /// tetray's transfer function for `choice` in `scene` ([`tetray::defaults::transfer`]), keeping what
+    /// these options choose: `--colormap`, `--range`, `--log-scale`, `--opacity-scale`.
+    pub fn chosen(
+        &self,
+        scene: &tetray::Scene,
+        choice: &tetray::defaults::FieldChoice,
+        unit_distance: Option<f64>,
+    ) -> Result<TransferFile, CliError> {
+        let colormap = match &self.colormap {
+            Some(name) => {
+                Some(presets::colormap(name).ok_or_else(|| fail(format!("--colormap {name}: not built in")))?)
+            }
+            None => None,
+        };
+        let request = tetray::defaults::TransferRequest {
+            colormap,
+            range: self.range.as_ref().map(|r| (r[0], r[1])),
+            log: self.log_scale,
+            unit_distance,
+        };
+        let mut file = tetray::defaults::transfer(scene, choice, &request)?;
+        if let Some(f) = self.opacity_scale {
+            let opacity: Vec<OpacityNode> =
+                file.transfer.opacity_nodes().iter().map(|n| OpacityNode { u: n.u, opacity: n.opacity * f }).collect();
+            file.transfer = TransferFunction::new(file.transfer.color_nodes().to_vec(), opacity)?;
+        }
+        Ok(file)
+    }
+
     /// Everything a render needs for `field`: see [`BuiltTransfer`].
     pub fn build(&self, field: &Field) -> Result<BuiltTransfer, CliError> {
         let (file, source) = self.load()?;
@@ -116,7 +151,7 @@ pub fn resolve_range(given: Option<(f64, f64)>, log: bool, field: &Field) -> Res
 /// The field to render: `--scalar NAME`, else `density` when there is one (PLOT3D), else the first
 /// ([`tetray::state::choose_field`]); errors name the mesh.
 pub fn choose_field<'a>(mesh: &'a Mesh, scalar: Option<&str>, mesh_name: &str) -> Result<&'a Field, CliError> {
-    if mesh.fields().is_empty() {
+    if mesh.fields().is_empty() && scalar.is_some() {
         return Err(fail(format!(
             "{mesh_name}: the mesh has no scalar field (a PLOT3D grid needs its solution file: --q FILE)"
         )));

@@ -62,11 +62,13 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
             .build_global()
             .map_err(|e| fail(format!("cannot start {n} threads: {e}")))?;
     }
-    let (mesh, name, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
-    let field = args.view.field_name(&loaded, &mesh, &name)?;
-    let mut state = args.view.state(&loaded, &field, &mesh.bounds(), 0.0)?;
-    if args.view.size.is_none() && loaded.from_file.is_none() {
-        state.size = ImageSize { width: 960, height: 720 };
+    let (mut mesh, name, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let choice = args.view.field_choice(&loaded, &mesh, &name)?;
+    if let Some(note) = choice.note() {
+        eprintln!("{name}: {note}{}", crate::render::plot3d_hint(args.mesh.as_deref(), args.q.as_deref(), &mesh));
+    }
+    if choice.field() == tetray::defaults::UNIFORM_FIELD {
+        tetray::defaults::uniform_field(&mut mesh).map_err(|e| fail(format!("{name}: {e}")))?;
     }
     // Every field stays: the page switches between them. Prep I runs once, here.
     eprintln!(
@@ -74,7 +76,15 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
         mesh.points().len(),
         mesh.tets().len()
     );
-    let model = Model::new(mesh, name, state)?;
+    let bounds = mesh.bounds();
+    let (scene, _) = tetray::Scene::new_reordered(mesh).map_err(|e| fail(format!("{name}: {e}")))?;
+    let mut loaded = loaded;
+    args.view.choose_transfer(&mut loaded, &scene, &choice)?;
+    let mut state = args.view.state(&loaded, choice.field(), &bounds, 0.0)?;
+    if args.view.size.is_none() && loaded.from_file.is_none() {
+        state.size = ImageSize { width: 960, height: 720 };
+    }
+    let model = Model::from_scene(Arc::new(scene), name, state)?;
     let config = ServerConfig {
         host: args.host.clone(),
         port: args.port,

@@ -8,6 +8,7 @@ use crate::{fail, CliError};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use tetray::camera::{Camera, Orbit, Projection};
+use tetray::defaults::FieldChoice;
 use tetray::frame::ImageSize;
 use tetray::image::Background;
 use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
@@ -26,6 +27,9 @@ pub enum IntegratorArg {
     /// Maximum intensity projection (exact per cell).
     Mip,
 }
+
+/// [`tetray::defaults::BACKGROUND`] as the option writes it (a test holds them equal).
+const DEFAULT_BACKGROUND: &str = "0.12,0.12,0.15";
 
 /// The options a state file fixes, so that they cannot be given with `--state`.
 const STATE_FIXES: [&str; 25] = [
@@ -120,14 +124,19 @@ pub struct ViewOptions {
     /// points to is kept. Repeatable.
     #[arg(long, value_name = "PLANE", value_parser = parse_plane, allow_negative_numbers = true)]
     pub clip: Vec<ClipPlane>,
-    /// Draw a colour bar with the scalar range and the field's name into the PNG.
+    /// Draw a colour bar with the scalar range and the field's name into the PNG (the default when
+    /// tetray chooses the transfer function, i.e. without --tf).
     #[arg(long)]
     pub colorbar: bool,
+    /// No colour bar, also when tetray chooses the transfer function.
+    #[arg(long, conflicts_with_all = ["colorbar", "state"])]
+    pub no_colorbar: bool,
     /// Draw the mesh's bounding box into the PNG.
     #[arg(long)]
     pub outline: bool,
-    /// Background colour R,G,B in [0, 1], or `transparent` for a PNG with alpha.
-    #[arg(long, default_value = "0,0,0", value_parser = parse_background)]
+    /// Background colour R,G,B in [0, 1], or `transparent` for a PNG with alpha (default: tetray's dark
+    /// slate).
+    #[arg(long, default_value = DEFAULT_BACKGROUND, value_parser = parse_background)]
     pub background: Background,
 }
 
@@ -136,6 +145,9 @@ pub struct ViewOptions {
 pub struct LoadedView {
     pub from_file: Option<ViewState>,
     pub transfer: TransferFile,
+    /// tetray chooses the transfer function (no `--tf`, no state): [`ViewOptions::choose_transfer`]
+    /// makes it from the histogram once the scene exists, and the PNG gets a colour bar by default.
+    pub chosen: bool,
 }
 
 impl ViewOptions {
@@ -157,16 +169,38 @@ impl ViewOptions {
             Some(s) => s.transfer.clone(),
             None => self.transfer.load()?.0,
         };
-        Ok(LoadedView { from_file, transfer })
+        let chosen = from_file.is_none() && self.transfer.is_default();
+        Ok(LoadedView { from_file, transfer, chosen })
     }
 
-    /// The field these options render on `mesh` (the state's, `--scalar`, or the default rule).
-    pub fn field_name(&self, loaded: &LoadedView, mesh: &Mesh, mesh_name: &str) -> Result<String, CliError> {
+    /// The field these options render on `mesh`: the state's, `--scalar`, or the default rule
+    /// ([`tetray::defaults::choose_field`], which may give the uniform medium of a mesh without a field
+    /// that varies).
+    pub fn field_choice(&self, loaded: &LoadedView, mesh: &Mesh, mesh_name: &str) -> Result<FieldChoice, CliError> {
         let scalar = match &loaded.from_file {
             Some(s) => s.field.as_deref(),
             None => self.scalar.as_deref(),
         };
-        Ok(choose_field(mesh, scalar, mesh_name)?.name.clone())
+        match scalar {
+            Some(_) => Ok(FieldChoice::Field { name: choose_field(mesh, scalar, mesh_name)?.name.clone(), note: None }),
+            None => tetray::defaults::choose_field(mesh, None).map_err(|e| fail(format!("{mesh_name}: {e}"))),
+        }
+    }
+
+    /// Makes tetray's transfer function for `choice` once the scene exists, when the options leave it to
+    /// tetray (or when the field is the uniform medium, which has no value to map).
+    pub fn choose_transfer(
+        &self,
+        loaded: &mut LoadedView,
+        scene: &tetray::Scene,
+        choice: &FieldChoice,
+    ) -> Result<(), CliError> {
+        let uniform = matches!(choice, FieldChoice::Uniform { .. });
+        if loaded.chosen || (uniform && loaded.from_file.is_none()) {
+            loaded.transfer = self.transfer.chosen(scene, choice, self.unit_distance)?;
+            loaded.chosen = !uniform;
+        }
+        Ok(())
     }
 
     /// Whether the 8-bit image gets a colour bar or outline.
@@ -239,7 +273,7 @@ impl ViewOptions {
                 ..RenderOptions::default()
             },
             background: args.background,
-            colorbar: args.colorbar,
+            colorbar: args.colorbar || (loaded.chosen && !args.no_colorbar),
             outline: args.outline,
             ui: serde_json::Value::Null,
         })
@@ -326,6 +360,11 @@ fn parse_background(s: &str) -> Result<Background, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_default_background_is_the_engine_default() {
+        assert_eq!(parse_background(DEFAULT_BACKGROUND).unwrap(), Background::Color(tetray::defaults::BACKGROUND));
+    }
 
     #[test]
     fn sizes_and_vectors_parse_or_explain() {

@@ -36,10 +36,56 @@ fn default_render_writes_a_png_with_something_in_it() {
     assert!(out.status.success(), "{}", stderr(&out));
     let (w, h, rgba) = decode_png(&dir.path().join("default.png"));
     assert_eq!((w, h), (96, 64));
-    let lit = rgba.chunks(4).filter(|p| p[..3].iter().any(|&c| c > 8)).count();
+    let background = [rgba[0], rgba[1], rgba[2]];
+    let lit = rgba.chunks(4).filter(|p| (0..3).any(|k| p[k].abs_diff(background[k]) > 8)).count();
     assert!(lit > 300 && lit < 96 * 64, "{lit} lit pixels");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("default dataset") && stdout.contains("96x64") && stdout.contains("B/tet"), "{stdout}");
+}
+
+/// The README's first command's picture is not dim: floors between what it measured at 7bccd48, before
+/// tetray chose the transfer function (over the left three quarters: coverage 0.147, mean luminance 68,
+/// channel spread 13-39, no colour bar), and after (0.184, 104, 66-68, a colour bar).
+#[test]
+fn the_first_picture_is_bright_colourful_and_has_a_colour_bar() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tetray(&["render", "-o", "tetray.png"], dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let (w, h, rgba) = decode_png(&dir.path().join("tetray.png"));
+    assert_eq!((w, h), (512, 512));
+    let px = |x: u32, y: u32| -> [f64; 3] {
+        let i = 4 * (y * w + x) as usize;
+        [rgba[i] as f64, rgba[i + 1] as f64, rgba[i + 2] as f64]
+    };
+    let background = px(0, 0);
+    assert_eq!(background, [31.0, 31.0, 38.0], "the default background (0.12, 0.12, 0.15)");
+    // The volume: the left three quarters (the colour bar is at the right edge).
+    let mut covered = Vec::new();
+    for y in 0..h {
+        for x in 0..w * 3 / 4 {
+            let p = px(x, y);
+            if (0..3).any(|k| (p[k] - background[k]).abs() > 8.0) {
+                covered.push(p);
+            }
+        }
+    }
+    let coverage = covered.len() as f64 / (w * h * 3 / 4) as f64;
+    let n = covered.len() as f64;
+    let luminance = covered.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).sum::<f64>() / n;
+    let spread = (0..3).map(|k| {
+        let mean = covered.iter().map(|p| p[k]).sum::<f64>() / n;
+        (covered.iter().map(|p| (p[k] - mean).powi(2)).sum::<f64>() / n).sqrt()
+    });
+    let spread: Vec<f64> = spread.collect();
+    assert!(coverage > 0.165, "coverage {coverage}");
+    assert!(luminance > 85.0, "mean luminance {luminance}");
+    assert!(spread.iter().all(|&s| s > 45.0), "channel spread {spread:?}");
+    // The colour bar: a column at the right whose bottom is the cool end and top the warm end.
+    let bar = (w * 3 / 4..w).any(|x| {
+        let column: Vec<[f64; 3]> = (0..h).map(|y| px(x, y)).filter(|p| (p[0] - p[2]).abs() > 60.0).collect();
+        column.len() > 100 && column.first().is_some_and(|p| p[0] > p[2]) && column.last().is_some_and(|p| p[2] > p[0])
+    });
+    assert!(bar, "no colour bar from blue (bottom) to red (top) at the right");
 }
 
 #[test]

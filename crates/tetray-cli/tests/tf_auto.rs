@@ -1,6 +1,6 @@
 //! `tetray tf auto` on every shared dataset (skipped with a message when ../shared/data is absent) and on
 //! the built-in one: the transfer function it writes must render an image that is neither empty nor
-//! saturated, and that differs from the default transfer function's.
+//! saturated, and that differs from a plain one's (the engine's built-in viridis ramp, blind to the data).
 //!
 //! Bounds, on 96x96 renders in the default view (all pixels, including the background):
 //! * not empty: at least 3% of the pixels have alpha > 0.02 ("covered");
@@ -77,8 +77,12 @@ fn check(name: &str, data_args: &[String]) {
         ok(&out_run, "render");
         npy_alpha(&dir.path().join(out))
     };
+    // A transfer function blind to the data: the engine's built-in viridis ramp (what `tetray render` used
+    // before it chose one from the histogram itself).
+    let plain = tetray::presets::TransferFile::new(tetray::transfer::TransferFunction::default_viridis());
+    tetray::presets::write_transfer_file(&dir.path().join("plain.txt"), &plain).unwrap();
     let auto = render(Some("tf.txt"), "auto.npy");
-    let default = render(None, "default.npy");
+    let default = render(Some("plain.txt"), "default.npy");
     let m = measure(&auto);
     let (mut diff, mut n) = (0.0, 0usize);
     for (a, d) in auto.iter().zip(&default) {
@@ -89,13 +93,13 @@ fn check(name: &str, data_args: &[String]) {
     }
     let diff = diff / n.max(1) as f64;
     eprintln!(
-        "{name}: coverage {:.3}, covered mean alpha {:.3}, saturated {:.3}, alpha difference from the default {diff:.3}",
+        "{name}: coverage {:.3}, covered mean alpha {:.3}, saturated {:.3}, alpha difference from the plain one {diff:.3}",
         m.coverage, m.covered_mean, m.saturated
     );
     assert!(m.coverage >= 0.03, "{name}: empty ({:.3} covered)", m.coverage);
     assert!((0.15..=0.9).contains(&m.covered_mean), "{name}: covered mean alpha {:.3}", m.covered_mean);
     assert!(m.saturated <= 0.5, "{name}: {:.3} of the covered pixels saturated", m.saturated);
-    assert!(diff >= 0.1, "{name}: only {diff:.3} from the default transfer function");
+    assert!(diff >= 0.1, "{name}: only {diff:.3} from a plain transfer function");
     // The histogram picture is there and is a PNG of the documented size.
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(dir.path().join("hist.png")).unwrap()));
     let info = decoder.read_info().unwrap();

@@ -14,6 +14,7 @@ use pyo3::types::PyDict;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, RecvTimeoutError};
 use std::time::Duration;
+use tetray::defaults::{FieldChoice, TransferRequest};
 use tetray::frame::ImageSize;
 use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
 use tetray::integrate::IntegratorKind;
@@ -82,7 +83,8 @@ fn stats_dict<'py>(
 /// Renders one frame of `mesh`; returns `(rgba, stats)` with `rgba` a (height, width, 4) float32 array of
 /// premultiplied colour and opacity and `stats` the CLI's `--stats-json` figures.
 ///
-/// `scalar` None takes `density` when the mesh has it, else its first field (the CLI's rule). `progress`
+/// `scalar` None and `transfer` None take the CLI's defaults (`tetray::defaults`: the first field that
+/// varies, a transfer function made from its histogram, the uniform medium when no field varies). `progress`
 /// is called on this thread as `progress(tiles_done, tiles_total)` whenever the count has changed, at most
 /// every `poll_interval` seconds, and when the render ends (all tiles, or fewer if it was stopped). Raises ValueError (the CLI's message), `Cancelled`
 /// when `cancel` was set, KeyboardInterrupt on Ctrl-C, or whatever `progress` raised.
@@ -93,7 +95,7 @@ pub fn render<'py>(
     py: Python<'py>,
     mesh: &Mesh,
     camera: &Camera,
-    transfer: &TransferFunction,
+    transfer: Option<&TransferFunction>,
     width: u32,
     height: u32,
     scalar: Option<String>,
@@ -175,15 +177,30 @@ pub fn render<'py>(
         return Err(value_error(format!("poll_interval {poll_interval} must be finite and > 0")));
     }
     let scene = mesh.scene();
-    // The CLI's default field: `density` when there is one (PLOT3D solutions), else the mesh's first.
-    let field = match scalar {
-        Some(s) => Some(s),
-        None if scene.mesh.fields().iter().any(|f| f.name == "density") => Some("density".to_string()),
-        None => None,
+    // The CLI's defaults (`tetray::defaults`): the first field that varies, and without a transfer
+    // function the one made from its histogram (or the uniform medium when no field varies).
+    let choice = match &scalar {
+        Some(name) => FieldChoice::Field { name: name.clone(), note: None },
+        None => tetray::defaults::choose_field(&scene.mesh, None).map_err(|e| value_error(mesh.prefixed(e)))?,
     };
     let mut settings = RenderSettings::new(camera.inner, ImageSize { width, height });
-    settings.field = field;
-    settings.transfer = transfer.inner.clone();
+    settings.field = Some(choice.field().to_string());
+    let uniform = matches!(choice, FieldChoice::Uniform { .. });
+    let mut range = range;
+    match transfer {
+        Some(t) if !uniform => settings.transfer = t.inner.clone(),
+        _ if state.is_some() => {}
+        _ => {
+            if scene.mesh.field(choice.field()).is_err() {
+                return Err(value_error(mesh.prefixed(format!("no field named '{}'", choice.field()))));
+            }
+            let request = TransferRequest { range, log: false, colormap: None, unit_distance };
+            let file =
+                tetray::defaults::transfer(&scene, &choice, &request).map_err(|e| value_error(mesh.prefixed(e)))?;
+            settings.transfer = file.transfer;
+            range = file.range;
+        }
+    }
     settings.range = range;
     settings.unit_distance = unit_distance;
     settings.options = RenderOptions {
@@ -197,10 +214,7 @@ pub fn render<'py>(
         clip_planes: planes,
         ..RenderOptions::default()
     };
-    let mut field_name = match &settings.field {
-        Some(f) => f.clone(),
-        None => scene.mesh.default_field().map(|f| f.name.clone()).unwrap_or_default(),
-    };
+    let mut field_name = choice.field().to_string();
     if let Some(text) = state {
         // A saved view (`tetray view`, `tetray render --save-state`): its settings replace the others,
         // resolved the way the CLI resolves them, so the pixels are the CLI's.

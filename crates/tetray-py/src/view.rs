@@ -103,7 +103,7 @@ impl ViewSession {
             .detach(move || {
                 let initial = match initial {
                     Some(state) => state,
-                    None => ViewState::initial(&scene.mesh, ImageSize { width: size.0, height: size.1 })
+                    None => ViewState::initial(&scene, ImageSize { width: size.0, height: size.1 })
                         .map_err(|source| tetray_view::ModelError::State { name: name.clone(), source })?,
                 };
                 Model::from_scene(scene, name, initial)
@@ -253,7 +253,7 @@ pub fn viewer_bundle() -> PyResult<String> {
 #[pyfunction]
 pub fn initial_state_json(mesh: &Mesh, size: (u32, u32)) -> PyResult<String> {
     let scene = mesh.scene();
-    ViewState::initial(&scene.mesh, ImageSize { width: size.0, height: size.1 })
+    ViewState::initial(&scene, ImageSize { width: size.0, height: size.1 })
         .map(|s| s.to_json())
         .map_err(|e| value_error(mesh.prefixed(e)))
 }

@@ -27,8 +27,7 @@
 //! use tetray_view::Model;
 //!
 //! let mesh = tetray::structured::default_dataset_with_size([12, 10, 8]);
-//! let initial = tetray::state::ViewState::initial(&mesh, tetray::frame::ImageSize { width: 800, height: 600 })?;
-//! let model = Arc::new(Model::new(mesh, "default dataset", initial)?);
+//! let model = Arc::new(Model::with_default_view(mesh, "default dataset", tetray::frame::ImageSize { width: 800, height: 600 })?);
 //! # #[cfg(feature = "server")]
 //! tetray_view::serve(model, tetray_view::ServerConfig { open_browser: true, ..Default::default() })?; // prints the URL, blocks
 //! # Ok(()) }

@@ -68,16 +68,19 @@ impl Model {
         Ok(Model { scene, name, initial, meta, histograms: Mutex::new(HashMap::new()), mean_chord: OnceLock::new() })
     }
 
-    /// [`Model::new`] with [`ViewState::initial`] at `size`: the default camera and transfer function.
+    /// [`Model::new`] with [`ViewState::initial`] at `size`: tetray's default view (camera, field and the
+    /// transfer function made from its histogram).
     pub fn with_default_view(
         mesh: Mesh,
         name: impl Into<String>,
         size: tetray::frame::ImageSize,
     ) -> Result<Model, ModelError> {
         let name = name.into();
+        let (scene, _) =
+            Scene::new_reordered(mesh).map_err(|source| ModelError::Mesh { name: name.clone(), source })?;
         let initial =
-            ViewState::initial(&mesh, size).map_err(|source| ModelError::State { name: name.clone(), source })?;
-        Model::new(mesh, name, initial)
+            ViewState::initial(&scene, size).map_err(|source| ModelError::State { name: name.clone(), source })?;
+        Model::from_scene(Arc::new(scene), name, initial)
     }
 
     pub fn scene(&self) -> &Scene {

@@ -172,7 +172,7 @@ impl Client {
 }
 
 fn state_at(width: u32, height: u32) -> ViewState {
-    let mut s = ViewState::initial(&mesh(), ImageSize { width, height }).unwrap();
+    let mut s = ViewState::initial(&tetray::Scene::new(mesh()).unwrap(), ImageSize { width, height }).unwrap();
     s.size = ImageSize { width, height };
     s
 }

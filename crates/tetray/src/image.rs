@@ -24,9 +24,10 @@ pub enum Background {
     Transparent,
 }
 
+/// tetray's default background, [`crate::defaults::BACKGROUND`].
 impl Default for Background {
     fn default() -> Self {
-        Background::Color([0.0; 3])
+        Background::Color(crate::defaults::BACKGROUND)
     }
 }
 

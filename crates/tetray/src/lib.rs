@@ -40,6 +40,7 @@
 pub mod annotate;
 pub mod camera;
 pub mod cells;
+pub mod defaults;
 pub mod error;
 pub mod frame;
 pub mod histogram;

@@ -34,7 +34,7 @@
 //!   `"orthographic"` with `parallel_scale` (half the image height, world units).
 //! * `transfer` is tetray's transfer-function JSON ([`crate::presets::parse_json`]); without `range` the
 //!   field's finite range is used.
-//! * `field` absent or null takes `density` when the mesh has it, else the first field ([`choose_field`]).
+//! * `field` absent or null takes the default field ([`choose_field`]).
 //! * `background` is `[r, g, b]` or `"transparent"`; `integrator` is `"exact"`, `"bunyk"` or `"mip"`.
 //! * `ui` is kept and written back untouched (a viewer's own settings); nothing here reads it.
 //!
@@ -44,16 +44,17 @@
 //! use tetray::state::ViewState;
 //! use tetray::frame::ImageSize;
 //!
-//! let mesh = tetray::structured::default_dataset_with_size([6, 5, 4]);
-//! let state = ViewState::initial(&mesh, ImageSize { width: 32, height: 24 }).unwrap();
+//! let scene = tetray::Scene::new(tetray::structured::default_dataset_with_size([6, 5, 4])).unwrap();
+//! let state = ViewState::initial(&scene, ImageSize { width: 32, height: 24 }).unwrap();
 //! let again = ViewState::parse(&state.to_json()).unwrap();
 //! assert_eq!(again, state);
-//! let resolved = again.resolve(&mesh).unwrap();
+//! let resolved = again.resolve(&scene.mesh).unwrap();
 //! assert_eq!(resolved.field, "density");
 //! ```
 
 use crate::annotate;
 use crate::camera::{Camera, Orbit, Projection};
+use crate::defaults;
 use crate::frame::ImageSize;
 use crate::histogram::LogScale;
 use crate::image::Background;
@@ -63,7 +64,7 @@ use crate::mesh::{Bounds, Field, Mesh};
 use crate::presets::{self, TransferFile};
 use crate::render::RenderOptions;
 use crate::transfer::TransferFunction;
-use crate::RenderSettings;
+use crate::{RenderSettings, Scene};
 use serde_json::{json, Map, Value};
 use std::fmt;
 
@@ -134,14 +135,18 @@ fn whole(message: impl Into<String>) -> StateError {
     StateError { path: None, message: message.into() }
 }
 
-/// The field to render: `name`, else `density` when there is one (PLOT3D), else the first.
+/// The field to render: `name`, else the default rule ([`defaults::choose_field`]: `density` when it
+/// varies, else the first field that varies, else a constant one for the uniform medium).
 pub fn choose_field<'a>(mesh: &'a Mesh, name: Option<&str>) -> Result<&'a Field, StateError> {
     if mesh.fields().is_empty() {
         return Err(whole("the mesh has no scalar field"));
     }
     match name {
         Some(name) => mesh.field(name).map_err(|e| whole(e.to_string())),
-        None => Ok(mesh.field("density").unwrap_or(&mesh.fields()[0])),
+        None => {
+            let choice = defaults::choose_field(mesh, None)?;
+            mesh.field(choice.field()).map_err(|_| whole("the mesh has no scalar field"))
+        }
     }
 }
 
@@ -183,20 +188,26 @@ pub fn resolve_range(given: Option<(f64, f64)>, log: bool, field: &Field) -> Res
 }
 
 impl ViewState {
-    /// The state `tetray render` starts from for `mesh`: the default orbit camera, the default transfer
-    /// function over the default field's range, the exact integrator, a black background.
-    pub fn initial(mesh: &Mesh, size: ImageSize) -> Result<ViewState, StateError> {
+    /// The state a render of `scene` starts from when nothing is chosen ([`crate::defaults`]): the
+    /// default orbit camera, the default field with the transfer function made from its histogram, the
+    /// exact integrator, the default background and a colour bar (none for the uniform medium of a mesh
+    /// whose fields are all constant). A mesh without any field needs [`defaults::uniform_field`] before
+    /// its Prep I.
+    pub fn initial(scene: &Scene, size: ImageSize) -> Result<ViewState, StateError> {
+        let mesh = &scene.mesh;
         let camera = Camera::orbit(&mesh.bounds(), &Orbit::default()).map_err(|e| whole(format!("camera: {e}")))?;
-        let field = choose_field(mesh, None).ok().map(|f| f.name.clone());
+        let choice = defaults::choose_field(mesh, None)?;
+        choose_field(mesh, Some(choice.field()))?;
+        let transfer = defaults::transfer(scene, &choice, &defaults::TransferRequest::default())?;
         Ok(ViewState {
-            field,
+            field: Some(choice.field().to_string()),
             size,
             camera,
-            transfer: TransferFile::new(TransferFunction::default_viridis()),
+            transfer,
             unit_distance: None,
             options: RenderOptions::default(),
             background: Background::default(),
-            colorbar: false,
+            colorbar: matches!(choice, defaults::FieldChoice::Field { .. }),
             outline: false,
             ui: Value::Null,
         })
@@ -592,7 +603,7 @@ mod tests {
     }
 
     fn full_state() -> ViewState {
-        let mut s = ViewState::initial(&mesh(), ImageSize { width: 40, height: 30 }).unwrap();
+        let mut s = ViewState::initial(&Scene::new(mesh()).unwrap(), ImageSize { width: 40, height: 30 }).unwrap();
         s.field = Some("radius".into());
         s.camera.projection = Projection::Orthographic { parallel_scale: 0.1 + 0.2 };
         s.transfer.range = Some((0.1, 0.7));
@@ -614,7 +625,7 @@ mod tests {
     fn every_setting_round_trips_exactly() {
         let state = full_state();
         assert_eq!(ViewState::parse(&state.to_json()).unwrap(), state);
-        let initial = ViewState::initial(&mesh(), ImageSize { width: 7, height: 9 }).unwrap();
+        let initial = ViewState::initial(&Scene::new(mesh()).unwrap(), ImageSize { width: 7, height: 9 }).unwrap();
         assert_eq!(ViewState::parse(&initial.to_json()).unwrap(), initial);
     }
 
@@ -628,7 +639,7 @@ mod tests {
         assert_eq!(state.camera.projection, Projection::Perspective { view_angle_deg: 30.0 });
         assert_eq!(state.transfer.transfer, TransferFunction::default_viridis());
         assert_eq!(state.options, RenderOptions::default());
-        assert_eq!(state.background, Background::Color([0.0; 3]));
+        assert_eq!(state.background, Background::Color(defaults::BACKGROUND));
         let resolved = state.resolve(&mesh()).unwrap();
         assert_eq!(resolved.field, "density");
         assert_eq!(Some(resolved.range), mesh().field("density").unwrap().finite_range());
