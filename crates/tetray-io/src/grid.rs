@@ -1,24 +1,19 @@
 //! An unstructured grid as VTK files store it (points, cells of any VTK type, named arrays), and its
-//! conversion to a tetrahedral [`Mesh`]: the one place that decides which cell types become tetrahedra
-//! (through [`tetray::cells::tetrahedralize`]) and how arrays become fields, shared by every reader of
-//! unstructured cells (legacy VTK, VTU, Gmsh, TetGen).
+//! conversion to a tetrahedral [`Mesh`] by [`tetray::cells::mesh_from_cells`], the engine's one
+//! conversion (which cell types become tetrahedra, how arrays become fields) that every reader of
+//! unstructured cells (legacy VTK, VTU, Gmsh, TetGen) and the Python bindings share. This module adds
+//! the file's name and the place in it to errors.
 
 use crate::error::{Location, ReadError};
 use crate::ReadReport;
-use std::collections::HashSet;
-use tetray::cells::tetrahedralize;
-use tetray::{Association, Field, Mesh, MeshError};
+use tetray::cells::{mesh_from_cells, VtkCells};
+use tetray::Mesh;
+
+pub(crate) use tetray::cells::count_name;
+pub use tetray::cells::{unique_name, DataArray};
 
 pub const VTK_TETRA: u8 = tetray::cells::vtk::TETRA;
 pub const VTK_QUADRATIC_TETRA: u8 = tetray::cells::vtk::QUADRATIC_TETRA;
-
-/// A named array with `components` values per point or per cell, tuple after tuple.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DataArray {
-    pub name: String,
-    pub components: usize,
-    pub values: Vec<f64>,
-}
 
 /// The cells of a file before conversion to tetrahedra. Every connectivity entry is a valid point index
 /// (the readers check that); cell types are VTK's numbers.
@@ -38,29 +33,6 @@ pub struct UnstructuredGrid {
 /// [`tetray::cells::cell_type_info`]'s).
 pub fn cell_type_info(cell_type: u8) -> Option<(&'static str, u8)> {
     tetray::cells::cell_type_info(cell_type)
-}
-
-/// `n` cells of a VTK type, named for a message: "1 hexahedron", "2 hexahedra", "3 wedges".
-pub(crate) fn count_name(n: usize, name: &str) -> String {
-    if n == 1 {
-        return format!("1 {name}");
-    }
-    let plural = if let Some(stem) = name.strip_suffix("hedron") {
-        format!("{stem}hedra")
-    } else if let Some(stem) = name.strip_suffix("vertex") {
-        format!("{stem}vertices")
-    } else {
-        format!("{name}s")
-    };
-    format!("{n} {plural}")
-}
-
-fn summary(counts: &[(u8, usize)]) -> String {
-    counts
-        .iter()
-        .map(|&(t, n)| count_name(n, cell_type_info(t).map_or("cell of unknown type", |(name, _)| name)))
-        .collect::<Vec<_>>()
-        .join(", ")
 }
 
 /// Prints a reader's warnings the way [`crate::read`] always has: `warning: FILE: MESSAGE` on stderr.
@@ -103,125 +75,18 @@ impl UnstructuredGrid {
         locate: &dyn Fn(usize) -> Option<Location>,
         report: &mut ReadReport,
     ) -> Result<Mesh, ReadError> {
-        let n_cells = self.num_cells();
-        let split = tetrahedralize(&self.cell_types, &self.cell_offsets, &self.connectivity)
+        let cells = VtkCells { types: &self.cell_types, offsets: &self.cell_offsets, connectivity: &self.connectivity };
+        let built = mesh_from_cells(self.points, cells, self.point_data, self.cell_data)
             .map_err(|e| ReadError::new(file, e.cell().and_then(locate), e.to_string()))?;
         if report.cell_counts.is_empty() {
-            report.cell_counts = split
+            report.cell_counts = built
                 .cell_counts
                 .iter()
                 .map(|&(t, n)| (cell_type_info(t).map_or("?", |(name, _)| name).to_string(), n))
                 .collect();
         }
-        if split.tets.is_empty() {
-            let found = if n_cells == 0 {
-                "the file has no cells".to_string()
-            } else if split.skipped.iter().map(|s| s.1).sum::<usize>() == n_cells {
-                format!("found only {}", summary(&split.skipped))
-            } else {
-                format!(
-                    "found only collapsed cells ({}) that repeat points and have no volume",
-                    summary(&split.cell_counts)
-                )
-            };
-            return Err(ReadError::new(
-                file,
-                locate(0),
-                format!("expected 3D cells (tetrahedra, hexahedra, wedges, pyramids, ...), {found}"),
-            ));
-        }
-        if !split.skipped.is_empty() {
-            report.warn(format!("skipped {}: only 3D cells are rendered", summary(&split.skipped)));
-        }
-        if !split.corner_only.is_empty() {
-            let their = if split.corner_only.iter().map(|c| c.1).sum::<usize>() == 1 { "its" } else { "their" };
-            report.warn(format!("{} rendered through {their} corner nodes", summary(&split.corner_only)));
-        }
-        if split.degenerate_tets > 0 {
-            let empty = if split.empty_cells > 0 {
-                format!(", {} of which have no volume at all", split.empty_cells)
-            } else {
-                String::new()
-            };
-            report.warn(format!(
-                "{} collapsed cells (listing a point twice) split without their {} flat tetrahedra{empty}",
-                split.degenerate_cells, split.degenerate_tets
-            ));
-        }
-
-        let wrap = |e: MeshError, located: Option<Location>| ReadError::new(file, located, e.to_string());
-        let cell_of_tet = split.cell_of_tet;
-        let mut mesh = Mesh::new(self.points, split.tets).map_err(|e| {
-            let cell = match &e {
-                MeshError::IndexOutOfRange { cell, .. } | MeshError::RepeatedVertex { cell, .. } => {
-                    Some(cell_of_tet[*cell] as usize)
-                }
-                _ => None,
-            };
-            wrap(e, cell.and_then(locate))
-        })?;
-        let mut names = HashSet::new();
-        for array in self.point_data {
-            add_array(&mut mesh, array, Association::Point, &mut names, report).map_err(|e| wrap(e, None))?;
-        }
-        let identity = cell_of_tet.len() == n_cells && cell_of_tet.iter().enumerate().all(|(t, &c)| c as usize == t);
-        for mut array in self.cell_data {
-            let c = array.components;
-            if !identity && array.values.len() == n_cells * c {
-                array.values = cell_of_tet
-                    .iter()
-                    .flat_map(|&i| array.values[i as usize * c..(i as usize + 1) * c].iter().copied())
-                    .collect();
-            }
-            add_array(&mut mesh, array, Association::Cell, &mut names, report).map_err(|e| wrap(e, None))?;
-        }
-        Ok(mesh)
-    }
-}
-
-/// A field name not used yet: the array's own, else with the association or a number appended.
-pub fn unique_name(name: &str, association: Association, names: &mut HashSet<String>) -> String {
-    let base = if name.is_empty() { "unnamed" } else { name };
-    let suffix = if association == Association::Point { "point" } else { "cell" };
-    let mut candidate = base.to_string();
-    let mut n = 1;
-    while names.contains(&candidate) {
-        candidate = if n == 1 { format!("{base}_{suffix}") } else { format!("{base}_{suffix}{n}") };
-        n += 1;
-    }
-    names.insert(candidate.clone());
-    candidate
-}
-
-/// One component becomes a field; three (a vector) become its magnitude under the array's name plus
-/// `NAME_x`, `NAME_y`, `NAME_z`; other component counts are skipped with a warning.
-pub(crate) fn add_array(
-    mesh: &mut Mesh,
-    array: DataArray,
-    association: Association,
-    names: &mut HashSet<String>,
-    report: &mut ReadReport,
-) -> Result<(), MeshError> {
-    let make = |name: String, values: Vec<f64>| Field { name, association, values };
-    match array.components {
-        1 => mesh.add_field(make(unique_name(&array.name, association, names), array.values)),
-        3 => {
-            let magnitude =
-                array.values.chunks_exact(3).map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).collect();
-            mesh.add_field(make(unique_name(&array.name, association, names), magnitude))?;
-            for (axis, suffix) in ["x", "y", "z"].iter().enumerate() {
-                let values = array.values.iter().skip(axis).step_by(3).copied().collect();
-                mesh.add_field(make(unique_name(&format!("{}_{suffix}", array.name), association, names), values))?;
-            }
-            Ok(())
-        }
-        n => {
-            report.warn(format!(
-                "array '{}' has {n} components; only scalars (1) and vectors (3) become fields",
-                array.name
-            ));
-            Ok(())
-        }
+        report.warnings.extend(built.warnings);
+        Ok(built.mesh)
     }
 }
 

@@ -49,6 +49,18 @@
 //! Quadratic, triquadratic, Lagrange and Bézier cells list their corner nodes first; they are split through
 //! those corners (their mid-edge and face nodes stay in the point list, unused), and counted in
 //! [`Split::corner_only`] so that readers can say so.
+//!
+//! ## Meshes from cells
+//! [`mesh_from_cells`] turns points, cells of any VTK type ([`VtkCells`]) and their point and cell arrays
+//! ([`DataArray`]) into a [`crate::Mesh`], with the warnings above as sentences: the file readers
+//! (`tetray-io`) and the Python bindings both go through it, so a mesh built from arrays renders bit for
+//! bit like the same mesh read from a file.
+
+mod unstructured;
+
+pub use unstructured::{
+    add_array, count_name, mesh_from_cells, unique_name, CellMesh, CellMeshError, DataArray, VtkCells,
+};
 
 use crate::mesh::VertexId;
 
