@@ -80,15 +80,17 @@ def write_vtk(
     cells: np.ndarray,
     point_data: Optional[Dict[str, np.ndarray]] = None,
     cell_data: Optional[Dict[str, np.ndarray]] = None,
+    celltypes: Optional[Sequence[int]] = None,
 ) -> Path:
-    """Legacy VTK ASCII with every float written exactly (repr round-trips)."""
+    """Legacy VTK ASCII with every float written exactly (repr round-trips); ``cells`` are tetrahedra,
+    or with ``celltypes`` (VTK's type codes) node lists of any length."""
     lines: List[str] = ["# vtk DataFile Version 3.0", "tetray test mesh", "ASCII", "DATASET UNSTRUCTURED_GRID"]
     lines.append(f"POINTS {len(points)} double")
     lines += [" ".join(repr(float(c)) for c in p) for p in points]
-    lines.append(f"CELLS {len(cells)} {5 * len(cells)}")
-    lines += ["4 " + " ".join(str(int(v)) for v in c) for c in cells]
+    lines.append(f"CELLS {len(cells)} {sum(len(c) + 1 for c in cells)}")
+    lines += [f"{len(c)} " + " ".join(str(int(v)) for v in c) for c in cells]
     lines.append(f"CELL_TYPES {len(cells)}")
-    lines += ["10"] * len(cells)
+    lines += [str(int(t)) for t in celltypes] if celltypes is not None else ["10"] * len(cells)
     for keyword, data in (("POINT_DATA", point_data), ("CELL_DATA", cell_data)):
         if not data:
             continue
@@ -112,3 +114,73 @@ def rss_bytes() -> int:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) * 1024
     raise RuntimeError("no VmRSS in /proc/self/status")
+
+
+# VTK cell type codes used by the mixed mesh.
+VTK_TRIANGLE, VTK_TETRA, VTK_VOXEL, VTK_HEXAHEDRON, VTK_WEDGE, VTK_PYRAMID, VTK_QUADRATIC_TETRA = 5, 10, 11, 12, 13, 14, 24
+
+
+def mixed_cells():
+    """A conforming mesh of every linear cell kind, as VTK lists them: a perturbed 4x3x3 block of cells
+    that are hexahedra, voxels, pairs of wedges or six pyramids about a centre point, capped by a row of
+    tetrahedra (three of them quadratic), pyramids and one hexahedron collapsed onto its apex, plus a
+    triangle (skipped). Returns ``(points, cells, celltypes, point_data, cell_data)`` with ``cells`` a
+    list of node lists."""
+    nx, ny, nz = 5, 4, 4
+    rng = np.random.default_rng(17)
+    points = [[i, j, k] for k in range(nz) for j in range(ny) for i in range(nx)]  # id i + nx (j + ny k)
+    points = (np.array(points, dtype=np.float64) + rng.uniform(-0.15, 0.15, (len(points), 3))).tolist()
+
+    def at(i, j, k):
+        return i + nx * (j + ny * k)
+
+    def add_point(p):
+        points.append([float(c) for c in p])
+        return len(points) - 1
+
+    cells, types = [], []
+    for k in range(nz - 1):
+        for j in range(ny - 1):
+            for i in range(nx - 1):
+                c = {(dx, dy, dz): at(i + dx, j + dy, k + dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)}
+                hexahedron = [c[0, 0, 0], c[1, 0, 0], c[1, 1, 0], c[0, 1, 0], c[0, 0, 1], c[1, 0, 1], c[1, 1, 1], c[0, 1, 1]]
+                kind = (i + 2 * j + 3 * k) % 4
+                if kind == 0:
+                    cells.append(hexahedron), types.append(VTK_HEXAHEDRON)
+                elif kind == 1:
+                    cells.append([hexahedron[v] for v in (0, 1, 3, 2, 4, 5, 7, 6)]), types.append(VTK_VOXEL)
+                elif kind == 2:
+                    # Cut along the diagonal through the smallest id (c[0, 0, 0]): the neighbours' cut.
+                    for a, b in ((1, 2), (2, 3)):
+                        cells.append([hexahedron[0], hexahedron[a], hexahedron[b], hexahedron[4], hexahedron[4 + a], hexahedron[4 + b]])
+                        types.append(VTK_WEDGE)
+                else:
+                    centre = add_point(np.mean([points[v] for v in hexahedron], axis=0))
+                    for face in ((0, 1, 2, 3), (4, 7, 6, 5), (0, 4, 5, 1), (3, 2, 6, 7), (0, 3, 7, 4), (1, 5, 6, 2)):
+                        cells.append([hexahedron[v] for v in face] + [centre]), types.append(VTK_PYRAMID)
+    for j in range(ny - 1):
+        for i in range(nx - 1):
+            quad = [at(i, j, nz - 1), at(i + 1, j, nz - 1), at(i + 1, j + 1, nz - 1), at(i, j + 1, nz - 1)]
+            apex = add_point(np.mean([points[v] for v in quad], axis=0) + [0, 0, 0.7])
+            kind = (i + j) % 4
+            if kind == 0:
+                cells.append(quad + [apex]), types.append(VTK_PYRAMID)
+            elif kind == 1 and (i, j) == (1, 0):
+                cells.append(quad + [apex] * 4), types.append(VTK_HEXAHEDRON)  # collapsed: a pyramid
+            else:
+                first = quad[0]  # the smallest id of the quad: the rule's diagonal is first-quad[2]
+                for a, b in ((1, 2), (2, 3)):
+                    tet = [first, quad[a], quad[b], apex]
+                    if kind == 3 and a == 1:
+                        mids = [add_point(np.mean([points[tet[x]], points[tet[y]]], axis=0)) for x, y in ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))]
+                        cells.append(tet + mids), types.append(VTK_QUADRATIC_TETRA)
+                    else:
+                        cells.append(tet), types.append(VTK_TETRA)
+    cells.append([0, 1, nx]), types.append(VTK_TRIANGLE)
+    points = np.array(points)
+    point_data = {
+        "density": np.sin(points[:, 0]) * np.cos(points[:, 1]) + points[:, 2] / 4,
+        "flow": np.column_stack([points[:, 1], -points[:, 0], points[:, 2] ** 2]),
+    }
+    cell_data = {"part": np.arange(len(cells), dtype=np.float64) % 5}
+    return points, cells, types, point_data, cell_data

@@ -15,13 +15,15 @@ MODULES = ["tetray", "tetray._mesh", "tetray._camera", "tetray._transfer", "tetr
 
 @pytest.mark.parametrize("name", MODULES)
 def test_docstring_examples(name):
+    if name == "tetray.adapters":  # its examples convert from meshio and PyVista
+        pytest.importorskip("meshio", reason="meshio is not installed (pip install meshio)")
+        pytest.importorskip("pyvista", reason="pyvista is not installed (pip install pyvista)")
     module = importlib.import_module(name)
     result = doctest.testmod(
         module, extraglobs={"tetray": tetray, "np": np}, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False
     )
     assert result.failed == 0, f"{result.failed} of {result.attempted} doctest examples failed in {name} (see the output above)"
-    if name != "tetray.adapters":  # its examples need meshio/pyvista and are marked +SKIP
-        assert result.attempted > 0
+    assert result.attempted > 0
 
 
 def test_public_api_is_documented():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import tetray
+from conftest import mixed_cells, write_vtk
 
 TET_POINTS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=np.float64)
 TET_CELLS = np.array([[0, 1, 2, 3], [1, 2, 3, 4]])
@@ -146,14 +147,122 @@ def test_vtk_style_cells():
     for offsets in (np.array([0, 4, 8]), np.array([4, 8])):  # VTK 9 / PyVista, and VTU end offsets
         mesh = tetray.Mesh(TET_POINTS, (types, offsets, connectivity))
         np.testing.assert_array_equal(mesh.cells, TET_CELLS)
-    with pytest.raises(ValueError, match=r"cell 1 is a hexahedron \(VTK type 12\): this cell type is not supported yet; only tetrahedra \(VTK type 10\) are supported for now"):
-        tetray.Mesh(TET_POINTS, (np.array([10, 12]), np.array([0, 4, 12]), np.arange(12) % 5))
-    with pytest.raises(ValueError, match=r"cell 0 is a triangle \(VTK type 5\): this cell type is not supported yet"):
-        tetray.Mesh(TET_POINTS, (np.array([5, 10]), np.array([0, 3, 7]), np.arange(7) % 5))
+        mesh = tetray.Mesh(TET_POINTS, (offsets, connectivity), celltypes=types)
+        np.testing.assert_array_equal(mesh.cells, TET_CELLS)
+    for cells in ([4, 0, 1, 2, 3, 4, 1, 2, 3, 4], TET_CELLS):
+        np.testing.assert_array_equal(tetray.Mesh(TET_POINTS, cells, celltypes=[10, 10]).cells, TET_CELLS)
     with pytest.raises(ValueError, match="cell 1 is a tetrahedron, which has 4 points, but it lists 3"):
         tetray.Mesh(TET_POINTS, (np.array([10, 10]), np.array([0, 4, 7]), np.arange(7) % 5))
     with pytest.raises(ValueError, match="3 offsets for 1 cells"):
         tetray.Mesh(TET_POINTS, (np.array([10]), np.array([0, 4, 8]), np.arange(8) % 5))
+
+
+def mixed_forms(points, cells, types, point_data, cell_data):
+    """The same mixed cells in each form Mesh takes them."""
+    flat = np.concatenate([[len(c), *c] for c in cells])  # VTK's flat layout (PyVista's grid.cells)
+    offsets = np.concatenate([[0], np.cumsum([len(c) for c in cells])])
+    connectivity = np.concatenate(cells)
+    fields = {"point_data": point_data, "cell_data": cell_data}
+    yield tetray.Mesh(points, flat, celltypes=types, **fields)
+    yield tetray.Mesh(points, flat.astype(np.int32).tolist(), celltypes=np.array(types, dtype=np.uint8), **fields)
+    yield tetray.Mesh(points, (offsets, connectivity), celltypes=types, **fields)
+    yield tetray.Mesh(points, (offsets[1:], connectivity), celltypes=types, **fields)  # VTU end offsets
+    yield tetray.Mesh(points, (types, offsets, connectivity), **fields)
+
+
+def test_mixed_cells_from_arrays_render_like_the_file(tmp_path, capfd):
+    points, cells, types, point_data, cell_data = mixed_cells()
+    assert {5, 10, 11, 12, 13, 14, 24} <= set(types)
+    path = write_vtk(tmp_path / "mixed.vtk", points, cells, point_data, cell_data, celltypes=types)
+    capfd.readouterr()
+    reference = tetray.read(path)
+    read_warnings = {line.split(": ", 2)[2] for line in capfd.readouterr().err.splitlines()}
+    camera = tetray.Camera.orbit(reference, azimuth=40, elevation=30)
+    scalars = ["density", "flow_y", "part"]
+    expected = [tetray.render(reference, s, camera=camera, size=(48, 40)).rgba for s in scalars]
+    assert all(np.count_nonzero(e[..., 3]) > 500 for e in expected)
+    with pytest.warns(UserWarning) as caught:
+        meshes = list(mixed_forms(points, cells, types, point_data, cell_data))
+    messages = {str(w.message) for w in caught}
+    assert messages == read_warnings == {
+        "skipped 1 triangle: only 3D cells are rendered",
+        "3 quadratic tetrahedra rendered through their corner nodes",
+        "1 collapsed cells (listing a point twice) split without their 4 flat tetrahedra",
+    }, messages
+    assert all(w.filename == __file__ for w in caught)  # attributed to the caller's line
+    for mesh in meshes:
+        assert mesh.fields == reference.fields == ["density", "flow", "flow_x", "flow_y", "flow_z", "part"]
+        np.testing.assert_array_equal(mesh.points, reference.points)
+        np.testing.assert_array_equal(mesh.cells, reference.cells)
+        np.testing.assert_array_equal(mesh.cell_data["part"], reference.cell_data["part"])
+        for s, image in zip(scalars, expected):
+            np.testing.assert_array_equal(tetray.render(mesh, s, camera=camera, size=(48, 40)).rgba, image)
+    # Each cell's value is on each of its tetrahedra, and the split is conforming: the boundary is the
+    # block's bottom (4 x 3 squares) and sides (2 x (4 x 3 + 3 x 3) squares), two triangles a square,
+    # and the caps' four triangles per top square; a crack or an overlap would add faces.
+    assert meshes[0].n_cells > len(cells)
+    assert set(np.unique(meshes[0].cell_data["part"])) == {0.0, 1.0, 2.0, 3.0, 4.0}
+    assert meshes[0].n_boundary_faces == 2 * (12 + 2 * (12 + 9)) + 4 * 12
+
+
+def test_one_type_for_all_cells():
+    # A 3x2x2 block of cells as hexahedra and as voxels: the same cells, so the same tetrahedra.
+    nx, ny, nz = 4, 3, 3
+    points = np.array([[i, j, k] for k in range(nz) for j in range(ny) for i in range(nx)], dtype=np.float64)
+    first = np.array([i + nx * (j + ny * k) for k in range(nz - 1) for j in range(ny - 1) for i in range(nx - 1)])
+    hexahedra = first[:, None] + np.array([0, 1, 1 + nx, nx, nx * ny, 1 + nx * ny, 1 + nx + nx * ny, nx + nx * ny])
+    voxels = hexahedra[:, [0, 1, 3, 2, 4, 5, 7, 6]]
+    density = {"density": points[:, 0] + points[:, 2]}
+    a = tetray.Mesh(points, hexahedra, celltypes=12, point_data=density)
+    b = tetray.Mesh(points, voxels, celltypes=np.full(len(voxels), 11), point_data=density)
+    np.testing.assert_array_equal(a.cells, b.cells)
+    assert a.n_boundary_faces == 2 * (2 * (3 * 2 + 3 * 2 + 2 * 2))  # two triangles per boundary square
+    np.testing.assert_array_equal(tetray.render(a, size=24).rgba, tetray.render(b, size=24).rgba)
+
+
+CUBE = [[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)]
+HEX = [0, 1, 3, 2, 4, 5, 7, 6]
+
+
+@pytest.mark.parametrize(
+    "cells, celltypes, message",
+    [
+        ([HEX], [99], "cell 0 has cell type 99, which is not a VTK cell type"),
+        ([HEX, HEX], [12, 300], "cell 1 has cell type 300, which is not a VTK cell type"),
+        ([HEX, HEX], [12, -1], "cell 1 has cell type -1, which is not a VTK cell type"),
+        ([HEX, HEX[:6]], [12, 14], "cell 1 is a pyramid, which has 5 points, but it lists 6"),
+        ([HEX, HEX[:6], HEX[:3] + [8]], [12, 13, 10], "cell 2 refers to point 8, but there are only 8 points"),
+        ([HEX, [0, 1, 2, -3]], [12, 10], "cell 1 refers to point -3, but point indices cannot be negative"),
+        ([HEX, [0, 1, 2, 2**40]], [12, 10], "cell 1 refers to point 1099511627776, but there are only 8 points"),
+        ([HEX, [0, 1, 2, 0]], [12, 10], r"cell 1 \(tetrahedron\) uses the same point twice: \[0, 1, 2, 0\]"),
+        ([HEX], [42], r"cell 0 is a polyhedron \(VTK type 42\): this cell type is not supported"),
+        ([[0, 1, 2], [1, 2]], [5, 3], r"expected 3D cells \(tetrahedra, .*\), found only 1 line, 1 triangle"),
+        ([HEX, [0, 1, 2]], [12], "cells has 13 entries, but its 1 cells take 9"),
+        ([HEX], [12, 12], "cells ends after 1 cells, but celltypes has 2"),
+        ([HEX[:4] + [4, 5, 7, 40]], [12], "cell 0 refers to point 40, but there are only 8 points"),
+    ],
+)
+def test_bad_cells_name_the_cell(cells, celltypes, message):
+    flat = [v for c in cells for v in (len(c), *c)]
+    with pytest.raises(ValueError, match=message):
+        tetray.Mesh(CUBE, flat, celltypes=celltypes)
+
+
+def test_bad_cell_layouts():
+    with pytest.raises(ValueError, match=r"cell 0 lists 9 points at cells\[0\], but only 8 entries follow"):
+        tetray.Mesh(CUBE, [9, *HEX], celltypes=[12])
+    with pytest.raises(ValueError, match="a single celltypes value needs cells as an .m, k. array"):
+        tetray.Mesh(CUBE, [8, *HEX], celltypes=12)
+    with pytest.raises(ValueError, match=r"cell 0 has an invalid offset range 0..9 \(8 connectivity entries\)"):
+        tetray.Mesh(CUBE, ([0, 9], HEX), celltypes=[12])
+    with pytest.raises(ValueError, match="offsets has 2 entries for 1 cells, so it must start at 0, not 1"):
+        tetray.Mesh(CUBE, ([1, 8], HEX), celltypes=[12])
+    with pytest.raises(ValueError, match="celltypes must be an integer array, got dtype <U3"):
+        tetray.Mesh(CUBE, [HEX], celltypes=["hex"])
+    with pytest.raises(ValueError, match="field 'part' has 2 values, but the mesh has 1 cells"):
+        tetray.Mesh(CUBE, [HEX], celltypes=12, cell_data={"part": [1, 2]})
+    with pytest.raises(ValueError, match="cells must have shape .m, 4. .tetrahedra., got .1, 8.; for other cells give their VTK types as celltypes="):
+        tetray.Mesh(CUBE, [HEX])
 
 
 def test_repr_and_default_dataset():

@@ -13,38 +13,6 @@ from . import _errors, _tetray
 ArrayLike = Any
 PathLike = Union[str, "os.PathLike[str]"]
 
-VTK_TETRA = 10
-VTK_QUADRATIC_TETRA = 24
-
-# VTK's cell types: name and dimension (the readers' table, tetray_io::grid::cell_type_info).
-VTK_CELL_TYPES: Dict[int, Tuple[str, int]] = {
-    0: ("empty cell", 0), 1: ("vertex", 0), 2: ("poly-vertex", 0), 3: ("line", 1), 4: ("poly-line", 1),
-    5: ("triangle", 2), 6: ("triangle strip", 2), 7: ("polygon", 2), 8: ("pixel", 2), 9: ("quad", 2),
-    10: ("tetrahedron", 3), 11: ("voxel", 3), 12: ("hexahedron", 3), 13: ("wedge", 3), 14: ("pyramid", 3),
-    15: ("pentagonal prism", 3), 16: ("hexagonal prism", 3), 21: ("quadratic edge", 1),
-    22: ("quadratic triangle", 2), 23: ("quadratic quad", 2), 24: ("quadratic tetrahedron", 3),
-    25: ("quadratic hexahedron", 3), 26: ("quadratic wedge", 3), 27: ("quadratic pyramid", 3),
-    28: ("biquadratic quad", 2), 29: ("triquadratic hexahedron", 3), 30: ("quadratic-linear quad", 2),
-    31: ("quadratic-linear wedge", 3), 32: ("biquadratic-quadratic wedge", 3),
-    33: ("biquadratic-quadratic hexahedron", 3), 34: ("biquadratic triangle", 2), 35: ("cubic line", 1),
-    36: ("quadratic polygon", 2), 37: ("triquadratic pyramid", 3), 41: ("convex point set", 3),
-    42: ("polyhedron", 3), 51: ("parametric curve", 1), 52: ("parametric surface", 2),
-    53: ("parametric tri-surface", 2), 54: ("parametric quad-surface", 2), 55: ("parametric tetrahedron", 3),
-    56: ("parametric hexahedron", 3), 60: ("higher-order edge", 1), 61: ("higher-order triangle", 2),
-    62: ("higher-order quad", 2), 63: ("higher-order polygon", 2), 64: ("higher-order tetrahedron", 3),
-    65: ("higher-order wedge", 3), 66: ("higher-order pyramid", 3), 67: ("higher-order hexahedron", 3),
-    68: ("Lagrange curve", 1), 69: ("Lagrange triangle", 2), 70: ("Lagrange quadrilateral", 2),
-    71: ("Lagrange tetrahedron", 3), 72: ("Lagrange hexahedron", 3), 73: ("Lagrange wedge", 3),
-    74: ("Lagrange pyramid", 3), 75: ("Bezier curve", 1), 76: ("Bezier triangle", 2),
-    77: ("Bezier quadrilateral", 2), 78: ("Bezier tetrahedron", 3), 79: ("Bezier hexahedron", 3),
-    80: ("Bezier wedge", 3), 81: ("Bezier pyramid", 3),
-}
-
-
-def _type_name(t: int) -> str:
-    return VTK_CELL_TYPES.get(int(t), ("unknown cell type", -1))[0]
-
-
 def _as_points(points: ArrayLike) -> np.ndarray:
     a = np.asarray(points)
     if a.dtype.kind not in "fiu":
@@ -65,7 +33,7 @@ def _as_tets(cells: ArrayLike) -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != 4:
         raise ValueError(
             f"cells must have shape (m, 4) (tetrahedra), got {a.shape}; "
-            "for VTK-style cells pass (types, offsets, connectivity)"
+            "for other cells give their VTK types as celltypes="
         )
     if a.dtype not in (np.int64, np.int32, np.uint32, np.uint64) or not a.dtype.isnative:
         a = a.astype(np.int64 if a.dtype.kind == "i" else np.uint64)
@@ -93,80 +61,52 @@ def _fields(point_data: Optional[Mapping[str, ArrayLike]], cell_data: Optional[M
     return fields
 
 
-def _split_vtk_cells(types: ArrayLike, offsets: ArrayLike, connectivity: ArrayLike, strict: bool, source: str):
-    """VTK-style cells -> ((m, 4) tets, indices of the cells kept).
+def _as_indices(what: str, values: ArrayLike) -> np.ndarray:
+    """A 1-D int64 array of ``values`` (any integer dtype), for the engine's cell conversion."""
+    a = np.asarray(values)
+    if a.size == 0 and a.dtype.kind == "f":  # [] from a list
+        a = a.astype(np.int64)
+    if a.dtype.kind not in "iu":
+        raise ValueError(f"{what} must be an integer array, got dtype {a.dtype}")
+    if a.dtype.kind == "u" and a.size and a.max() > np.iinfo(np.int64).max:
+        raise ValueError(f"{what} holds {a.max()}, more than the 2^63 - 1 an index can be")
+    return np.ascontiguousarray(a.ravel(), dtype=np.int64)
 
-    ``offsets`` has one entry more than there are cells, starting at 0 (VTK 9, PyVista's ``offset``), or
-    one entry per cell giving where each cell ends (the VTU file convention). ``strict`` accepts
-    tetrahedra only; otherwise quadratic tetrahedra are taken through their corners and cells of lower
-    dimension are skipped with a warning, as the readers do.
-    """
-    types = np.asarray(types).astype(np.int64, copy=False).ravel()
-    offsets = np.asarray(offsets).astype(np.int64, copy=False).ravel()
-    connectivity = np.asarray(connectivity)
-    if connectivity.dtype.kind not in "iu":
-        raise ValueError(f"connectivity must be an integer array, got dtype {connectivity.dtype}")
-    connectivity = connectivity.ravel()
-    m = len(types)
-    if len(offsets) == m + 1:
-        if m and offsets[0] != 0:
-            raise ValueError(f"offsets has {m + 1} entries for {m} cells, so it must start at 0, not {offsets[0]}")
-        starts, ends = offsets[:-1], offsets[1:]
-    elif len(offsets) == m:
-        ends = offsets
-        starts = np.concatenate([[0], offsets[:-1]]).astype(np.int64)
+
+def _vtk_cells(cells, celltypes) -> Tuple[np.ndarray, Optional[np.ndarray], np.ndarray]:
+    """``(types, offsets or None, connectivity)`` as ``_tetray.Mesh.from_cells`` takes them, from
+    ``cells`` and ``celltypes`` in the forms :class:`Mesh` accepts (see there)."""
+    if celltypes is None:  # (types, offsets, connectivity)
+        types, offsets, connectivity = cells
+        return _as_indices("types", types), _as_indices("offsets", offsets), _as_indices("connectivity", connectivity)
+    if isinstance(cells, tuple):
+        if len(cells) != 2:
+            raise ValueError(f"with celltypes, cells as a tuple must be (offsets, connectivity), got {len(cells)} items")
+        offsets, connectivity = _as_indices("offsets", cells[0]), _as_indices("connectivity", cells[1])
     else:
-        raise ValueError(f"{len(offsets)} offsets for {m} cells (expected {m + 1}, or {m} end offsets)")
-    bad = np.flatnonzero((starts > ends) | (ends > len(connectivity)) | (starts < 0))
-    if len(bad):
-        i = int(bad[0])
-        raise ValueError(f"cell {i} has an invalid offset range {starts[i]}..{ends[i]} ({len(connectivity)} connectivity entries)")
-    counts = ends - starts
-    if strict:
-        other = np.flatnonzero(types != VTK_TETRA)
-        if len(other):
-            i, t = int(other[0]), int(types[other[0]])
+        a = np.asarray(cells)
+        if a.ndim == 2:  # one cell per row, all of one size
+            offsets = np.arange(a.shape[0] + 1, dtype=np.int64) * a.shape[1]
+            connectivity = _as_indices("cells", a)
+        elif a.ndim == 1:  # VTK's flat legacy layout [n, i0, .., n, ...]
+            offsets, connectivity = None, _as_indices("cells", a)
+        else:
+            raise ValueError(f"with celltypes, cells must be 1-D (VTK's [n, i0, .., n, ...]) or (m, k), got shape {a.shape}")
+    types = np.asarray(celltypes)
+    if types.ndim == 0:
+        if offsets is None or isinstance(cells, tuple):
             raise ValueError(
-                f"cell {i} is a {_type_name(t)} (VTK type {t}): this cell type is not supported yet; "
-                "only tetrahedra (VTK type 10) are supported for now"
+                "a single celltypes value needs cells as an (m, k) array; "
+                "with VTK's flat layout or (offsets, connectivity) give one type per cell"
             )
-        keep = np.arange(m)
-    else:
-        dims = np.array([VTK_CELL_TYPES.get(int(t), ("", -1))[1] for t in np.unique(types)]) if m else np.array([])
-        dim_of = dict(zip(np.unique(types).tolist(), dims.tolist())) if m else {}
-        unknown = [t for t, d in dim_of.items() if d < 0]
-        if unknown:
-            i = int(np.flatnonzero(types == unknown[0])[0])
-            raise ValueError(f"{source}cell {i} has cell type {unknown[0]}, which is not a VTK cell type")
-        volumes = [t for t, d in dim_of.items() if d == 3 and t not in (VTK_TETRA, VTK_QUADRATIC_TETRA)]
-        if volumes:
-            i = int(np.flatnonzero(np.isin(types, volumes))[0])
-            t = int(types[i])
-            raise ValueError(
-                f"{source}cell {i} is a {_type_name(t)} (VTK type {t}): this cell type is not supported yet; "
-                "only tetrahedra (10) and quadratic tetrahedra (24) can be used for now"
-                + ("" if t not in (11, 12) else " (PyVista's triangulate() splits such cells into tetrahedra)")
-            )
-        keep = np.flatnonzero((types == VTK_TETRA) | (types == VTK_QUADRATIC_TETRA))
-        skipped = {t: int(np.count_nonzero(types == t)) for t, d in dim_of.items() if d < 3}
-        if skipped:
-            summary = ", ".join(f"{n} {_type_name(t)}" for t, n in sorted(skipped.items()))
-            warnings.warn(f"{source}skipped {summary} cell(s): only 3D cells are rendered", stacklevel=3)
-        quadratic = int(np.count_nonzero(types == VTK_QUADRATIC_TETRA))
-        if quadratic:
-            warnings.warn(f"{source}{quadratic} quadratic tetrahedra rendered through their corner nodes", stacklevel=3)
-    needed = np.where(types[keep] == VTK_QUADRATIC_TETRA, 10, 4)
-    wrong = np.flatnonzero(counts[keep] != needed)
-    if len(wrong):
-        i = int(keep[wrong[0]])
-        raise ValueError(
-            f"cell {i} is a {_type_name(int(types[i]))}, which has {int(needed[wrong[0]])} points, "
-            f"but it lists {int(counts[i])}"
-        )
-    if len(keep) == 0:
-        return np.empty((0, 4), dtype=np.int64), keep
-    index = starts[keep][:, None] + np.arange(4)[None, :]
-    return connectivity[index], keep
+        types = np.full(len(offsets) - 1, types)
+    return _as_indices("celltypes", types), offsets, connectivity
+
+
+def _warn(messages: List[str], source: str, stacklevel: int) -> None:
+    """The conversion's warnings as Python warnings, each prefixed with ``source``."""
+    for message in messages:
+        warnings.warn(f"{source}{message}", stacklevel=stacklevel + 1)
 
 
 class Mesh:
@@ -174,18 +114,36 @@ class Mesh:
 
     ``points`` is an (n, 3) array of any real dtype and layout (C or Fortran order, strided views are
     fine), ``cells`` an (m, 4) integer array of point indices; both are copied once, straight into the
-    engine's own arrays. ``cells`` may also be VTK-style ``(types, offsets, connectivity)``, with only
-    tetrahedra (VTK type 10) accepted for now. ``point_data`` and ``cell_data`` map names to arrays of one
-    value per point or cell; an (n, 3) array is a vector and becomes its magnitude under the name plus
-    ``NAME_x``, ``NAME_y``, ``NAME_z``, as the file readers do (a name used twice gets ``_cell`` appended).
+    engine's own arrays. ``point_data`` and ``cell_data`` map names to arrays of one value per point or
+    cell; an (n, 3) array is a vector and becomes its magnitude under the name plus ``NAME_x``,
+    ``NAME_y``, ``NAME_z``, as the file readers do (a name used twice gets ``_cell`` appended).
+
+    Cells of any VTK type (hexahedra, wedges, pyramids, voxels, prisms, quadratic and Lagrange cells)
+    are taken with their VTK type codes, as PyVista's ``UnstructuredGrid`` takes them, in one of these
+    forms:
+
+    * ``cells`` in VTK's flat layout ``[n, i0, .., i(n-1), n, ...]`` and ``celltypes`` one per cell
+      (PyVista's ``grid.cells`` and ``grid.celltypes``);
+    * ``cells=(offsets, connectivity)`` and ``celltypes``: cell ``i`` is
+      ``connectivity[offsets[i]:offsets[i + 1]]``, ``offsets`` having one entry more than there are cells,
+      from 0 (VTK 9, PyVista's ``cell_offsets``), or one entry per cell giving where each ends (VTU files);
+    * ``cells`` an (m, k) array of cells of k nodes and ``celltypes`` one per cell or a single type;
+    * ``cells=(types, offsets, connectivity)`` without ``celltypes``.
+
+    They are split into tetrahedra by the conversion the file readers use (``tetray::cells``), so they
+    render exactly like the same cells read from a file; a cell's ``cell_data`` value goes to each of its
+    tetrahedra. Cells of dimension 0 to 2 are skipped, higher-order cells are taken through their
+    corners, and collapsed cells (listing a point twice) lose their flat tetrahedra, each with a
+    warning; polyhedra are refused.
 
     With ``reorder`` (the default, as on the command line) Prep I renumbers points and cells along a
     space-filling curve, which makes rendering much faster when the given order is not spatial; the
     mesh still shows its points, cells and fields in the order given, so nothing else changes.
 
     Invalid input raises :class:`ValueError` with the engine's message: wrong shapes, non-finite
-    coordinates, indices out of range or negative, a point used twice in a cell, fields of the wrong
-    length, a face shared by more than two cells.
+    coordinates, indices out of range or negative, a point used twice in a tetrahedron, unknown cell
+    types or wrong node counts (naming the cell), fields of the wrong length, a face shared by more than
+    two cells.
 
     >>> import numpy as np, tetray
     >>> points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=np.float32)
@@ -199,6 +157,20 @@ class Mesh:
     Traceback (most recent call last):
     ...
     ValueError: cell 0 refers to point 7, but there are only 5 points
+
+    A hexahedron (VTK type 12) with a pyramid (14) on its top face, in VTK's flat layout:
+
+    >>> cube = [[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)]  # point 0 at the origin, x fastest
+    >>> cells = [8, 0, 1, 3, 2, 4, 5, 7, 6, 5, 4, 5, 7, 6, 8]
+    >>> mixed = tetray.Mesh(cube + [[0.5, 0.5, 2]], cells, celltypes=[12, 14], cell_data={"part": [1, 2]})
+    >>> mixed
+    <tetray.Mesh: 9 points, 8 tetrahedra, fields: part (cell)>
+    >>> mixed.cell_data["part"]
+    array([1., 1., 1., 1., 1., 1., 2., 2.])
+    >>> tetray.Mesh(cube, [[0, 1, 3, 2, 4, 5, 7]], celltypes=12)
+    Traceback (most recent call last):
+    ...
+    ValueError: cell 0 is a hexahedron, which has 8 points, but it lists 7
     """
 
     __slots__ = ("_native",)
@@ -206,17 +178,29 @@ class Mesh:
     def __init__(
         self,
         points: ArrayLike,
-        cells: Union[ArrayLike, Tuple[ArrayLike, ArrayLike, ArrayLike]],
+        cells: Union[ArrayLike, Tuple[ArrayLike, ...]],
         point_data: Optional[Mapping[str, ArrayLike]] = None,
         cell_data: Optional[Mapping[str, ArrayLike]] = None,
         reorder: bool = True,
+        *,
+        celltypes: Optional[ArrayLike] = None,
     ) -> None:
-        pts = _as_points(points)
-        if isinstance(cells, tuple) and len(cells) == 3:
-            tets, _ = _split_vtk_cells(*cells, strict=True, source="")
-        else:
-            tets = cells
-        self._native = _tetray.Mesh.from_arrays(pts, _as_tets(tets), _fields(point_data, cell_data), None, reorder)
+        fields = _fields(point_data, cell_data)
+        if celltypes is None and not (isinstance(cells, tuple) and len(cells) == 3):
+            self._native = _tetray.Mesh.from_arrays(_as_points(points), _as_tets(cells), fields, None, reorder)
+            return
+        native = Mesh._from_cells(points, *_vtk_cells(cells, celltypes), fields, None, reorder, stacklevel=2)
+        self._native = native._native
+
+    @classmethod
+    def _from_cells(
+        cls, points, types, offsets, connectivity, fields, name: Optional[str], reorder: bool, stacklevel: int
+    ) -> "Mesh":
+        """Cells of any VTK type through the engine's conversion; its warnings become Python warnings
+        attributed ``stacklevel`` frames above the caller."""
+        native, messages = _tetray.Mesh.from_cells(_as_points(points), types, offsets, connectivity, fields, name, reorder)
+        _warn(messages, f"{name}: " if name else "", stacklevel + 1)
+        return cls._wrap(native)
 
     @classmethod
     def _wrap(cls, native: "_tetray.Mesh") -> "Mesh":
@@ -407,4 +391,5 @@ def _read_with_meshio(path: str, message: str, reorder: bool) -> Mesh:
     try:
         return from_meshio(m, name=path, reorder=reorder)
     except ValueError as e:
-        raise _errors.ReadError(f"{path}: {e}") from None
+        message = str(e)  # the conversion's errors name the mesh already
+        raise _errors.ReadError(message if message.startswith(f"{path}: ") else f"{path}: {message}") from None

@@ -5,6 +5,7 @@
 use crate::value_error;
 use numpy::{Element, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use tetray::cells::DataArray;
 use tetray::image::{Background, Image};
 use tetray::MeshError;
 
@@ -182,4 +183,109 @@ pub fn background(obj: &Bound<'_, PyAny>) -> PyResult<Background> {
         return Err(value_error(format!("background '{shown}' must have components in [0, 1]")));
     }
     Ok(Background::Color(color))
+}
+
+/// A field's values as the engine's array (one component, or three for a vector).
+pub fn data_array(name: String, values: FieldValues) -> DataArray {
+    match values {
+        FieldValues::Scalar(values) => DataArray { name, components: 1, values },
+        FieldValues::Vector(v) => DataArray { name, components: 3, values: v.into_iter().flatten().collect() },
+    }
+}
+
+/// Cells in VTK's layout, converted for `tetray::cells::mesh_from_cells`: `(types, offsets, connectivity)`
+/// with `offsets` the m + 1 entries from 0 that it takes.
+pub type VtkCellArrays = (Vec<u8>, Vec<usize>, Vec<u32>);
+
+/// VTK-style cells from int64 arrays: `types` one per cell, and either `offsets` (m + 1 entries from 0,
+/// as VTK 9 and PyVista have them, or m end offsets, as VTU files do) into `connectivity`, or, with
+/// `offsets` None, `connectivity` in VTK's flat legacy layout `[n, i0, .., i(n-1), n, ...]` (PyVista's
+/// `cells`). Checks what the engine's types cannot hold (types beyond 255, negative offsets and indices,
+/// indices beyond 2^32 - 1) and names the cell; the rest is `mesh_from_cells`'s to check.
+pub fn vtk_cells(
+    types: &[i64],
+    offsets: Option<&[i64]>,
+    connectivity: &[i64],
+    n_points: usize,
+) -> Result<VtkCellArrays, String> {
+    let m = types.len();
+    let mut cell_types = Vec::with_capacity(m);
+    for (cell, &t) in types.iter().enumerate() {
+        let t = u8::try_from(t).map_err(|_| format!("cell {cell} has cell type {t}, which is not a VTK cell type"))?;
+        cell_types.push(t);
+    }
+    let legacy;
+    let (offsets, nodes) = match offsets {
+        None => {
+            legacy = legacy_cells(connectivity, m)?;
+            (legacy.0, &legacy.1[..])
+        }
+        Some(offsets) => (given_offsets(offsets, m, connectivity.len())?, connectivity),
+    };
+    for cell in 0..m {
+        for &v in &nodes[offsets[cell]..offsets[cell + 1]] {
+            if v < 0 {
+                return Err(format!("cell {cell} refers to point {v}, but point indices cannot be negative"));
+            }
+            if v > u32::MAX as i64 {
+                return Err(MeshError::IndexOutOfRange { cell, index: v as u64, points: n_points }.to_string());
+            }
+        }
+    }
+    // Entries outside every cell's range are never read; clamping keeps the conversion total.
+    let nodes = nodes.iter().map(|&v| v.clamp(0, u32::MAX as i64) as u32).collect();
+    Ok((cell_types, offsets, nodes))
+}
+
+/// The m + 1 offsets from VTK 9's m + 1 (starting at 0) or VTU's m end offsets, each range checked.
+fn given_offsets(offsets: &[i64], m: usize, len: usize) -> Result<Vec<usize>, String> {
+    let full: Vec<i64> = if offsets.len() == m + 1 {
+        if m > 0 && offsets[0] != 0 {
+            return Err(format!(
+                "offsets has {} entries for {m} cells, so it must start at 0, not {}",
+                m + 1,
+                offsets[0]
+            ));
+        }
+        offsets.to_vec()
+    } else if offsets.len() == m {
+        std::iter::once(0).chain(offsets.iter().copied()).collect()
+    } else {
+        return Err(format!("{} offsets for {m} cells (expected {}, or {m} end offsets)", offsets.len(), m + 1));
+    };
+    for cell in 0..m {
+        let (start, end) = (full[cell], full[cell + 1]);
+        if start < 0 || start > end || end > len as i64 {
+            return Err(format!("cell {cell} has an invalid offset range {start}..{end} ({len} connectivity entries)"));
+        }
+    }
+    Ok(full.into_iter().map(|o| o as usize).collect())
+}
+
+/// The cells of the legacy layout `[n, i0, .., i(n-1), ...]` as offsets and connectivity (the layout with
+/// its counts removed), for `m` cells that must use every entry.
+fn legacy_cells(cells: &[i64], m: usize) -> Result<(Vec<usize>, Vec<i64>), String> {
+    let layout = "VTK's flat layout: n, i0, .., i(n-1) for each cell";
+    let mut offsets = Vec::with_capacity(m + 1);
+    offsets.push(0);
+    let mut nodes = Vec::with_capacity(cells.len().saturating_sub(m));
+    let mut pos = 0usize;
+    for cell in 0..m {
+        let Some(&n) = cells.get(pos) else {
+            return Err(format!("cells ends after {cell} cells, but celltypes has {m} ({layout})"));
+        };
+        let rest = cells.len() - pos - 1;
+        if n < 0 || n as u64 > rest as u64 {
+            return Err(format!(
+                "cell {cell} lists {n} points at cells[{pos}], but only {rest} entries follow ({layout})"
+            ));
+        }
+        nodes.extend_from_slice(&cells[pos + 1..pos + 1 + n as usize]);
+        offsets.push(nodes.len());
+        pos += 1 + n as usize;
+    }
+    if pos != cells.len() {
+        return Err(format!("cells has {} entries, but its {m} cells take {pos} ({layout})", cells.len()));
+    }
+    Ok((offsets, nodes))
 }

@@ -15,7 +15,7 @@ mod errors;
 mod render;
 mod view;
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
@@ -25,11 +25,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tetray::camera::{Camera as EngineCamera, Orbit, Projection};
+use tetray::cells::{add_array, mesh_from_cells, DataArray, VtkCells};
 use tetray::mesh::Bounds;
 use tetray::reorder::Reordering;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction as EngineTransfer};
 use tetray::{Association, Field, Mesh as EngineMesh, MeshError, Scene};
-use tetray_io::grid::unique_name;
 
 pub(crate) fn value_error(message: impl Into<String>) -> PyErr {
     PyValueError::new_err(message.into())
@@ -131,28 +131,14 @@ fn parse_association(s: &str) -> PyResult<Association> {
     }
 }
 
-/// Adds one array as the readers do: one component becomes a field, three (a vector) its magnitude under
-/// the name plus `NAME_x`, `NAME_y`, `NAME_z`.
-fn add_array(
-    mesh: &mut EngineMesh,
-    name: &str,
-    association: Association,
-    values: arrays::FieldValues,
-    names: &mut HashSet<String>,
-) -> Result<(), MeshError> {
-    let make = |name: String, values: Vec<f64>| Field { name, association, values };
-    match values {
-        arrays::FieldValues::Scalar(v) => mesh.add_field(make(unique_name(name, association, names), v)),
-        arrays::FieldValues::Vector(v) => {
-            let magnitude = v.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).collect();
-            mesh.add_field(make(unique_name(name, association, names), magnitude))?;
-            for (axis, suffix) in ["x", "y", "z"].iter().enumerate() {
-                let values = v.iter().map(|v| v[axis]).collect();
-                mesh.add_field(make(unique_name(&format!("{name}_{suffix}"), association, names), values))?;
-            }
-            Ok(())
-        }
-    }
+/// `(name, "point" | "cell", values)` from Python as the engine's arrays, with their association.
+fn field_arrays(fields: &[(String, String, Bound<'_, PyAny>)]) -> PyResult<Vec<(Association, DataArray)>> {
+    fields
+        .iter()
+        .map(|(name, association, values)| {
+            Ok((parse_association(association)?, arrays::data_array(name.clone(), arrays::field_values(values)?)))
+        })
+        .collect()
 }
 
 #[pymethods]
@@ -173,20 +159,66 @@ impl Mesh {
     ) -> PyResult<Mesh> {
         let points = arrays::points(points)?;
         let tets = arrays::tets(cells, points.len())?;
-        let mut converted = Vec::with_capacity(fields.len());
-        for (field_name, association, values) in &fields {
-            converted.push((field_name.clone(), parse_association(association)?, arrays::field_values(values)?));
-        }
+        let converted = field_arrays(&fields)?;
         let mesh = py.detach(move || -> Result<EngineMesh, MeshError> {
             let mut mesh = EngineMesh::new(points, tets)?;
             let mut names = HashSet::new();
-            for (field_name, association, values) in converted {
-                add_array(&mut mesh, &field_name, association, values, &mut names)?;
+            // Arrays of 1 or 3 components only (field_values), so there is nothing to warn about.
+            let mut warnings = Vec::new();
+            for (association, array) in converted {
+                add_array(&mut mesh, array, association, &mut names, &mut warnings)?;
             }
             Ok(mesh)
         });
         let mesh = mesh.map_err(|e| value_error(e.to_string()))?;
         Mesh::build(py, mesh, name, Duration::ZERO, reorder)
+    }
+
+    /// Builds a mesh from cells of any VTK type, by the readers' own conversion
+    /// (`tetray::cells::mesh_from_cells`): `cell_types` one int64 per cell, and `offsets` (m + 1 from 0, or
+    /// m end offsets) into `connectivity`, or with `offsets` None, `connectivity` in VTK's flat legacy
+    /// layout `[n, i0, .., n, ...]`; `fields` as `from_arrays` takes them, cell values one per given cell.
+    /// Returns the mesh and the conversion's warnings (skipped, corner-only and collapsed cells).
+    /// ValueError names the cell, prefixed with `name` when there is one.
+    #[staticmethod]
+    #[pyo3(signature = (points, cell_types, offsets, connectivity, fields = Vec::new(), name = None, reorder = true))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_cells(
+        py: Python<'_>,
+        points: &Bound<'_, PyAny>,
+        cell_types: PyReadonlyArray1<'_, i64>,
+        offsets: Option<PyReadonlyArray1<'_, i64>>,
+        connectivity: PyReadonlyArray1<'_, i64>,
+        fields: Vec<(String, String, Bound<'_, PyAny>)>,
+        name: Option<String>,
+        reorder: bool,
+    ) -> PyResult<(Mesh, Vec<String>)> {
+        let prefixed = |message: String| match &name {
+            Some(n) => value_error(format!("{n}: {message}")),
+            None => value_error(message),
+        };
+        let points = arrays::points(points)?;
+        let (types, offsets, connectivity) = arrays::vtk_cells(
+            cell_types.as_slice()?,
+            offsets.as_ref().map(|o| o.as_slice()).transpose()?,
+            connectivity.as_slice()?,
+            points.len(),
+        )
+        .map_err(prefixed)?;
+        let mut point_data = Vec::new();
+        let mut cell_data = Vec::new();
+        for (association, array) in field_arrays(&fields)? {
+            match association {
+                Association::Point => point_data.push(array),
+                Association::Cell => cell_data.push(array),
+            }
+        }
+        let built = py.detach(move || {
+            let cells = VtkCells { types: &types, offsets: &offsets, connectivity: &connectivity };
+            mesh_from_cells(points, cells, point_data, cell_data)
+        });
+        let built = built.map_err(|e| prefixed(e.to_string()))?;
+        Ok((Mesh::build(py, built.mesh, name, Duration::ZERO, reorder)?, built.warnings))
     }
 
     /// The CLI's built-in default dataset (a twisted half annulus with `density` and `radius`), named
