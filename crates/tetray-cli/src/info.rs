@@ -10,7 +10,8 @@ use tetray::{Association, Mesh, Scene};
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// Mesh file (without one, the built-in default dataset).
+    /// Mesh file, or example:NAME for a dataset of `tetray fetch --list` (without one, the built-in default
+    /// dataset).
     pub mesh: Option<PathBuf>,
     /// PLOT3D solution (Q) file to go with a PLOT3D grid.
     #[arg(long, value_name = "FILE")]

@@ -1,9 +1,10 @@
-//! The `tetray` command line: `tetray render`, `tetray info`, `tetray tf` and `tetray view`.
+//! The `tetray` command line: `tetray render`, `tetray info`, `tetray tf`, `tetray view` and `tetray fetch`.
 //!
 //! This crate only parses arguments, reads files through `tetray-io`, calls the engine and prints; it holds
 //! no rendering logic of its own. Every failure is a message on stderr and exit code 1 (2 for bad usage),
 //! and no output file is left behind by a failed run.
 
+mod fetch;
 mod info;
 mod interrupt;
 mod render;
@@ -33,6 +34,8 @@ enum Command {
     Tf(tf::TfArgs),
     /// Explore a mesh interactively in the browser: progressive, exact rendering served on localhost.
     View(Box<view::ViewArgs>),
+    /// Download example datasets (the paper's NASA grids and others) into the cache, or list them.
+    Fetch(fetch::FetchArgs),
 }
 
 /// glibc raises its mmap threshold each time a large block is freed, after which large blocks come from the
@@ -53,11 +56,21 @@ fn release_large_blocks() {}
 fn main() -> ExitCode {
     release_large_blocks();
     let cli = Cli::parse();
+    // `example:NAME` meshes become the dataset's files (fetched when missing) before the command runs.
     let result = match cli.command {
-        Command::Render(args) => render::run(&args),
-        Command::Info(args) => info::run(&args),
+        Command::Render(mut args) => {
+            let scalar = args.view.state.is_none().then_some(&mut args.view.scalar);
+            fetch::resolve_mesh(&mut args.mesh, &mut args.q, scalar, args.quiet).and_then(|()| render::run(&args))
+        }
+        Command::Info(mut args) => {
+            fetch::resolve_mesh(&mut args.mesh, &mut args.q, None, false).and_then(|()| info::run(&args))
+        }
         Command::Tf(args) => tf::run(&args),
-        Command::View(args) => view::run(&args),
+        Command::View(mut args) => {
+            let scalar = args.view.state.is_none().then_some(&mut args.view.scalar);
+            fetch::resolve_mesh(&mut args.mesh, &mut args.q, scalar, false).and_then(|()| view::run(&args))
+        }
+        Command::Fetch(args) => fetch::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

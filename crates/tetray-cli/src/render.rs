@@ -25,7 +25,8 @@ pub enum DegenerateArg {
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// Mesh file (.vtk, .vtu, .off, or a PLOT3D grid with --q). Without one, the built-in default dataset.
+    /// Mesh file (.vtk, .vtu, .off, or a PLOT3D grid with --q), or example:NAME for a dataset of `tetray
+    /// fetch --list` (fetched when missing, with its --q and --scalar). Without one, the built-in default dataset.
     pub mesh: Option<PathBuf>,
     /// PLOT3D solution (Q) file to go with a PLOT3D grid.
     #[arg(long, value_name = "FILE")]

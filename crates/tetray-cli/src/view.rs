@@ -8,8 +8,8 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct ViewArgs {
-    /// Mesh file (.vtk, .vtu, .msh, .node/.ele, .off, or a PLOT3D grid with --q). Without one, the
-    /// built-in default dataset.
+    /// Mesh file (.vtk, .vtu, .msh, .node/.ele, .off, or a PLOT3D grid with --q), or example:NAME for a
+    /// dataset of `tetray fetch --list`. Without one, the built-in default dataset.
     pub mesh: Option<PathBuf>,
     /// PLOT3D solution (Q) file to go with a PLOT3D grid.
     #[arg(long, value_name = "FILE")]

@@ -75,8 +75,9 @@ pub enum FetchError {
 
 /// The cache directory the platform gives, the one pooch's `os_cache("tetray")` (platformdirs'
 /// `user_cache_dir("tetray")`) gives, so that Python and the command line share one cache:
-/// `$XDG_CACHE_HOME/tetray` or `~/.cache/tetray` on Linux and other Unix systems,
-/// `~/Library/Caches/tetray` on macOS, `%LOCALAPPDATA%\tetray\tetray\Cache` on Windows.
+/// `$XDG_CACHE_HOME/tetray` when that is set (platformdirs 4 does so on macOS too), else `~/.cache/tetray`
+/// on Linux and other Unix systems, `~/Library/Caches/tetray` on macOS, and
+/// `%LOCALAPPDATA%\tetray\tetray\Cache` on Windows (platformdirs' author and app name, then `Cache`).
 pub fn default_cache_dir() -> Result<PathBuf, FetchError> {
     let var = |name: &str| std::env::var_os(name).filter(|v| !v.to_string_lossy().trim().is_empty());
     let no_dir = |reason: &str| FetchError::NoCacheDir { reason: reason.to_string() };
@@ -84,13 +85,15 @@ pub fn default_cache_dir() -> Result<PathBuf, FetchError> {
         let base = var("LOCALAPPDATA").ok_or_else(|| no_dir("LOCALAPPDATA is not set"))?;
         return Ok(PathBuf::from(base).join("tetray").join("tetray").join("Cache"));
     }
-    let home = || var("HOME").map(PathBuf::from).ok_or_else(|| no_dir("HOME is not set"));
-    if cfg!(target_os = "macos") {
-        return Ok(home()?.join("Library").join("Caches").join("tetray"));
+    if let Some(base) = var("XDG_CACHE_HOME") {
+        // platformdirs (4.x) honours it on macOS too.
+        return Ok(PathBuf::from(base).join("tetray"));
     }
-    match var("XDG_CACHE_HOME") {
-        Some(base) => Ok(PathBuf::from(base).join("tetray")),
-        None => Ok(home()?.join(".cache").join("tetray")),
+    let home = PathBuf::from(var("HOME").ok_or_else(|| no_dir("HOME is not set"))?);
+    if cfg!(target_os = "macos") {
+        Ok(home.join("Library").join("Caches").join("tetray"))
+    } else {
+        Ok(home.join(".cache").join("tetray"))
     }
 }
 
