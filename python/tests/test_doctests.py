@@ -10,7 +10,7 @@ import pytest
 
 import tetray
 
-MODULES = ["tetray", "tetray._mesh", "tetray._camera", "tetray._transfer", "tetray._render", "tetray.adapters"]
+MODULES = ["tetray", "tetray._mesh", "tetray._camera", "tetray._transfer", "tetray._render", "tetray.adapters", "tetray.examples"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -17,12 +17,13 @@ bit for bit.
 ``image.save("out.png")`` writes a PNG (``.npy`` and ``.pfm`` keep the floats), and in a notebook the
 image shows itself. meshio and PyVista meshes come in through :func:`from_meshio` and :func:`from_pyvista`
 and go back through :meth:`Mesh.to_meshio` and :meth:`Mesh.to_pyvista`. In Jupyter, :func:`view` shows an
-interactive, progressive view of a mesh (``pip install 'tetray[widget]'``).
+interactive, progressive view of a mesh (``pip install 'tetray[widget]'``). :mod:`tetray.examples` fetches
+the seed paper's datasets and others by name: ``tetray.examples.load("blunt_fin")``.
 """
 
 from __future__ import annotations
 
-from . import _tetray
+from . import _tetray, examples
 from ._camera import Camera
 from ._errors import Cancelled, FileNotFoundReadError, IsADirectoryReadError, PermissionReadError, ReadError
 from ._mesh import Mesh, read

@@ -615,6 +615,19 @@ fn num_threads() -> usize {
     rayon::current_num_threads()
 }
 
+/// The example datasets' registry as JSON (tetray-fetch's `datasets.json`, or the file
+/// `$TETRAY_DATA_REGISTRY` names), checked: the one registry `tetray.examples` and `tetray fetch` share.
+#[pyfunction]
+fn datasets() -> PyResult<String> {
+    tetray_fetch::Registry::from_env().map(|r| r.to_json()).map_err(|e| value_error(e.to_string()))
+}
+
+/// The datasets' cache directory: `$TETRAY_DATA_DIR`, else the platform's (pooch's `os_cache("tetray")`).
+#[pyfunction]
+fn data_dir() -> PyResult<PathBuf> {
+    tetray_fetch::Cache::from_env().map(|c| c.root().to_path_buf()).map_err(|e| value_error(e.to_string()))
+}
+
 #[pymodule]
 fn _tetray(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -630,6 +643,8 @@ fn _tetray(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(to_rgba8, m)?)?;
     m.add_function(wrap_pyfunction!(save_image, m)?)?;
     m.add_function(wrap_pyfunction!(num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(datasets, m)?)?;
+    m.add_function(wrap_pyfunction!(data_dir, m)?)?;
     m.add_function(wrap_pyfunction!(view::viewer_bundle, m)?)?;
     m.add_function(wrap_pyfunction!(view::initial_state_json, m)?)?;
     m.add("ReadError", py.get_type::<errors::ReadError>())?;
