@@ -32,6 +32,9 @@ impl Reply {
 
 type Handler = dyn Fn(&str) -> Reply + Send + Sync;
 
+/// A file's name in the cache and its bytes.
+type NamedBytes = (String, Vec<u8>);
+
 struct Server {
     base: String,
     /// Paths of the requests received, in order.
@@ -118,7 +121,7 @@ fn sha256(bytes: &[u8]) -> String {
 
 /// A registry of one dataset `tiny` with the files `tiny/mesh.bin` (300 kB) and `tiny/q.bin`, whose
 /// upstream URLs are `{upstream}/up/...`.
-fn tiny(upstream: &str) -> (Registry, Vec<(String, Vec<u8>)>) {
+fn tiny(upstream: &str) -> (Registry, Vec<NamedBytes>) {
     let files =
         vec![("tiny/mesh.bin".to_string(), generated(300_000, 1)), ("tiny/q.bin".to_string(), generated(777, 2))];
     let entries: Vec<String> = files
@@ -210,7 +213,7 @@ fn a_mirror_serves_the_files_once_and_the_cache_serves_them_after() {
 
 #[test]
 fn without_a_mirror_the_registered_url_is_used() {
-    let files: Arc<Mutex<Vec<(String, Vec<u8>)>>> = Arc::new(Mutex::new(Vec::new()));
+    let files: Arc<Mutex<Vec<NamedBytes>>> = Arc::new(Mutex::new(Vec::new()));
     let served = files.clone();
     let server = Server::start(move |path| {
         let files = served.lock().unwrap();
