@@ -108,7 +108,8 @@ def test_file_and_arrays_match_the_cli(cli, tmp_path, vtk_file, small, case):
 def test_png_bytes_match_the_cli(cli, tmp_path, vtk_file):
     mesh = tetray.read(vtk_file)
     for background, arg in (((0.0, 0.0, 0.0), "0,0,0"), ((1.0, 0.5, 0.25), "1,0.5,0.25"), ("transparent", "transparent")):
-        cli_image(cli, tmp_path, [vtk_file, "--size", "40", "--background", arg])
+        # tetray's colour bar goes into the CLI's PNG only; the encoding is what is compared.
+        cli_image(cli, tmp_path, [vtk_file, "--size", "40", "--background", arg, "--no-colorbar"])
         image = tetray.render(mesh, size=40)
         image.save(tmp_path / "py.png", background=background)
         assert (tmp_path / "py.png").read_bytes() == (tmp_path / "cli.png").read_bytes(), arg

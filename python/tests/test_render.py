@@ -77,8 +77,15 @@ def test_bad_arguments(small, kwargs, error, message):
 def test_mesh_without_fields_and_field_without_range():
     points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
     mesh = tetray.Mesh(points, [[0, 1, 2, 3]])
+    # As on the command line: the shape as a uniform medium, with a note.
+    with pytest.warns(UserWarning, match="the mesh has no field: rendering its shape as a uniform medium"):
+        image = tetray.render(mesh, size=4)
+    assert image.rgba[..., 3].max() > 0.1
     with pytest.raises(ValueError, match="the mesh has no scalar field to render"):
-        tetray.render(mesh, size=4)
+        tetray.render(mesh, "density", size=4)
+    constant = tetray.Mesh(points, [[0, 1, 2, 3]], point_data={"material": [3.0] * 4})
+    image = tetray.render(constant, size=4)
+    assert image.stats["scalar"] == "material" and image.rgba[..., 3].max() > 0.1
     mesh = tetray.Mesh(points, [[0, 1, 2, 3]], point_data={"n": [np.nan] * 4})
     with pytest.raises(ValueError, match="field 'n' has no finite values, so it has no range"):
         tetray.render(mesh, size=4)
@@ -108,6 +115,7 @@ def test_save_formats(small, tmp_path):
 
 def test_rgba8_and_png_agree(small):
     image = tetray.render(small, size=(20, 12))
+    assert image._repr_png_() == image.to_png(tetray.DEFAULT_BACKGROUND)
     for background in ((0, 0, 0), (1, 1, 1), "transparent", "0.2,0.4,0.6"):
         pixels = image.to_rgba8(background)
         assert pixels.shape == (12, 20, 4) and pixels.dtype == np.uint8
@@ -117,7 +125,6 @@ def test_rgba8_and_png_agree(small):
     assert np.all(opaque[..., 3] == 255)
     expected = np.floor(np.clip(image.rgba[..., :3] + (1 - np.clip(image.alpha, 0, 1))[..., None], 0, 1) * 255 + 0.5)
     np.testing.assert_allclose(opaque[..., :3], expected, atol=1)
-    assert image._repr_png_() == image.to_png((0, 0, 0))
 
 
 def test_image_from_an_array_saves_like_a_render(small, tmp_path):

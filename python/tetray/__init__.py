@@ -27,7 +27,7 @@ from . import _tetray, examples
 from ._camera import Camera
 from ._errors import Cancelled, FileNotFoundReadError, IsADirectoryReadError, PermissionReadError, ReadError
 from ._mesh import Mesh, read
-from ._render import CancelToken, Image, render
+from ._render import DEFAULT_BACKGROUND, CancelToken, Image, render
 from ._transfer import TransferFunction
 from ._view import view
 from .adapters import from_meshio, from_pyvista, to_meshio, to_pyvista
@@ -46,6 +46,7 @@ def num_threads() -> int:
 
 __all__ = [
     "Camera",
+    "DEFAULT_BACKGROUND",
     "CancelToken",
     "Cancelled",
     "FileNotFoundReadError",

@@ -32,7 +32,7 @@ class Image:
     ``rgba`` is a (height, width, 4) float32 array (colour premultiplied by opacity, as the integrator left
     it); ``stats`` the figures of the CLI's ``--stats-json`` (``prep2_s``, ``ray_casting_s``,
     ``active_pixels``, ``cell_steps``, ``tie_rays``, ``exact_rays``, ``planar_rays``, ``failed_rays``, ...).
-    In a notebook an Image shows itself (``_repr_png_``, over black).
+    In a notebook an Image shows itself (``_repr_png_``, over ``DEFAULT_BACKGROUND``).
 
     >>> image = tetray.render(tetray.Mesh.default_dataset(dims=(8, 7, 6)), size=(32, 24))
     >>> image.rgba.shape, image.rgba.dtype

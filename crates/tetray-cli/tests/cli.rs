@@ -88,6 +88,68 @@ fn the_first_picture_is_bright_colourful_and_has_a_colour_bar() {
     assert!(bar, "no colour bar from blue (bottom) to red (top) at the right");
 }
 
+/// The built-in dataset's grid as an ASCII legacy VTK file with the given point fields.
+fn write_grid_vtk(path: &Path, fields: &[(&str, &dyn Fn(usize) -> f64)]) {
+    let mesh = tetray::structured::default_dataset_with_size([9, 8, 7]);
+    let mut text = format!(
+        "# vtk DataFile Version 3.0\ngrid\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} double\n",
+        mesh.points().len()
+    );
+    for p in mesh.points() {
+        text += &format!("{} {} {}\n", p[0], p[1], p[2]);
+    }
+    let tets = mesh.tets();
+    text += &format!("CELLS {} {}\n", tets.len(), 5 * tets.len());
+    for t in tets {
+        text += &format!("4 {} {} {} {}\n", t[0], t[1], t[2], t[3]);
+    }
+    text += &format!("CELL_TYPES {}\n{}", tets.len(), "10\n".repeat(tets.len()));
+    if !fields.is_empty() {
+        text += &format!("POINT_DATA {}\n", mesh.points().len());
+    }
+    for (name, value) in fields {
+        text += &format!("SCALARS {name} double 1\nLOOKUP_TABLE default\n");
+        for i in 0..mesh.points().len() {
+            text += &format!("{}\n", value(i));
+        }
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// The fraction of pixels that differ from the corner pixel (the background) by more than 8.
+fn coverage(path: &Path) -> f64 {
+    let (_, _, rgba) = decode_png(path);
+    let background = [rgba[0], rgba[1], rgba[2]];
+    let covered = rgba.chunks(4).filter(|p| (0..3).any(|k| p[k].abs_diff(background[k]) > 8)).count();
+    covered as f64 / (rgba.len() / 4) as f64
+}
+
+#[test]
+fn meshes_without_a_varying_field_render_their_shape_with_a_note() {
+    let dir = tempfile::tempdir().unwrap();
+    let flat = |_: usize| 1.0;
+    let ramp = |i: usize| i as f64;
+    write_grid_vtk(&dir.path().join("none.vtk"), &[]);
+    write_grid_vtk(&dir.path().join("constant.vtk"), &[("material", &flat)]);
+    write_grid_vtk(&dir.path().join("second.vtk"), &[("material", &flat), ("t", &ramp)]);
+    for (file, note) in [
+        ("none.vtk", "the mesh has no field: rendering its shape as a uniform medium"),
+        ("constant.vtk", "no field varies ('material' is constant (1)): rendering the shape as a uniform medium"),
+        ("second.vtk", "field 'material' is constant (1): rendering 't', the first field that varies"),
+    ] {
+        let out = tetray(&["render", file, "--size", "64", "-o", "out.png"], dir.path());
+        assert!(out.status.success(), "{file}: {}", stderr(&out));
+        assert!(stderr(&out).contains(note), "{file}: {}", stderr(&out));
+        assert!(!stderr(&out).contains("--q"), "{file}: the PLOT3D hint is for PLOT3D grids: {}", stderr(&out));
+        let covered = coverage(&dir.path().join("out.png"));
+        assert!(covered > 0.1, "{file}: coverage {covered}");
+    }
+    // A named constant field keeps its error: the user asked for a mapping of an empty range.
+    let out = tetray(&["render", "constant.vtk", "--scalar", "material", "--size", "64", "-o", "x.png"], dir.path());
+    assert!(!out.status.success() && stderr(&out).contains("constant"), "{}", stderr(&out));
+    assert!(!dir.path().join("x.png").exists());
+}
+
 #[test]
 fn orbit_frames_stats_json_and_float_output() {
     let dir = tempfile::tempdir().unwrap();

@@ -191,9 +191,7 @@ pub fn render<'py>(
         Some(t) if !uniform => settings.transfer = t.inner.clone(),
         _ if state.is_some() => {}
         _ => {
-            if scene.mesh.field(choice.field()).is_err() {
-                return Err(value_error(mesh.prefixed(format!("no field named '{}'", choice.field()))));
-            }
+            scene.mesh.field(choice.field()).map_err(|e| value_error(mesh.prefixed(e)))?;
             let request = TransferRequest { range, log: false, colormap: None, unit_distance };
             let file =
                 tetray::defaults::transfer(&scene, &choice, &request).map_err(|e| value_error(mesh.prefixed(e)))?;

@@ -185,6 +185,22 @@ pub fn transfer(scene: &Scene, choice: &FieldChoice, request: &TransferRequest) 
     let made =
         histogram::auto_transfer(&histogram, &options).map_err(|e| problem(format!("field '{}': {e}", field.name)))?;
     let cell = if field.association == Association::Cell { " (cell data)" } else { "" };
+    // A field of a few values (a block id, a 0/1 flag) has only dominant modes, all of which the
+    // histogram's rule makes clear: then a uniform opacity, coloured by value, shows the parts.
+    if made.expected_depth < 0.1 * DEPTH {
+        let tf = TransferFunction::new(options.colormap, vec![OpacityNode { u: 0.0, opacity: DEPTH / chord }])
+            .map_err(|e| problem(e.to_string()))?;
+        return Ok(TransferFile {
+            transfer: tf,
+            range: Some(range),
+            log: request.log,
+            description: Some(format!(
+                "tetray's default for '{}'{cell} over [{}, {}]: its histogram has no rare values, so a uniform \
+                 opacity (optical depth {DEPTH} along a mean chord) coloured by value",
+                field.name, range.0, range.1
+            )),
+        });
+    }
     Ok(TransferFile {
         transfer: made.transfer,
         range: Some(range),
@@ -261,6 +277,32 @@ mod tests {
         assert_eq!(c, UNIFORM_COLOR);
         let chord = mean_chord_units(&scene, None);
         assert!((o * chord - UNIFORM_DEPTH).abs() < 1e-12, "{o} {chord}");
+    }
+
+    #[test]
+    fn a_field_of_few_values_gets_a_uniform_opacity_not_an_empty_picture() {
+        let mut mesh = crate::structured::default_dataset_with_size([10, 8, 6]);
+        let odd: Vec<f64> = (0..mesh.tets().len()).map(|c| (c % 2) as f64).collect();
+        mesh.add_field(Field::cell("odd", odd)).unwrap();
+        let scene = Scene::new(mesh).unwrap();
+        let choice = FieldChoice::Field { name: "odd".into(), note: None };
+        let tf = transfer(&scene, &choice, &TransferRequest::default()).unwrap();
+        let opacity: Vec<f64> = tf.transfer.opacity_nodes().iter().map(|n| n.opacity).collect();
+        assert_eq!(opacity.len(), 1);
+        assert!((opacity[0] * mean_chord_units(&scene, None) - DEPTH).abs() < 1e-9, "{opacity:?}");
+    }
+
+    #[test]
+    fn the_default_transfer_function_is_the_same_whatever_the_cell_order() {
+        let mesh = crate::structured::default_dataset_with_size([10, 8, 6]);
+        let mut tets = mesh.tets().to_vec();
+        tets.reverse();
+        let mut reversed = Mesh::new(mesh.points().to_vec(), tets).unwrap();
+        reversed.add_field(mesh.field("density").unwrap().clone()).unwrap();
+        let choice = FieldChoice::Field { name: "density".into(), note: None };
+        let a = transfer(&Scene::new(mesh).unwrap(), &choice, &TransferRequest::default()).unwrap();
+        let b = transfer(&Scene::new(reversed).unwrap(), &choice, &TransferRequest::default()).unwrap();
+        assert_eq!(a, b);
     }
 
     #[test]

@@ -241,6 +241,10 @@ impl Histogram {
         let scale = if log { Some(LogScale::new(lo, hi)?) } else { None };
         let mut h = Histogram { range, log, counts: vec![0.0; bins], below: 0.0, above: 0.0, unplaced: 0 };
         let volume = |c: usize| mesh.signed_volume6(c).abs() / 6.0;
+        // Sums in fixed point, so that the histogram (and a transfer function made from it) is the same
+        // bit for bit whatever the order of the cells (Prep I's renumbering, or none).
+        let sum = FixedSum::for_largest((0..mesh.tets().len()).map(volume).fold(0.0, f64::max));
+        let (mut counts, mut below_sum, mut above_sum) = (vec![0i128; bins], 0i128, 0i128);
         let u_of = |s: f64| match scale {
             Some(l) => l.normalise(s),
             None => (s - lo) / (hi - lo),
@@ -252,13 +256,14 @@ impl Histogram {
                 if !s.is_finite() {
                     h.unplaced += 1;
                 } else if u < 0.0 {
-                    h.below += v;
+                    below_sum += sum.quantum(v);
                 } else if u > 1.0 {
-                    h.above += v;
+                    above_sum += sum.quantum(v);
                 } else {
-                    h.counts[bin_of(s)] += v;
+                    counts[bin_of(s)] += sum.quantum(v);
                 }
             }
+            sum.finish(&mut h, &counts, below_sum, above_sum);
             return Ok(h);
         }
         let edges: Vec<f64> = (0..=bins)
@@ -285,8 +290,8 @@ impl Histogram {
                 s[k] = s[k].max(s[k - 1] + delta);
             }
             let below = tet_cdf(&s, lo);
-            h.below += v * below;
-            h.above += v * (1.0 - tet_cdf(&s, hi));
+            below_sum += sum.quantum(v * below);
+            above_sum += sum.quantum(v * (1.0 - tet_cdf(&s, hi)));
             if s[3] < lo || s[0] > hi {
                 continue;
             }
@@ -294,10 +299,11 @@ impl Histogram {
             let mut prev = if b0 == 0 { below } else { tet_cdf(&s, edges[b0]) };
             for b in b0..=b1 {
                 let next = tet_cdf(&s, edges[b + 1]);
-                h.counts[b] += v * (next - prev).max(0.0);
+                counts[b] += sum.quantum(v * (next - prev).max(0.0));
                 prev = next;
             }
         }
+        sum.finish(&mut h, &counts, below_sum, above_sum);
         Ok(h)
     }
 
@@ -313,6 +319,34 @@ impl Histogram {
     /// Total weight inside the range.
     pub fn total(&self) -> f64 {
         self.counts.iter().sum()
+    }
+}
+
+/// Order-free sums of non-negative terms no larger than a known bound: each term is rounded to a multiple
+/// of 2^-52 of the bound and added as an integer, and integer addition does not depend on the order.
+#[derive(Clone, Copy, Debug)]
+struct FixedSum {
+    scale: f64,
+}
+
+impl FixedSum {
+    fn for_largest(largest: f64) -> FixedSum {
+        let scale = if largest > 0.0 && largest.is_finite() { 2f64.powi(52) / largest } else { 1.0 };
+        FixedSum { scale: if scale.is_finite() { scale } else { 1.0 } }
+    }
+
+    fn quantum(&self, x: f64) -> i128 {
+        (x * self.scale).round() as i128
+    }
+
+    fn value(&self, q: i128) -> f64 {
+        q as f64 / self.scale
+    }
+
+    fn finish(&self, h: &mut Histogram, counts: &[i128], below: i128, above: i128) {
+        h.counts = counts.iter().map(|&q| self.value(q)).collect();
+        h.below = self.value(below);
+        h.above = self.value(above);
     }
 }
 
@@ -361,19 +395,23 @@ pub fn volume_weights(mesh: &Mesh, field: &Field) -> Vec<f64> {
 /// The mean length of the chords random lines cut through the mesh, Cauchy's `4 V / S` (exact for convex
 /// meshes, an estimate otherwise), in world units.
 pub fn mean_chord(mesh: &Mesh, topology: &Topology) -> f64 {
-    let volume: f64 = (0..mesh.tets().len()).map(|c| mesh.signed_volume6(c).abs() / 6.0).sum();
     let points = mesh.points();
-    let area: f64 = topology
-        .boundary_faces()
-        .iter()
-        .map(|f| {
-            let tet = mesh.tets()[f.cell as usize];
-            let [a, b, c] = FACE_VERTICES[f.face as usize].map(|l| points[tet[l] as usize]);
-            let (u, v) = ([0, 1, 2].map(|k| b[k] - a[k]), [0, 1, 2].map(|k| c[k] - a[k]));
-            let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
-            0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
-        })
-        .sum();
+    let volume = |c: usize| mesh.signed_volume6(c).abs() / 6.0;
+    let area = |f: &crate::topology::BoundaryFace| {
+        let tet = mesh.tets()[f.cell as usize];
+        let [a, b, c] = FACE_VERTICES[f.face as usize].map(|l| points[tet[l] as usize]);
+        let (u, v) = ([0, 1, 2].map(|k| b[k] - a[k]), [0, 1, 2].map(|k| c[k] - a[k]));
+        let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+        0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
+    };
+    // Fixed-point sums (two passes: the largest term, then the sum): the same bits whatever the order of
+    // cells and faces.
+    let cells = || (0..mesh.tets().len()).map(volume);
+    let faces = || topology.boundary_faces().iter().map(area);
+    let sum = FixedSum::for_largest(cells().fold(0.0, f64::max));
+    let volume = sum.value(cells().map(|v| sum.quantum(v)).sum());
+    let sum = FixedSum::for_largest(faces().fold(0.0, f64::max));
+    let area = sum.value(faces().map(|a| sum.quantum(a)).sum());
     if area > 0.0 {
         4.0 * volume / area
     } else {
