@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite: the Rust workspace (engine, readers, CLI, viewer server), the viewer page's
-# JavaScript unit tests (node --test), the Python package in a throwaway virtual environment, and the
-# viewer in headless Chromium (tests/browser/run.sh). Needs the Rust and Python toolchains; fetches the
+# JavaScript unit tests (node --test), the Python package in a throwaway virtual environment, the
+# README's examples (scripts/readme_examples.sh), and the viewer in headless Chromium (tests/browser/run.sh). Needs the Rust and Python toolchains; fetches the
 # crates and Python packages itself.
 #
 # Outside CI, what needs a program that is not installed is skipped with a message saying what to
@@ -44,7 +44,16 @@ else
 fi
 
 section "python/run_tests.sh"
+# One virtual environment for the Python tests and the README's Python examples (kept if given).
+if [[ -z "${TETRAY_PY_VENV:-}" ]]; then
+    venv_scratch=$(mktemp -d "${TMPDIR:-/tmp}/tetray-test.XXXXXX")
+    trap 'rm -rf "$venv_scratch"' EXIT
+    export TETRAY_PY_VENV=$venv_scratch/venv
+fi
 bash python/run_tests.sh
+
+section "scripts/readme_examples.sh (the README's examples, datasets from a loopback server)"
+TETRAY_EXAMPLES_PYTHON="$TETRAY_PY_VENV/bin/python" bash scripts/readme_examples.sh
 
 section "tests/browser/run.sh (tetray view in headless Chromium)"
 if [[ -x "${TETRAY_CHROMIUM:-/usr/bin/chromium}" && -x "${TETRAY_CHROMEDRIVER:-/usr/bin/chromedriver}" ]] || $ci; then
