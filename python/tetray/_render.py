@@ -215,6 +215,7 @@ def render(
     progressive: bool = False,
     isosurfaces: Union[None, IsoSpec, Sequence[IsoSpec]] = None,
     shade: Union[bool, Tuple[float, float, float, float]] = False,
+    normals: Optional[str] = None,
     clip_planes: Optional[Sequence[Tuple[Sequence[float], Sequence[float]]]] = None,
     degenerate_fix: str = "none",
     state: Union[None, str, Dict[str, Any], "os.PathLike[str]"] = None,
@@ -238,6 +239,9 @@ def render(
       ``(value, (r, g, b), opacity)`` (colour default white, opacity default 0.5), or a list of them.
     - ``shade``: gradient lighting with a headlight; True for the engine's default material, or
       ``(ambient, diffuse, specular, shininess)``.
+    - ``normals``: the normals of isosurfaces and shading: ``"smooth"`` (None; point gradients, the
+      volume-weighted average of the cells around each point, interpolated linearly in each cell) or
+      ``"flat"`` (each cell's own gradient, faceted).
     - ``clip_planes``: ``[(point, normal), ...]``; each ray keeps the side the normals point to.
     - ``degenerate_fix``: ``"none"``, or the paper's ``"average"`` / ``"supersample"``, for comparison.
     - ``state``: a saved view (``tetray view``'s "save state", ``tetray render --save-state``): a dict,
@@ -246,7 +250,7 @@ def render(
       The pixels are the CLI's ``tetray render --state FILE``, bit for bit.
 
     These are the CLI's ``--scalar``, ``--tf``, ``--size``, ``--integrator``, ``--range``,
-    ``--unit-distance``, ``--early-termination``, ``--progressive``, ``--iso``, ``--shade``, ``--clip`` and
+    ``--unit-distance``, ``--early-termination``, ``--progressive``, ``--iso``, ``--shade``, ``--normals``, ``--clip`` and
     ``--degenerate-fix``.
 
     The GIL is released while the engine renders on all cores. Ctrl-C stops the render at its next tile
@@ -274,7 +278,7 @@ def render(
         fixed = {
             "scalar": scalar, "camera": camera, "transfer_function": transfer_function, "integrator": integrator,
             "range": range, "unit_distance": unit_distance, "early_termination": early_termination,
-            "isosurfaces": isosurfaces, "shade": shade or None, "clip_planes": clip_planes,
+            "isosurfaces": isosurfaces, "shade": shade or None, "normals": normals, "clip_planes": clip_planes,
         }
         given = [name for name, value in fixed.items() if value is not None]
         if given:
@@ -321,6 +325,7 @@ def render(
             isosurfaces=_isosurfaces(isosurfaces),
             shade=shade is True,
             lighting=None if isinstance(shade, bool) else tuple(float(c) for c in shade),
+            normals="smooth" if normals is None else normals,
             clip_planes=_clip_planes(clip_planes),
             degenerate_fix=degenerate_fix,
             progress=callback,

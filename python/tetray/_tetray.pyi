@@ -129,6 +129,7 @@ def render(
     isosurfaces: List[Tuple[float, Tuple[float, float, float], float]] = ...,
     shade: bool = False,
     lighting: Optional[Tuple[float, float, float, float]] = None,
+    normals: str = "smooth",
     clip_planes: List[Tuple[_Vec3, _Vec3]] = ...,
     degenerate_fix: str = "none",
     progress: Optional[Callable[[int, int], Any]] = None,

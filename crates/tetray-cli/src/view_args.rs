@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::ImageSize;
 use tetray::image::Background;
-use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
+use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting, Normals};
 use tetray::integrate::IntegratorKind;
 use tetray::presets::TransferFile;
 use tetray::render::RenderOptions;
@@ -27,8 +27,16 @@ pub enum IntegratorArg {
     Mip,
 }
 
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum NormalsArg {
+    /// Point gradients interpolated linearly in each cell (default).
+    Smooth,
+    /// Each cell's constant gradient: faceted surfaces.
+    Flat,
+}
+
 /// The options a state file fixes, so that they cannot be given with `--state`.
-const STATE_FIXES: [&str; 25] = [
+const STATE_FIXES: [&str; 26] = [
     "scalar",
     "azimuth",
     "elevation",
@@ -50,6 +58,7 @@ const STATE_FIXES: [&str; 25] = [
     "early_termination",
     "iso",
     "shade",
+    "normals",
     "clip",
     "colorbar",
     "outline",
@@ -110,12 +119,17 @@ pub struct ViewOptions {
     #[arg(long, value_name = "T", num_args = 0..=1, default_missing_value = "0.999")]
     pub early_termination: Option<f64>,
     /// An isosurface VALUE[:R,G,B[:OPACITY]] (data units; colour in [0, 1], default white; opacity in [0, 1],
-    /// default 0.5), shaded with the cell gradient and composited in depth order with the volume. Repeatable.
+    /// default 0.5), lit with the normal at the crossing (see --normals) and composited in depth order with the
+    /// volume. Repeatable.
     #[arg(long, value_name = "SPEC", value_parser = parse_iso, allow_negative_numbers = true)]
     pub iso: Vec<Isosurface>,
     /// Gradient lighting of the volume with a headlight (shaded volume rendering).
     #[arg(long)]
     pub shade: bool,
+    /// Normals of isosurfaces and --shade: smooth (point gradients interpolated in each cell) or flat (each
+    /// cell's own gradient).
+    #[arg(long, value_enum, default_value_t = NormalsArg::Smooth)]
+    pub normals: NormalsArg,
     /// A clipping plane PX,PY,PZ:NX,NY,NZ (a point and a normal, world coordinates); the side the normal
     /// points to is kept. Repeatable.
     #[arg(long, value_name = "PLANE", value_parser = parse_plane, allow_negative_numbers = true)]
@@ -234,6 +248,10 @@ impl ViewOptions {
                 },
                 isosurfaces: args.iso.clone(),
                 lighting: args.shade.then(Lighting::default),
+                normals: match args.normals {
+                    NormalsArg::Smooth => Normals::Smooth,
+                    NormalsArg::Flat => Normals::Flat,
+                },
                 clip_planes: args.clip.clone(),
                 early_termination: args.early_termination,
                 ..RenderOptions::default()

@@ -325,7 +325,7 @@ impl Mesh {
         };
         result.map_err(|e| value_error(self.prefixed(e)))?;
         // A render in flight keeps the scene it started with; the topology does not change.
-        let scene = Scene { mesh, topology: guard.topology.clone(), connectivity_time: guard.connectivity_time };
+        let scene = Scene::with_topology(mesh, guard.topology.clone(), guard.connectivity_time);
         *guard = Arc::new(scene);
         Ok(())
     }

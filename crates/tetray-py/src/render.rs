@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, RecvTimeoutError};
 use std::time::Duration;
 use tetray::frame::ImageSize;
-use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
+use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting, Normals};
 use tetray::integrate::IntegratorKind;
 use tetray::render::{DegenerateFix, RenderControl, RenderOptions, TileReport};
 use tetray::{RenderError, RenderSettings, Rendered};
@@ -87,7 +87,7 @@ fn stats_dict<'py>(
 /// every `poll_interval` seconds, and when the render ends (all tiles, or fewer if it was stopped). Raises ValueError (the CLI's message), `Cancelled`
 /// when `cancel` was set, KeyboardInterrupt on Ctrl-C, or whatever `progress` raised.
 #[pyfunction]
-#[pyo3(signature = (mesh, camera, transfer, width, height, scalar = None, state = None, integrator = "exact", range = None, unit_distance = None, early_termination = None, progressive = false, tile_size = 16, isosurfaces = Vec::new(), shade = false, lighting = None, clip_planes = Vec::new(), degenerate_fix = "none", progress = None, cancel = None, poll_interval = 0.02))]
+#[pyo3(signature = (mesh, camera, transfer, width, height, scalar = None, state = None, integrator = "exact", range = None, unit_distance = None, early_termination = None, progressive = false, tile_size = 16, isosurfaces = Vec::new(), shade = false, lighting = None, normals = "smooth", clip_planes = Vec::new(), degenerate_fix = "none", progress = None, cancel = None, poll_interval = 0.02))]
 #[allow(clippy::too_many_arguments)]
 pub fn render<'py>(
     py: Python<'py>,
@@ -107,6 +107,7 @@ pub fn render<'py>(
     isosurfaces: Vec<(f64, [f64; 3], f64)>,
     shade: bool,
     lighting: Option<(f64, f64, f64, f64)>,
+    normals: &str,
     clip_planes: Vec<([f64; 3], [f64; 3])>,
     degenerate_fix: &str,
     progress: Option<Py<PyAny>>,
@@ -118,6 +119,11 @@ pub fn render<'py>(
         "bunyk" => IntegratorKind::Bunyk,
         "mip" => IntegratorKind::Mip,
         other => return Err(value_error(format!("integrator must be 'exact', 'bunyk' or 'mip', not '{other}'"))),
+    };
+    let normals = match normals {
+        "smooth" => Normals::Smooth,
+        "flat" => Normals::Flat,
+        other => return Err(value_error(format!("normals must be 'smooth' or 'flat', not '{other}'"))),
     };
     let degenerate_fix = match degenerate_fix {
         "none" => DegenerateFix::None,
@@ -194,6 +200,7 @@ pub fn render<'py>(
         degenerate_fix,
         isosurfaces: surfaces,
         lighting,
+        normals,
         clip_planes: planes,
         ..RenderOptions::default()
     };

@@ -10,6 +10,7 @@
 //! | pyramids, wedges, hexahedra -> conforming tetrahedra | [`cells`] | input |
 //! | renumbering for locality (Prep I) | [`reorder`] | - |
 //! | face connectivity (Prep I) | [`topology`] | 2.1 |
+//! | point gradients for smooth normals (once per field) | [`gradients`] | 2.5 (lighting) |
 //! | camera and rays | [`camera`] | 2.2 |
 //! | view-space points, per-pixel entry lists (Prep II) | [`frame`] | 2.2, 2.3 |
 //! | exact edge tests, tie rules | [`predicates`] | 2.6, 2.7 |
@@ -42,6 +43,7 @@ pub mod camera;
 pub mod cells;
 pub mod error;
 pub mod frame;
+pub mod gradients;
 pub mod histogram;
 pub mod image;
 pub mod integrate;
@@ -64,6 +66,7 @@ use camera::Camera;
 use frame::{Frame, ImageSize};
 use integrate::Shading;
 use render::{RayStats, RenderControl, RenderOptions};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use transfer::{ScalarMapping, TransferFunction};
 use walk::Scalars;
@@ -74,6 +77,15 @@ pub struct Scene {
     pub topology: topology::Topology,
     /// Time spent building the topology (Prep I without reading).
     pub connectivity_time: Duration,
+    /// The point gradients of the last field a frame lit with smooth normals, kept for the next frames.
+    point_gradients: Mutex<Option<CachedGradients>>,
+}
+
+/// Point gradients and what they were computed from.
+struct CachedGradients {
+    revision: u64,
+    field: String,
+    gradients: Arc<gradients::PointGradients>,
 }
 
 /// Everything a frame needs besides the scene.
@@ -116,6 +128,9 @@ pub struct FrameStats {
     pub entry_count: usize,
     pub frame_bytes: usize,
     pub mapping: Option<ScalarMapping>,
+    /// Time spent computing point gradients for this frame: zero unless it lit something with smooth
+    /// normals and they were not computed for its field before ([`Scene::point_gradients`]).
+    pub point_gradients: Duration,
 }
 
 /// A rendered frame.
@@ -148,7 +163,42 @@ impl Scene {
     pub fn new(mesh: Mesh) -> Result<Scene, MeshError> {
         let start = Instant::now();
         let topology = topology::Topology::build(&mesh)?;
-        Ok(Scene { mesh, topology, connectivity_time: start.elapsed() })
+        Ok(Scene::with_topology(mesh, topology, start.elapsed()))
+    }
+
+    /// A scene from a mesh and a topology already built for its points and cells (for instance when only
+    /// the fields changed), which took `connectivity_time` to build.
+    pub fn with_topology(mesh: Mesh, topology: topology::Topology, connectivity_time: Duration) -> Scene {
+        Scene { mesh, topology, connectivity_time, point_gradients: Mutex::new(None) }
+    }
+
+    /// The point gradients of the point field `field` of this scene's mesh ([`gradients`]), computed the
+    /// first time and kept for the following calls (one field at a time: 12 bytes per point). A change
+    /// to the mesh's fields computes them again.
+    ///
+    /// ```
+    /// use tetray::Scene;
+    ///
+    /// let scene = Scene::new(tetray::structured::default_dataset_with_size([6, 5, 4])).unwrap();
+    /// let field = scene.mesh.field("density").unwrap();
+    /// let first = scene.point_gradients(field);
+    /// assert!(std::sync::Arc::ptr_eq(&first, &scene.point_gradients(field))); // computed once
+    /// assert_eq!(first.as_slice().len(), scene.mesh.points().len());
+    /// ```
+    pub fn point_gradients(&self, field: &Field) -> Arc<gradients::PointGradients> {
+        let revision = self.mesh.revision();
+        {
+            let cached = self.point_gradients.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some(c) = cached.as_ref().filter(|c| c.revision == revision && c.field == field.name) {
+                return c.gradients.clone();
+            }
+        }
+        // Computed without the lock held: the computation runs on rayon, whose workers may pick up other
+        // frames that want the lock. Two frames arriving together may both compute; they agree.
+        let gradients = Arc::new(gradients::PointGradients::compute(&self.mesh, &field.values));
+        let mut cached = self.point_gradients.lock().unwrap_or_else(|e| e.into_inner());
+        *cached = Some(CachedGradients { revision, field: field.name.clone(), gradients: gradients.clone() });
+        gradients
     }
 
     /// Prep I with the points and cells first renumbered for locality ([`reorder::reorder`]): the walk
@@ -179,12 +229,17 @@ impl Scene {
         (self.mesh.memory_bytes() + self.topology.memory_bytes()) as f64 / self.mesh.tets().len() as f64
     }
 
-    /// The scalar mapping a frame with these settings uses.
-    pub fn mapping(&self, settings: &RenderSettings) -> Result<(Scalars<'_>, ScalarMapping), RenderError> {
-        let field = match &settings.field {
+    /// The field a frame with these settings renders.
+    fn field(&self, settings: &RenderSettings) -> Result<&Field, RenderError> {
+        Ok(match &settings.field {
             Some(name) => self.mesh.field(name)?,
             None => self.mesh.default_field().ok_or(RenderError::NoField)?,
-        };
+        })
+    }
+
+    /// The scalar mapping a frame with these settings uses.
+    pub fn mapping(&self, settings: &RenderSettings) -> Result<(Scalars<'_>, ScalarMapping), RenderError> {
+        let field = self.field(settings)?;
         let (lo, hi) = match settings.range {
             Some((lo, hi)) => {
                 if !(lo.is_finite() && hi.is_finite() && lo < hi) {
@@ -209,11 +264,20 @@ impl Scene {
         }
         let (scalars, mapping) = self.mapping(settings)?;
         let start = Instant::now();
+        let point_gradients = match scalars {
+            Scalars::Point(_) if settings.options.needs_point_gradients() => {
+                Some(self.point_gradients(self.field(settings)?))
+            }
+            _ => None,
+        };
+        let point_gradients_time = start.elapsed();
+        let start = Instant::now();
         let frame = Frame::new(&self.mesh, &self.topology, &settings.camera, settings.size);
         let prep2 = start.elapsed();
         let start = Instant::now();
         let shading = Shading { transfer: &settings.transfer, mapping };
-        let (image, rays) = render::render_frame(&frame, scalars, shading, &settings.options, control)?;
+        let (image, rays) =
+            render::render_frame(&frame, scalars, shading, &settings.options, point_gradients.as_deref(), control)?;
         let stats = FrameStats {
             prep2,
             ray_casting: start.elapsed(),
@@ -222,6 +286,7 @@ impl Scene {
             entry_count: frame.entry_count(),
             frame_bytes: frame.memory_bytes(),
             mapping: Some(mapping),
+            point_gradients: point_gradients_time,
         };
         Ok(Rendered { image, stats })
     }

@@ -60,6 +60,15 @@ pub struct Mesh {
     fields: Vec<Field>,
     /// Bounds of the points that cells use, computed once (the arrays never change after validation).
     bounds: Bounds,
+    /// Changes whenever the fields do, so that what is derived from a field (a scene's cached point
+    /// gradients) can tell it is still current.
+    revision: u64,
+}
+
+/// A source of revisions no two meshes or field changes share (the value only tells "changed").
+fn next_revision() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 /// Axis-aligned bounds of the points.
@@ -107,13 +116,13 @@ impl Mesh {
             }
         }
         let bounds = used_bounds(&points, &tets);
-        Ok(Mesh { points, tets, fields: Vec::new(), bounds })
+        Ok(Mesh { points, tets, fields: Vec::new(), bounds, revision: next_revision() })
     }
 
     /// A mesh from parts already known to be valid (a permutation of a valid mesh).
     pub(crate) fn from_valid_parts(points: Vec<[f64; 3]>, tets: Vec<[VertexId; 4]>, fields: Vec<Field>) -> Mesh {
         let bounds = used_bounds(&points, &tets);
-        Mesh { points, tets, fields, bounds }
+        Mesh { points, tets, fields, bounds, revision: next_revision() }
     }
 
     /// The mesh's arrays, for code that rebuilds it.
@@ -139,12 +148,14 @@ impl Mesh {
         }
         self.fields.retain(|f| f.name != field.name);
         self.fields.push(field);
+        self.revision = next_revision();
         Ok(())
     }
 
     /// Keeps only the fields for which `keep` is true (a renderer that needs one field frees the rest).
     pub fn retain_fields(&mut self, keep: impl FnMut(&Field) -> bool) {
         self.fields.retain(keep);
+        self.revision = next_revision();
     }
 
     pub fn with_field(mut self, field: Field) -> Result<Mesh, MeshError> {
@@ -177,6 +188,13 @@ impl Mesh {
 
     pub fn bounds(&self) -> Bounds {
         self.bounds
+    }
+
+    /// Identifies the mesh's current fields: it changes whenever a field is added, replaced or removed
+    /// (and differs between meshes built separately), so a value derived from a field can be cached
+    /// against it.
+    pub fn revision(&self) -> u64 {
+        self.revision
     }
 
     /// Six times the signed volume of cell `c` (positive when vertex 3 sees 0, 1, 2 counter-clockwise).

@@ -7,11 +7,13 @@
 
 use crate::camera::{dot, sub};
 use crate::frame::{AnyRay, Frame};
+use crate::gradients::{Barycentric, PointGradients};
 use crate::image::Image;
 use crate::integrate::surfaces::{
     cell_gradient, clip_interval, composite_surface, iso_crossings, sub_segment, ClipPlane, Isosurface, Lighting,
+    Normals,
 };
-use crate::integrate::{AnyIntegrator, Integrator, IntegratorKind, Lit, PixelLight, Shading};
+use crate::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, SegmentLit, Shading};
 use crate::walk::{walk_pixel, walk_ray_entries, Flow, RayReport, Scalars, Segment};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -29,11 +31,14 @@ pub struct RenderOptions {
     /// The seed paper's remedies for "bad" pixels (section 2.7), for comparison only: tetray walks every
     /// ray exactly, so by default nothing is patched.
     pub degenerate_fix: DegenerateFix,
-    /// Isosurfaces composited in depth order with the volume (point data only), shaded with the cell's
-    /// gradient as normal.
+    /// Isosurfaces composited in depth order with the volume (point data only), lit with the normal at
+    /// the crossing ([`RenderOptions::normals`]).
     pub isosurfaces: Vec<Isosurface>,
     /// Gradient lighting of the volume (shaded volume rendering) with a headlight; `None` is unshaded.
     pub lighting: Option<Lighting>,
+    /// The normals of isosurfaces and shading: interpolated point gradients (`Smooth`, the default) or
+    /// each cell's constant gradient (`Flat`).
+    pub normals: Normals,
     /// Clipping planes (world coordinates): each ray keeps its part on the kept side of all of them.
     pub clip_planes: Vec<ClipPlane>,
 }
@@ -61,8 +66,19 @@ impl Default for RenderOptions {
             degenerate_fix: DegenerateFix::None,
             isosurfaces: Vec::new(),
             lighting: None,
+            normals: Normals::Smooth,
             clip_planes: Vec::new(),
         }
+    }
+}
+
+impl RenderOptions {
+    /// Whether a frame with these options lights anything with smooth normals, and so needs the point
+    /// gradients of a point field ([`crate::gradients`]). MIP shows no lighting.
+    pub fn needs_point_gradients(&self) -> bool {
+        self.normals == Normals::Smooth
+            && self.integrator != IntegratorKind::Mip
+            && (self.lighting.is_some() || !self.isosurfaces.is_empty())
     }
 }
 
@@ -154,16 +170,33 @@ pub struct RayShader<'a> {
     surface_lighting: Lighting,
     /// The clipping planes in view space.
     clip_planes: Vec<ClipPlane>,
+    /// Point gradients (world space) for smooth normals; `None`: each cell's own gradient.
+    point_gradients: Option<&'a [[f32; 3]]>,
+    /// The view basis (right, up, forward), which turns world-space normals into view space.
+    basis: [[f64; 3]; 3],
     /// No clipping, isosurfaces or lighting: segments go straight to the integrator.
     plain: bool,
 }
 
+/// The normal inside one cell, for lighting (see [`crate::integrate::surfaces`]).
+enum CellNormals {
+    /// No direction anywhere: cell data, a flat cell.
+    None,
+    /// The cell's own gradient (view space).
+    Flat(Option<[f64; 3]>),
+    /// The four point gradients (world space), interpolated with the cell's barycentric coordinates.
+    Smooth { barycentric: Barycentric, gradients: [[f64; 3]; 4] },
+}
+
 impl<'a> RayShader<'a> {
+    /// The shader of one frame. `point_gradients`, of the frame's point field, gives smooth normals (see
+    /// [`RenderOptions::needs_point_gradients`]); without them lighting uses each cell's gradient.
     pub fn new(
         frame: &'a Frame<'a>,
         scalars: Scalars<'a>,
         integrator: &'a AnyIntegrator<'a>,
         options: &'a RenderOptions,
+        point_gradients: Option<&'a PointGradients>,
     ) -> Self {
         let [right, up, forward] = frame.camera.basis();
         let eye = frame.camera.position;
@@ -183,6 +216,8 @@ impl<'a> RayShader<'a> {
             surface_lighting: options.lighting.unwrap_or_default(),
             plain: clip_planes.is_empty() && options.isosurfaces.is_empty() && options.lighting.is_none(),
             clip_planes,
+            point_gradients: point_gradients.map(PointGradients::as_slice),
+            basis: [right, up, forward],
         }
     }
 
@@ -210,12 +245,45 @@ impl<'a> RayShader<'a> {
         }
     }
 
-    /// The lighting of `cell` under `lighting` (point data only: cell data has no gradient inside a cell).
-    fn lit(&self, lighting: &Lighting, cell: u32) -> Lit {
-        let Scalars::Point(values) = self.scalars else { return Lit::NONE };
+    /// The normals inside `cell` (point data only: cell data has no gradient inside a cell).
+    fn cell_normals(&self, cell: u32) -> CellNormals {
+        let Scalars::Point(values) = self.scalars else { return CellNormals::None };
         let tet = self.frame.mesh.tets()[cell as usize];
-        let gradient = cell_gradient(tet.map(|v| self.frame.view_points[v as usize]), tet.map(|v| values[v as usize]));
-        lighting.lit(gradient)
+        let p = tet.map(|v| self.frame.view_points[v as usize]);
+        match self.point_gradients {
+            None => CellNormals::Flat(cell_gradient(p, tet.map(|v| values[v as usize]))),
+            Some(g) => match Barycentric::new(p) {
+                Some(barycentric) => {
+                    CellNormals::Smooth { barycentric, gradients: tet.map(|v| g[v as usize].map(f64::from)) }
+                }
+                None => CellNormals::None,
+            },
+        }
+    }
+
+    /// The normal (view space, not normalised) at the view-space point `x` of a cell.
+    fn normal_at(&self, normals: &CellNormals, x: [f64; 3]) -> Option<[f64; 3]> {
+        match normals {
+            CellNormals::None => None,
+            CellNormals::Flat(g) => *g,
+            CellNormals::Smooth { barycentric, gradients: g } => {
+                let w = barycentric.weights(x);
+                let n = [0, 1, 2].map(|k| w[0] * g[0][k] + w[1] * g[1][k] + w[2] * g[2][k] + w[3] * g[3][k]);
+                Some(self.basis.map(|axis| dot(n, axis)))
+            }
+        }
+    }
+
+    /// The volume lighting of `seg` under `lighting`: constant for flat normals, else the factors at its
+    /// two ends.
+    fn segment_lit(&self, lighting: &Lighting, normals: &CellNormals, seg: &Segment, line: &RayLine) -> SegmentLit {
+        match normals {
+            CellNormals::Smooth { .. } => SegmentLit {
+                entry: lighting.lit(self.normal_at(normals, line.at(seg.t_in))),
+                exit: lighting.lit(self.normal_at(normals, line.at(seg.t_out))),
+            },
+            _ => SegmentLit::constant(lighting.lit(self.normal_at(normals, [0.0; 3]))),
+        }
     }
 
     fn shade(&self, ray: AnyRay, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
@@ -255,14 +323,16 @@ impl<'a> RayShader<'a> {
     fn shade_general(&self, ray: AnyRay, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
         let mut light = PixelLight::default();
         let mut nan = 0u64;
+        let line = match ray {
+            AnyRay::Ortho(r) => RayLine { origin: [r.x, r.y, 0.0], direction: [0.0, 0.0, 1.0] },
+            AnyRay::Perspective(r) => {
+                RayLine { origin: [0.0; 3], direction: [r.x / r.length, r.y / r.length, 1.0 / r.length] }
+            }
+        };
         let (keep_lo, keep_hi) = if self.clip_planes.is_empty() {
             (f64::NEG_INFINITY, f64::INFINITY)
         } else {
-            let (origin, direction) = match ray {
-                AnyRay::Ortho(r) => ([r.x, r.y, 0.0], [0.0, 0.0, 1.0]),
-                AnyRay::Perspective(r) => ([0.0; 3], [r.x / r.length, r.y / r.length, 1.0 / r.length]),
-            };
-            clip_interval(&self.clip_planes, origin, direction)
+            clip_interval(&self.clip_planes, line.origin, line.direction)
         };
         let mut crossings = Vec::new();
         let report = self.walk(source, |seg: &Segment| {
@@ -282,19 +352,28 @@ impl<'a> RayShader<'a> {
             } else {
                 *seg
             };
-            let lit = match &self.lighting {
-                Some(lighting) => self.lit(lighting, seg.cell),
-                None => Lit::NONE,
-            };
             iso_crossings(&seg, self.isosurfaces, &mut crossings);
+            let normals = if self.lighting.is_some() || !crossings.is_empty() {
+                self.cell_normals(seg.cell)
+            } else {
+                CellNormals::None
+            };
+            let lit = match &self.lighting {
+                Some(lighting) => self.segment_lit(lighting, &normals, &seg, &line),
+                None => SegmentLit::NONE,
+            };
             if crossings.is_empty() {
                 self.integrator.add_lit_segment(&mut light, &seg, lit);
             } else {
-                let surface_lit = self.lit(&self.surface_lighting, seg.cell);
+                // The volume's lighting stays linear along the whole segment: each part takes its share.
+                let length = seg.t_out - seg.t_in;
+                let fraction = |t: f64| if length > 0.0 { (t - seg.t_in) / length } else { 0.0 };
                 let mut t = seg.t_in;
                 for &(t_iso, k) in &crossings {
-                    self.integrator.add_lit_segment(&mut light, &sub_segment(&seg, t, t_iso), lit);
+                    let part = lit.between(fraction(t), fraction(t_iso));
+                    self.integrator.add_lit_segment(&mut light, &sub_segment(&seg, t, t_iso), part);
                     let iso = &self.isosurfaces[k];
+                    let surface_lit = self.surface_lighting.lit(self.normal_at(&normals, line.at(t_iso)));
                     composite_surface(
                         &mut light,
                         iso.rgb.map(|c| surface_lit.scale * c + surface_lit.offset),
@@ -302,7 +381,8 @@ impl<'a> RayShader<'a> {
                     );
                     t = t_iso;
                 }
-                self.integrator.add_lit_segment(&mut light, &sub_segment(&seg, t, seg.t_out), lit);
+                let part = lit.between(fraction(t), 1.0);
+                self.integrator.add_lit_segment(&mut light, &sub_segment(&seg, t, seg.t_out), part);
             }
             if light.opacity >= self.stop_at {
                 Flow::Stop
@@ -312,6 +392,19 @@ impl<'a> RayShader<'a> {
         });
         let rgba = self.integrator.finish(&light);
         (rgba.map(|c| c as f32), report, nan)
+    }
+}
+
+/// A ray as a line in view space: the point at distance `t` is `origin + t direction`.
+struct RayLine {
+    origin: [f64; 3],
+    direction: [f64; 3],
+}
+
+impl RayLine {
+    #[inline]
+    fn at(&self, t: f64) -> [f64; 3] {
+        [0, 1, 2].map(|k| self.origin[k] + t * self.direction[k])
     }
 }
 
@@ -375,16 +468,31 @@ fn progressive_pass(x: u32, y: u32) -> usize {
     }
 }
 
-/// Renders one frame.
+/// Renders one frame. When the options light anything with smooth normals
+/// ([`RenderOptions::needs_point_gradients`]) and the field is point data, `point_gradients` are the
+/// field's ([`crate::Scene::point_gradients`] keeps them from frame to frame); `None` (or gradients of
+/// another length) computes them for this frame.
 pub fn render_frame(
     frame: &Frame<'_>,
     scalars: Scalars<'_>,
     shading: Shading<'_>,
     options: &RenderOptions,
+    point_gradients: Option<&PointGradients>,
     control: RenderControl<'_>,
 ) -> Result<(Image, RayStats), Cancelled> {
     let integrator = AnyIntegrator::new(options.integrator, shading);
-    let shader = RayShader::new(frame, scalars, &integrator, options);
+    let computed;
+    let point_gradients = match scalars {
+        Scalars::Point(values) if options.needs_point_gradients() => match point_gradients {
+            Some(g) if g.as_slice().len() == values.len() => Some(g),
+            _ => {
+                computed = PointGradients::compute(frame.mesh, values);
+                Some(&computed)
+            }
+        },
+        _ => None,
+    };
+    let shader = RayShader::new(frame, scalars, &integrator, options, point_gradients);
     let (w, h) = (frame.size.width, frame.size.height);
     let ts = options.tile_size.max(1);
     let tiles: Vec<[u32; 4]> = (0..h.div_ceil(ts))

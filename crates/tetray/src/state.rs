@@ -22,6 +22,7 @@
 //!   "early_termination": null,
 //!   "isosurfaces": [{"value": 0.5, "color": [1, 1, 1], "opacity": 0.5}],
 //!   "shade": false,
+//!   "normals": "smooth",
 //!   "clip_planes": [{"point": [0, 0, 0], "normal": [1, 0, 0]}],
 //!   "background": [0, 0, 0],
 //!   "colorbar": true,
@@ -36,6 +37,8 @@
 //!   field's finite range is used.
 //! * `field` absent or null takes `density` when the mesh has it, else the first field ([`choose_field`]).
 //! * `background` is `[r, g, b]` or `"transparent"`; `integrator` is `"exact"`, `"bunyk"` or `"mip"`.
+//! * `normals` (of isosurfaces and shading) is `"smooth"` (interpolated point gradients) or `"flat"`
+//!   (each cell's gradient); states written before it existed read as `"smooth"`.
 //! * `ui` is kept and written back untouched (a viewer's own settings); nothing here reads it.
 //!
 //! Unknown keys are errors, and every error names the place in the JSON (`camera.position[2]: ...`).
@@ -57,7 +60,7 @@ use crate::camera::{Camera, Orbit, Projection};
 use crate::frame::ImageSize;
 use crate::histogram::LogScale;
 use crate::image::Background;
-use crate::integrate::surfaces::{ClipPlane, Isosurface, Lighting};
+use crate::integrate::surfaces::{ClipPlane, Isosurface, Lighting, Normals};
 use crate::integrate::IntegratorKind;
 use crate::mesh::{Bounds, Field, Mesh};
 use crate::presets::{self, TransferFile};
@@ -264,7 +267,7 @@ impl ViewState {
     /// Reads a state from a parsed JSON value.
     pub fn from_value(value: &Value) -> Result<ViewState, StateError> {
         let obj = value.as_object().ok_or_else(|| whole("a view state is a JSON object"))?;
-        const KEYS: [&str; 15] = [
+        const KEYS: [&str; 16] = [
             "tetray_state",
             "field",
             "size",
@@ -275,6 +278,7 @@ impl ViewState {
             "early_termination",
             "isosurfaces",
             "shade",
+            "normals",
             "clip_planes",
             "background",
             "colorbar",
@@ -347,6 +351,12 @@ impl ViewState {
                 .collect::<Result<_, _>>()?,
         };
         let shade = flag(obj, "shade")?;
+        let normals = match obj.get("normals") {
+            None => Normals::Smooth,
+            Some(Value::String(s)) if s == "smooth" => Normals::Smooth,
+            Some(Value::String(s)) if s == "flat" => Normals::Flat,
+            Some(v) => return Err(at("normals", format!("expected \"smooth\" or \"flat\", found {v}"))),
+        };
         let background = match obj.get("background") {
             None => Background::default(),
             Some(Value::String(s)) if s == "transparent" => Background::Transparent,
@@ -369,6 +379,7 @@ impl ViewState {
                 early_termination,
                 isosurfaces,
                 lighting: shade.then(Lighting::default),
+                normals,
                 clip_planes,
                 ..RenderOptions::default()
             },
@@ -419,6 +430,11 @@ impl ViewState {
             o.isosurfaces.iter().map(|s| json!({"value": s.value, "color": s.rgb, "opacity": s.opacity})).collect();
         state.insert("isosurfaces".into(), Value::Array(isos));
         state.insert("shade".into(), json!(o.lighting.is_some()));
+        let normals = match o.normals {
+            Normals::Smooth => "smooth",
+            Normals::Flat => "flat",
+        };
+        state.insert("normals".into(), json!(normals));
         let planes: Vec<Value> = o.clip_planes.iter().map(|p| json!({"point": p.point, "normal": p.normal})).collect();
         state.insert("clip_planes".into(), Value::Array(planes));
         state.insert(
@@ -602,6 +618,7 @@ mod tests {
         s.options.early_termination = Some(0.99);
         s.options.isosurfaces = vec![Isosurface { value: 0.3, rgb: [1.0, 0.5, 0.25], opacity: 0.75 }];
         s.options.lighting = Some(Lighting::default());
+        s.options.normals = Normals::Flat;
         s.options.clip_planes = vec![ClipPlane { point: [0.1, 0.2, 0.3], normal: [0.0, -1.0, 1e-3] }];
         s.background = Background::Transparent;
         s.colorbar = true;
@@ -628,6 +645,7 @@ mod tests {
         assert_eq!(state.camera.projection, Projection::Perspective { view_angle_deg: 30.0 });
         assert_eq!(state.transfer.transfer, TransferFunction::default_viridis());
         assert_eq!(state.options, RenderOptions::default());
+        assert_eq!(state.options.normals, Normals::Smooth, "a state without normals reads as smooth");
         assert_eq!(state.background, Background::Color([0.0; 3]));
         let resolved = state.resolve(&mesh()).unwrap();
         assert_eq!(resolved.field, "density");
@@ -651,6 +669,7 @@ mod tests {
             ("/camera/focal_point", base["camera"]["position"].clone(), "camera: the camera position and focal"),
             ("/camera/projection", json!("fisheye"), "camera.projection: 'fisheye'"),
             ("/shade", json!("yes"), "shade: expected true or false"),
+            ("/normals", json!("phong"), "normals: expected \"smooth\" or \"flat\", found \"phong\""),
         ];
         for (pointer, value, expected) in cases {
             let mut v = base.clone();

@@ -13,9 +13,13 @@
 //!   maximum along a segment is at one of its ends. The pixel shows the transfer function's colour at the
 //!   ray's maximum, opaque.
 //!
-//! Gradient lighting ([`Lit`]) scales and offsets the emitted colour by constants per cell, so colour stays
-//! linear along each piece and the exact integral still applies. Isosurfaces and clipping planes are
-//! applied to the segments before they reach an integrator ([`surfaces`], [`crate::render`]).
+//! Gradient lighting ([`Lit`]) scales and offsets the emitted colour. Its two factors are given at the
+//! segment's entry and exit ([`SegmentLit`]) and are linear in between; on each piece the integrator
+//! lights the colour at the piece's two ends with the factors there and takes the lit colour linear
+//! between them, so colour stays linear along each piece and the exact integral still applies. With flat
+//! normals both ends have the same factors and this is the constant lighting of the cell. Isosurfaces
+//! and clipping planes are applied to the segments before they reach an integrator ([`surfaces`],
+//! [`crate::render`]).
 
 pub mod piece;
 pub mod surfaces;
@@ -97,14 +101,47 @@ impl Lit {
     }
 }
 
+/// The lighting of one segment: the factors where it starts and where it ends, linear in between.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmentLit {
+    pub entry: Lit,
+    pub exit: Lit,
+}
+
+impl SegmentLit {
+    /// No lighting anywhere on the segment.
+    pub const NONE: SegmentLit = SegmentLit { entry: Lit::NONE, exit: Lit::NONE };
+
+    /// The same lighting all along (a cell's constant gradient).
+    pub const fn constant(lit: Lit) -> SegmentLit {
+        SegmentLit { entry: lit, exit: lit }
+    }
+
+    /// The factors at fraction `f` of the segment (0 at the entry, 1 at the exit). Constant lighting
+    /// gives its factors back exactly, whatever `f`.
+    #[inline]
+    pub fn at(&self, f: f64) -> Lit {
+        Lit {
+            scale: self.entry.scale + f * (self.exit.scale - self.entry.scale),
+            offset: self.entry.offset + f * (self.exit.offset - self.entry.offset),
+        }
+    }
+
+    /// The lighting of the part of the segment between fractions `f0` and `f1`.
+    #[inline]
+    pub fn between(&self, f0: f64, f1: f64) -> SegmentLit {
+        SegmentLit { entry: self.at(f0), exit: self.at(f1) }
+    }
+}
+
 /// Turns segments into light. Implementations are stateless so one serves all threads.
 pub trait Integrator: Sync {
     /// Adds one segment (already known to have finite scalars) behind what `light` holds.
     fn add_segment(&self, light: &mut PixelLight, segment: &Segment) {
-        self.add_lit_segment(light, segment, Lit::NONE);
+        self.add_lit_segment(light, segment, SegmentLit::NONE);
     }
     /// [`Integrator::add_segment`] with the segment's emission lit.
-    fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: Lit);
+    fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: SegmentLit);
     /// The pixel's premultiplied RGBA once the ray is done.
     fn finish(&self, light: &PixelLight) -> [f64; 4] {
         [light.color[0], light.color[1], light.color[2], light.opacity]
@@ -146,9 +183,9 @@ impl<'a> Exact<'a> {
         Exact { shading, inv_unit: 1.0 / shading.mapping.unit_distance }
     }
 
-    /// One segment; `LIT` is false when `lit` is [`Lit::NONE`], which then costs nothing.
+    /// One segment; `LIT` is false when `lit` is [`SegmentLit::NONE`], which then costs nothing.
     #[inline]
-    fn add<const LIT: bool>(&self, light: &mut PixelLight, seg: &Segment, lit: Lit) {
+    fn add<const LIT: bool>(&self, light: &mut PixelLight, seg: &Segment, lit: SegmentLit) {
         let length = seg.t_out - seg.t_in;
         if !(length > 0.0) {
             return;
@@ -171,7 +208,7 @@ impl<'a> Exact<'a> {
             let (cb, ob) = interval.at(u1);
             light.end = EndSample { scalar: seg.s_out, u: u1, color: cb, opacity: ob, interval: h as u32 };
             if oa > 0.0 || ob > 0.0 {
-                let (ca, cb) = if LIT { (lit.apply(ca), lit.apply(cb)) } else { (ca, cb) };
+                let (ca, cb) = if LIT { (lit.entry.apply(ca), lit.exit.apply(cb)) } else { (ca, cb) };
                 composite(light, piece::emission_absorption(length, oa * inv_unit, ob * inv_unit, ca, cb));
             }
             return;
@@ -207,7 +244,7 @@ impl<'a> Exact<'a> {
             let (cb, ob) = interval.at(ub);
             // A clear piece emits and absorbs nothing (exactly: C = 0, T = 1).
             if oa > 0.0 || ob > 0.0 {
-                let (ca, cb) = if LIT { (lit.apply(ca), lit.apply(cb)) } else { (ca, cb) };
+                let (ca, cb) = if LIT { (lit.at(fa).apply(ca), lit.at(fb).apply(cb)) } else { (ca, cb) };
                 composite(light, piece::emission_absorption((fb - fa) * length, oa * inv_unit, ob * inv_unit, ca, cb));
             }
             ua = ub;
@@ -228,15 +265,15 @@ fn composite(light: &mut PixelLight, piece: piece::PieceLight) {
 
 impl Integrator for Exact<'_> {
     fn add_segment(&self, light: &mut PixelLight, seg: &Segment) {
-        self.add::<false>(light, seg, Lit::NONE);
+        self.add::<false>(light, seg, SegmentLit::NONE);
     }
-    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: Lit) {
+    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: SegmentLit) {
         self.add::<true>(light, seg, lit);
     }
 }
 
 impl Integrator for Bunyk<'_> {
-    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: Lit) {
+    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: SegmentLit) {
         let dz = seg.t_out - seg.t_in;
         if !(dz > 0.0) {
             return;
@@ -256,7 +293,7 @@ impl Integrator for Bunyk<'_> {
         let (c0, o0) = end.at(kept, i0, &intervals[i0], u0);
         let (c1, o1) = intervals[i1].at(u1);
         light.end = EndSample { scalar: seg.s_out, u: u1, color: c1, opacity: o1, interval: i1 as u32 };
-        let (cc, cn) = (lit.apply(c0), lit.apply(c1));
+        let (cc, cn) = (lit.entry.apply(c0), lit.exit.apply(c1));
         let (oc, on) = (o0 * inv_unit, o1 * inv_unit);
         let (color, opacity) = piece::bunyk_step(light.color, light.opacity, dz, cc, cn, oc, on);
         light.color = color;
@@ -279,7 +316,7 @@ fn interval_from_above(bps: &[f64], u: f64, hint: usize) -> usize {
 }
 
 impl Integrator for Mip<'_> {
-    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, _lit: Lit) {
+    fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, _lit: SegmentLit) {
         // Linear in the cell: the segment's maximum is at one of its ends.
         light.max_scalar = light.max_scalar.max(seg.s_in).max(seg.s_out);
     }
@@ -321,7 +358,7 @@ impl Integrator for AnyIntegrator<'_> {
     fn add_segment(&self, light: &mut PixelLight, segment: &Segment) {
         self.get().add_segment(light, segment);
     }
-    fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: Lit) {
+    fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: SegmentLit) {
         self.get().add_lit_segment(light, segment, lit);
     }
     fn finish(&self, light: &PixelLight) -> [f64; 4] {

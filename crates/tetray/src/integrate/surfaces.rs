@@ -5,9 +5,16 @@
 //!   segment is split there, the volume integrated on each side, and the surface composited in between,
 //!   so surfaces and volume are in exact depth order. A segment counts a crossing when the iso-value lies in
 //!   `(s_in, s_out]` or `[s_out, s_in)`: a surface through a shared face is counted once.
-//! * **Lighting.** A linear scalar has one gradient per cell; its normalised direction is the surface
-//!   normal. The light is a headlight along the view direction, two-sided (`|n · l|`), with ambient,
-//!   diffuse and Blinn-Phong specular terms ([`Lighting`]).
+//! * **Normals** ([`Normals`]). With `Smooth` (the default, for point data) the normal at a point of a
+//!   cell is the linear (barycentric) interpolation of the four point gradients of
+//!   [`crate::gradients`], as ParaView's contour normals are: isosurfaces and shading vary smoothly
+//!   across cells. With `Flat` it is the cell's own constant gradient (a linear scalar has one per cell),
+//!   and every cell shows as a facet. A zero or undefined normal leaves the surface unlit.
+//! * **Lighting.** The light is a headlight along the view direction, two-sided (`|n · l|`), with
+//!   ambient, diffuse and Blinn-Phong specular terms ([`Lighting`]). An isosurface is lit with the normal
+//!   at its crossing. The volume (`--shade`) is lit, for the exact integral to apply, as the rule of
+//!   [`crate::integrate::SegmentLit`] says: the lighting factors are evaluated with the normal where the
+//!   ray enters and leaves the cell (or the part of it that clipping keeps) and are linear in between.
 //! * **Clipping planes** cut the rays, not the cells: each ray keeps the part of itself on the kept side of
 //!   every plane, so the cut shows the field at the cut.
 
@@ -28,6 +35,17 @@ pub struct Isosurface {
 pub struct ClipPlane {
     pub point: [f64; 3],
     pub normal: [f64; 3],
+}
+
+/// Which normals lighting uses (point data; cell data has no gradient inside a cell and stays unlit).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Normals {
+    /// Point gradients (the volume-weighted average of the cells around each point) interpolated
+    /// linearly inside each cell.
+    #[default]
+    Smooth,
+    /// Each cell's constant gradient: faceted surfaces.
+    Flat,
 }
 
 /// Headlight material: `c' = c (ambient + diffuse |n·l|) + specular |n·l|^shininess`.
