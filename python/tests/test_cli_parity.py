@@ -40,7 +40,7 @@ def test_default_dataset_default_settings(cli, tmp_path):
 
 @pytest.mark.parametrize(
     "case",
-    ["defaults", "mip", "iso-shade-clip", "degenerate", "tf-range-bunyk", "ortho-zoom", "vector", "cell-field", "look-at", "look-at-ortho", "early-progressive", "unit-distance"],
+    ["defaults", "mip", "iso-shade-clip", "iso-shade-flat", "degenerate", "tf-range-bunyk", "ortho-zoom", "vector", "cell-field", "look-at", "look-at-ortho", "early-progressive", "unit-distance"],
 )
 def test_file_and_arrays_match_the_cli(cli, tmp_path, vtk_file, small, case):
     tf_path = tmp_path / "test.tf"
@@ -63,6 +63,9 @@ def test_file_and_arrays_match_the_cli(cli, tmp_path, vtk_file, small, case):
     elif case == "iso-shade-clip":
         args += ["--iso", "0.3:1,0.5,0:0.8", "--iso", "0.5", "--shade", "--clip=0,1,0:-0.2,1,0.5"]
         kwargs = dict(isosurfaces=[(0.3, (1, 0.5, 0), 0.8), 0.5], shade=True, clip_planes=[((0, 1, 0), (-0.2, 1, 0.5))])
+    elif case == "iso-shade-flat":
+        args += ["--iso", "0.3:1,0.5,0:0.8", "--shade", "--normals", "flat"]
+        kwargs = dict(isosurfaces=[(0.3, (1, 0.5, 0), 0.8)], shade=True, normals="flat")
     elif case == "degenerate":
         args += ["--degenerate-fix", "supersample", "--azimuth", "0", "--elevation", "0", "--ortho"]
         kwargs = dict(degenerate_fix="supersample")

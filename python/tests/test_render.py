@@ -66,6 +66,7 @@ def test_same_inputs_same_image_and_independent_options(small):
         (dict(isosurfaces=[(0.3, (1, 0, 0), 1, 2)]), ValueError, "an isosurface is value"),
         (dict(clip_planes=[((0, 0, 0), (0, 0, 0))]), ValueError, "has a zero normal"),
         (dict(clip_planes=[(0, 0, 0)]), ValueError, r"a clip plane is \(point, normal\)"),
+        (dict(normals="phong"), ValueError, "normals must be 'smooth' or 'flat', not 'phong'"),
         (dict(degenerate_fix="blur"), ValueError, "degenerate_fix must be 'none', 'average' or 'supersample', not 'blur'"),
     ],
 )
@@ -158,3 +159,15 @@ def test_cameras(small):
         tetray.Camera.look_at((0, 0, 1), (0, 0, 0), view_angle=20, parallel_scale=1)
     with pytest.raises(ValueError, match="position must be three numbers"):
         tetray.Camera.look_at((0, 1), (0, 0, 0))
+
+
+def test_normals_are_smooth_by_default_and_flat_on_request(small):
+    value = float(np.mean(small.field("radius")))
+    default = tetray.render(small, "radius", size=24, isosurfaces=value, shade=True)
+    smooth = tetray.render(small, "radius", size=24, isosurfaces=value, shade=True, normals="smooth")
+    flat = tetray.render(small, "radius", size=24, isosurfaces=value, shade=True, normals="flat")
+    np.testing.assert_array_equal(default.rgba, smooth.rgba)
+    assert not np.array_equal(smooth.rgba, flat.rgba)
+    state = {"tetray_state": 1, "camera": {"position": [0, 0, 5], "focal_point": [0, 0, 0]}}
+    with pytest.raises(TypeError, match="state fixes normals"):
+        tetray.render(small, state=state, normals="flat")

@@ -1,13 +1,13 @@
 //! Rendering modes against the brute-force reference (`tests/reference`): maximum intensity projection,
-//! isosurfaces composited with the volume, shaded volume rendering and clipping planes; and the
-//! isosurface of a linear field landing exactly on its plane.
+//! isosurfaces composited with the volume, shaded volume rendering and clipping planes, each lit with
+//! smooth and with flat normals; and the isosurface of a linear field landing exactly on its plane.
 
 mod reference;
 
 use reference::{compare, meshes, pixel_ray, Reference};
 use tetray::camera::{Camera, Orbit};
 use tetray::frame::{Frame, ImageSize};
-use tetray::integrate::surfaces::{iso_crossings, ClipPlane, Isosurface, Lighting};
+use tetray::integrate::surfaces::{iso_crossings, ClipPlane, Isosurface, Lighting, Normals};
 use tetray::integrate::IntegratorKind;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
 use tetray::walk::{walk_pixel, Flow, Scalars};
@@ -83,10 +83,13 @@ fn maximum_intensity_projection_matches_the_reference() {
 
 #[test]
 fn isosurfaces_composite_with_the_volume_in_depth_order() {
-    for (name, mesh) in [("convex box", meshes::convex_box()), ("notched box", meshes::notched_box())] {
+    let cases = [("convex box", meshes::convex_box()), ("notched box", meshes::notched_box())];
+    for ((name, mesh), normals) in cases.into_iter().flat_map(|c| [(c.clone(), Normals::Smooth), (c, Normals::Flat)]) {
+        let name = format!("{name}, {normals:?} normals");
         let scene = Scene::new(mesh).expect("scene");
         let (lo, hi) = scene.mesh.field("f").unwrap().finite_range().unwrap();
         let mut s = base_settings(&scene, "f");
+        s.options.normals = normals;
         s.options.isosurfaces = vec![
             Isosurface { value: lo + 0.3 * (hi - lo), rgb: [0.2, 0.9, 0.3], opacity: 0.4 },
             Isosurface { value: lo + 0.7 * (hi - lo), rgb: [0.9, 0.9, 0.9], opacity: 0.8 },
@@ -107,21 +110,30 @@ fn isosurfaces_composite_with_the_volume_in_depth_order() {
 fn shaded_volume_rendering_matches_the_reference() {
     let scene = Scene::new(meshes::convex_box()).expect("scene");
     for kind in [IntegratorKind::Exact, IntegratorKind::Bunyk] {
-        let mut s = base_settings(&scene, "f");
-        s.options.integrator = kind;
-        s.options.lighting = Some(Lighting::default());
-        check_views(&scene, &s, &format!("shaded volume, {kind:?}"));
+        for normals in [Normals::Smooth, Normals::Flat] {
+            let mut s = base_settings(&scene, "f");
+            s.options.integrator = kind;
+            s.options.lighting = Some(Lighting::default());
+            s.options.normals = normals;
+            check_views(&scene, &s, &format!("shaded volume, {kind:?}, {normals:?} normals"));
+        }
     }
 }
 
 #[test]
 fn clipping_planes_cut_the_rays_like_a_brute_force_cut() {
-    for (name, mesh) in [("convex box", meshes::convex_box()), ("disconnected boxes", meshes::disconnected_boxes())] {
+    let cases = [("convex box", meshes::convex_box()), ("disconnected boxes", meshes::disconnected_boxes())];
+    for ((name, mesh), normals) in cases.into_iter().flat_map(|c| [(c.clone(), Normals::Smooth), (c, Normals::Flat)]) {
+        let name = format!("{name}, {normals:?} normals");
         let scene = Scene::new(mesh).expect("scene");
         let c = scene.mesh.bounds().center();
         let mut s = base_settings(&scene, "f");
+        s.options.normals = normals;
         s.options.clip_planes = vec![ClipPlane { point: c, normal: [0.3, -1.0, 0.4] }];
         check_views(&scene, &s, &format!("one clip plane, {name}"));
+        // Shaded, so that the lighting's rule on clipped segments is compared too.
+        s.options.lighting = Some(Lighting::default());
+        check_views(&scene, &s, &format!("one clip plane, shaded, {name}"));
         s.options.clip_planes.push(ClipPlane { point: [c[0] - 0.2, c[1], c[2]], normal: [1.0, 0.2, 0.0] });
         s.options.isosurfaces = vec![Isosurface { value: 0.8, rgb: [0.9, 0.9, 0.2], opacity: 0.6 }];
         check_views(&scene, &s, &format!("two clip planes and a surface, {name}"));

@@ -120,3 +120,25 @@ pub fn disconnected_boxes() -> Mesh {
 pub fn exact_grid(n: usize, h: f64, dz: f64) -> Mesh {
     box_mesh([n + 1, n + 1, 3], [0.0, 0.0, 0.0], [h, h, dz], 0.0)
 }
+
+/// A ball of radius 1 about the origin: the structured grid of `[-1, 1]^3` with `n` points a side, each
+/// point moved along its ray from the centre from the cube's surface through it to the sphere's
+/// (`p |p|_inf / |p|_2`), carrying the point field `r2 = |p|^2`, whose isosurfaces are spheres.
+pub fn ball(n: usize) -> Mesh {
+    let h = 2.0 / (n - 1) as f64;
+    let points: Vec<V3> = grid_points([n; 3], [-1.0; 3], [h; 3], 0.0)
+        .into_iter()
+        .map(|p| {
+            let cube = p.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+            let sphere = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            if sphere == 0.0 {
+                p
+            } else {
+                p.map(|c| c * cube / sphere)
+            }
+        })
+        .collect();
+    let r2: Vec<f64> = points.iter().map(|p| p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).collect();
+    let mesh = Mesh::new(points, structured_tets([n; 3], |_, _, _| true)).expect("valid ball");
+    mesh.with_field(Field::point("r2", r2)).expect("one value per point")
+}

@@ -8,6 +8,14 @@
 //! from piece to piece. [`Model::Bunyk`] applies the paper's closed-form per-segment update (section 2.5)
 //! to the same pieces.
 //!
+//! Lighting follows the engine's documented rules with its own arithmetic: flat normals are each cell's
+//! gradient (central differences of its interpolant); smooth normals interpolate, with the cell's
+//! barycentric coordinates, point gradients that the reference averages itself (each cell's gradient
+//! from its barycentric inverse, weighted by its volume, summed per point). Shading evaluates the
+//! headlight factors where the ray enters and leaves each cell and takes them linear in between; the lit
+//! colour is exact at the ends of every stretch the integral is cut into (cell ends, isosurfaces,
+//! transfer-function nodes) and linear along it.
+//!
 //! It shares no code with the engine beyond reading `Mesh`, `Camera` and `TransferFunction` fields.
 //!
 //! Rays that lie exactly in a face (axis-aligned views with pixel centres on grid vertices or edges) meet
@@ -23,6 +31,7 @@ pub mod files;
 pub mod meshes;
 
 use tetray::camera::{Camera, Projection};
+use tetray::integrate::surfaces::{Lighting, Normals};
 use tetray::integrate::IntegratorKind;
 use tetray::transfer::TransferFunction;
 use tetray::{Association, Mesh, RenderSettings};
@@ -262,6 +271,10 @@ struct RefTet {
     inv: [V3; 3],
     /// Point scalars at the four vertices, or the cell value four times.
     s: [f64; 4],
+    /// Zero volume: no gradient, no barycentric coordinates.
+    flat: bool,
+    /// `|det[p1 - p0, p2 - p0, p3 - p0]|`, six times the volume.
+    det6: f64,
 }
 
 impl RefTet {
@@ -279,7 +292,7 @@ impl RefTet {
         // Columns e1 e2 e3; inverse rows are the cross products over the determinant.
         let det = dot(e1, cross(e2, e3));
         let inv = [scale(cross(e2, e3), 1.0 / det), scale(cross(e3, e1), 1.0 / det), scale(cross(e1, e2), 1.0 / det)];
-        RefTet { p, planes, inv, s }
+        RefTet { p, planes, inv, s, flat: det == 0.0 || !det.is_finite(), det6: det.abs() }
     }
 
     fn barycentric(&self, x: V3) -> [f64; 4] {
@@ -350,7 +363,12 @@ pub struct Reference {
     pub isosurfaces: Vec<(f64, V3, f64)>,
     pub lighting: Option<tetray::integrate::surfaces::Lighting>,
     pub clip_planes: Vec<(V3, V3)>,
+    pub normals: Normals,
     point_data: bool,
+    /// Each cell's vertex ids (for its point gradients).
+    cell_points: Vec<[usize; 4]>,
+    /// Volume-weighted point gradients (smooth normals with lighting or isosurfaces; else empty).
+    point_gradients: Vec<V3>,
 }
 
 impl Reference {
@@ -377,7 +395,7 @@ impl Reference {
         }
         let diagonal = norm(sub(bmax, bmin));
         let unit_distance = settings.unit_distance.unwrap_or(diagonal / 100.0);
-        let tets = mesh
+        let tets: Vec<RefTet> = mesh
             .tets()
             .iter()
             .enumerate()
@@ -395,6 +413,14 @@ impl Reference {
             IntegratorKind::Bunyk => Model::Bunyk,
             IntegratorKind::Mip => Model::Mip,
         };
+        let point_data = field.association == Association::Point;
+        let cell_points: Vec<[usize; 4]> = mesh.tets().iter().map(|t| t.map(|v| v as usize)).collect();
+        let lights = settings.options.lighting.is_some() || !settings.options.isosurfaces.is_empty();
+        let point_gradients = if point_data && lights && settings.options.normals == Normals::Smooth {
+            reference_point_gradients(&tets, &cell_points, mesh.points().len())
+        } else {
+            Vec::new()
+        };
         Reference {
             tets,
             diagonal,
@@ -407,7 +433,10 @@ impl Reference {
             isosurfaces: settings.options.isosurfaces.iter().map(|i| (i.value, i.rgb, i.opacity)).collect(),
             lighting: settings.options.lighting,
             clip_planes: settings.options.clip_planes.iter().map(|c| (c.point, c.normal)).collect(),
-            point_data: field.association == Association::Point,
+            normals: settings.options.normals,
+            point_data,
+            cell_points,
+            point_gradients,
         }
     }
 
@@ -539,12 +568,26 @@ impl Reference {
         [axis(0), axis(1), axis(2)]
     }
 
-    /// Headlight factors `(scale, offset)` for cell `c` with `lighting` (no direction: unlit).
-    fn light_factors(&self, lighting: &tetray::integrate::surfaces::Lighting, c: usize, ray: &Ray) -> (f64, f64) {
-        if !self.point_data {
+    /// The normal at `x` in cell `c`: the cell's gradient (flat) or the barycentric interpolation of the
+    /// point gradients (smooth).
+    pub fn normal(&self, c: usize, x: V3) -> V3 {
+        if self.normals == Normals::Flat {
+            return self.gradient(c);
+        }
+        let w = self.tets[c].barycentric(x);
+        let mut n = [0.0; 3];
+        for (k, &v) in self.cell_points[c].iter().enumerate() {
+            n = add(n, scale(self.point_gradients[v], w[k]));
+        }
+        n
+    }
+
+    /// Headlight factors `(scale, offset)` at `x` in cell `c` with `lighting` (no direction: unlit).
+    fn light_factors(&self, lighting: &Lighting, c: usize, x: V3, ray: &Ray) -> (f64, f64) {
+        if !self.point_data || self.tets[c].flat {
             return (1.0, 0.0);
         }
-        let g = self.gradient(c);
+        let g = self.normal(c, x);
         let n = norm(g);
         if !(n > 0.0) {
             return (1.0, 0.0);
@@ -578,8 +621,9 @@ impl Reference {
         hits
     }
 
-    /// The pieces split at isosurface crossings, each followed by the surfaces it ends on.
-    fn split_at_surfaces(&self, pieces: &[Piece], ray: &Ray) -> Vec<(Piece, Vec<usize>)> {
+    /// The pieces split at isosurface crossings, each followed by the surfaces it ends on, with the piece
+    /// it was cut from.
+    fn split_at_surfaces(&self, pieces: &[Piece], ray: &Ray) -> Vec<(Piece, Vec<usize>, Piece)> {
         let mut out = Vec::new();
         for p in pieces {
             let tet = &self.tets[p.cell];
@@ -594,10 +638,11 @@ impl Reference {
                         cell: p.cell,
                     },
                     vec![k],
+                    *p,
                 ));
                 t = t_iso;
             }
-            out.push((Piece { t0: t, t1: p.t1, s0: tet.scalar_at(ray.at(t)), s1: p.s1, cell: p.cell }, Vec::new()));
+            out.push((Piece { t0: t, t1: p.t1, s0: tet.scalar_at(ray.at(t)), s1: p.s1, cell: p.cell }, Vec::new(), *p));
         }
         out
     }
@@ -609,17 +654,22 @@ impl Reference {
         }
         let surface_lighting = self.lighting.unwrap_or_default();
         let (mut color, mut depth) = ([0.0; 3], 0.0);
-        for (piece, surfaces) in self.split_at_surfaces(pieces, ray) {
-            let (scale_c, offset_c) = match &self.lighting {
-                Some(l) => self.light_factors(l, piece.cell, ray),
-                None => (1.0, 0.0),
+        for (piece, surfaces, whole) in self.split_at_surfaces(pieces, ray) {
+            // The headlight factors at the two ends of the cell's piece, linear in between.
+            let ends = match &self.lighting {
+                Some(l) => [whole.t0, whole.t1].map(|t| self.light_factors(l, piece.cell, ray.at(t), ray)),
+                None => [(1.0, 0.0); 2],
             };
-            let (c, d) = self.emission_absorption_lit(&piece, depth, scale_c, offset_c);
+            let factors = |t: f64| {
+                let w = if whole.t1 > whole.t0 { (t - whole.t0) / (whole.t1 - whole.t0) } else { 0.0 };
+                (ends[0].0 + w * (ends[1].0 - ends[0].0), ends[0].1 + w * (ends[1].1 - ends[0].1))
+            };
+            let (c, d) = self.emission_absorption_lit(&piece, depth, &factors);
             (0..3).for_each(|k| color[k] += c[k]);
             depth = d;
             for k in surfaces {
                 let (_, rgb, opacity) = self.isosurfaces[k];
-                let (a, b) = self.light_factors(&surface_lighting, piece.cell, ray);
+                let (a, b) = self.light_factors(&surface_lighting, piece.cell, ray.at(piece.t1), ray);
                 let reach = (-depth).exp() * opacity;
                 (0..3).for_each(|j| color[j] += reach * (a * rgb[j] + b));
                 depth -= (1.0 - opacity).ln();
@@ -628,9 +678,11 @@ impl Reference {
         [color[0], color[1], color[2], -(-depth).exp_m1()]
     }
 
-    /// One piece of the emission-absorption integral with lit colour `scale c + offset`, starting at
-    /// optical depth `depth`; returns the colour added and the depth after it.
-    fn emission_absorption_lit(&self, p: &Piece, depth: f64, scale_c: f64, offset_c: f64) -> ([f64; 3], f64) {
+    /// One piece of the emission-absorption integral with colour lit by `factors(t) = (scale, offset)`,
+    /// starting at optical depth `depth`; returns the colour added and the depth after it. On each stretch
+    /// between transfer-function nodes the lit colour `scale c + offset` is taken at the two ends and
+    /// linear between them.
+    fn emission_absorption_lit(&self, p: &Piece, depth: f64, factors: &impl Fn(f64) -> (f64, f64)) -> ([f64; 3], f64) {
         let len = p.t1 - p.t0;
         if !(len > 0.0) {
             return ([0.0; 3], depth);
@@ -654,11 +706,19 @@ impl Reference {
                 continue;
             }
             let d0 = depth;
+            // The colour is linear on the stretch: its values at the ends from inside it (a node may be a
+            // step), by extrapolating from interior points.
+            let color_at = |t: f64| self.transfer.color(self.normalise(scalar(t)));
+            let (q1, q2, q3) = (a + 0.25 * (b - a), a + 0.5 * (b - a), a + 0.75 * (b - a));
+            let (c1, c2, c3) = (color_at(q1), color_at(q2), color_at(q3));
+            let ((sa, oa), (sb, ob)) = (factors(a), factors(b));
+            let lit_a: V3 = [0, 1, 2].map(|k| sa * (2.0 * c1[k] - c2[k]) + oa);
+            let lit_b: V3 = [0, 1, 2].map(|k| sb * (2.0 * c3[k] - c2[k]) + ob);
             let integrand = |t: f64| {
                 let s = scalar(t);
-                let c = self.transfer.color(self.normalise(s));
+                let w = (t - a) / (b - a);
                 let e = self.tau(s) * (-(d0 + gauss3(|q| self.tau(scalar(q)), a, t))).exp();
-                [0, 1, 2].map(|k| (scale_c * c[k] + offset_c) * e)
+                [0, 1, 2].map(|k| (lit_a[k] + w * (lit_b[k] - lit_a[k])) * e)
             };
             let i = integrate(&integrand, a, b, self.tolerance);
             (0..3).for_each(|k| color[k] += i[k]);
@@ -672,9 +732,11 @@ impl Reference {
         let Some(lighting) = &self.lighting else { return self.bunyk(pieces) };
         let (mut cc_acc, mut oc_acc) = ([0.0; 3], 0.0);
         for p in pieces {
-            let (a, b) = self.light_factors(lighting, p.cell, ray);
+            let (a0, b0) = self.light_factors(lighting, p.cell, ray.at(p.t0), ray);
+            let (a1, b1) = self.light_factors(lighting, p.cell, ray.at(p.t1), ray);
             let (u0, u1) = (self.normalise(p.s0), self.normalise(p.s1));
-            let (c_c, c_n) = (self.transfer.color(u0).map(|c| a * c + b), self.transfer.color(u1).map(|c| a * c + b));
+            let (c_c, c_n) =
+                (self.transfer.color(u0).map(|c| a0 * c + b0), self.transfer.color(u1).map(|c| a1 * c + b1));
             let (o_c, o_n) =
                 (self.transfer.opacity(u0) / self.unit_distance, self.transfer.opacity(u1) / self.unit_distance);
             let next = bunyk_update(cc_acc, oc_acc, p.t1 - p.t0, c_c, c_n, o_c, o_n);
@@ -755,6 +817,31 @@ impl Reference {
         }
         out
     }
+}
+
+/// Point gradients by their definition: at each point, the average of the gradients of the cells around
+/// it weighted by their volumes (flat cells and cells with a non-finite gradient left out).
+fn reference_point_gradients(tets: &[RefTet], cell_points: &[[usize; 4]], points: usize) -> Vec<V3> {
+    let mut weighted = vec![[0.0; 3]; points];
+    let mut volume = vec![0.0; points];
+    for (tet, vertices) in tets.iter().zip(cell_points) {
+        if tet.flat {
+            continue;
+        }
+        // s(x) = Σ s_k λ_k(x); the gradients of λ_1..3 are the rows of the inverse, λ_0 = 1 - λ_1 - λ_2 - λ_3.
+        let mut g = [0.0; 3];
+        for k in 1..4 {
+            g = add(g, scale(tet.inv[k - 1], tet.s[k] - tet.s[0]));
+        }
+        if g.iter().any(|c| !c.is_finite()) {
+            continue;
+        }
+        for &v in vertices {
+            weighted[v] = add(weighted[v], scale(g, tet.det6));
+            volume[v] += tet.det6;
+        }
+    }
+    weighted.iter().zip(&volume).map(|(&g, &w)| if w > 0.0 { scale(g, 1.0 / w) } else { [0.0; 3] }).collect()
 }
 
 /// One step of the paper's additive model, written from the formula in section 2.5.
