@@ -16,6 +16,8 @@ use tetray::{RenderSettings, Scene};
 
 /// Points a side of the ball's grid: 12 cells across the diameter (8640 tets).
 const BALL_POINTS: usize = 13;
+/// How far the grid's surface is moved towards the sphere ([`meshes::ball`]).
+const BALL_ROUNDING: f64 = 0.6;
 /// The isosurface: the sphere of radius 0.6.
 const ISO: f64 = 0.36;
 /// The stated bound on the smooth normal's angle to the radial direction (degrees), for this mesh.
@@ -46,7 +48,7 @@ fn clear_transfer() -> TransferFunction {
 
 #[test]
 fn smooth_normals_of_a_sphere_are_radial_within_the_bound_and_the_engine_lights_with_them() {
-    let scene = Scene::new(meshes::ball(BALL_POINTS)).expect("scene");
+    let scene = Scene::new(meshes::ball(BALL_POINTS, BALL_ROUNDING)).expect("scene");
     let field = scene.mesh.field("r2").unwrap();
     let gradients = scene.point_gradients(field);
     let isos = [Isosurface { value: ISO, rgb: [1.0; 3], opacity: 1.0 }];
@@ -118,7 +120,7 @@ fn smooth_normals_of_a_sphere_are_radial_within_the_bound_and_the_engine_lights_
 
 #[test]
 fn engine_and_reference_agree_on_a_sphere_with_either_normals() {
-    let scene = Scene::new(meshes::ball(9)).expect("scene");
+    let scene = Scene::new(meshes::ball(9, BALL_ROUNDING)).expect("scene");
     let transfer = TransferFunction::new(
         vec![ColorNode { u: 0.0, rgb: [0.9, 0.3, 0.1] }, ColorNode { u: 1.0, rgb: [0.2, 0.5, 1.0] }],
         vec![
@@ -168,7 +170,7 @@ fn engine_and_reference_agree_on_a_sphere_with_either_normals() {
 #[test]
 fn gradients_follow_a_replaced_field_and_smooth_differs_from_flat() {
     // The gradients are cached per field; replacing the field must not reuse them.
-    let mut scene = Scene::new(meshes::ball(7)).expect("scene");
+    let mut scene = Scene::new(meshes::ball(7, BALL_ROUNDING)).expect("scene");
     let before = scene.point_gradients(scene.mesh.field("r2").unwrap());
     let doubled: Vec<f64> = scene.mesh.points().iter().map(|p| p[0]).collect();
     scene.mesh.add_field(tetray::Field::point("r2", doubled)).unwrap();

@@ -121,24 +121,32 @@ pub fn exact_grid(n: usize, h: f64, dz: f64) -> Mesh {
     box_mesh([n + 1, n + 1, 3], [0.0, 0.0, 0.0], [h, h, dz], 0.0)
 }
 
-/// A ball of radius 1 about the origin: the structured grid of `[-1, 1]^3` with `n` points a side, each
-/// point moved along its ray from the centre from the cube's surface through it to the sphere's
-/// (`p |p|_inf / |p|_2`), carrying the point field `r2 = |p|^2`, whose isosurfaces are spheres.
-pub fn ball(n: usize) -> Mesh {
+/// A ball about the origin: the structured grid of `[-1, 1]^3` with `n` points a side, each point moved
+/// along its ray from the centre by `(1 - b) + b |p|_inf / |p|_2`, which takes the cube's surface
+/// `b` of the way to the unit sphere (`b = 1`: onto it); carrying the point field `r2 = |p|^2`, whose
+/// isosurfaces are spheres. Panics if a cell is squashed to under a fifth of its grid volume.
+pub fn ball(n: usize, b: f64) -> Mesh {
     let h = 2.0 / (n - 1) as f64;
-    let points: Vec<V3> = grid_points([n; 3], [-1.0; 3], [h; 3], 0.0)
-        .into_iter()
-        .map(|p| {
+    let grid = grid_points([n; 3], [-1.0; 3], [h; 3], 0.0);
+    let points: Vec<V3> = grid
+        .iter()
+        .map(|&p| {
             let cube = p.iter().fold(0.0f64, |m, c| m.max(c.abs()));
             let sphere = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
             if sphere == 0.0 {
                 p
             } else {
-                p.map(|c| c * cube / sphere)
+                p.map(|c| c * ((1.0 - b) + b * cube / sphere))
             }
         })
         .collect();
+    let tets = structured_tets([n; 3], |_, _, _| true);
+    let before = Mesh::new(grid, tets.clone()).expect("valid grid");
     let r2: Vec<f64> = points.iter().map(|p| p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).collect();
-    let mesh = Mesh::new(points, structured_tets([n; 3], |_, _, _| true)).expect("valid ball");
+    let mesh = Mesh::new(points, tets).expect("valid ball");
+    // Well-shaped cells only: none flattened to under a fifth of its volume in the grid, or turned over.
+    let squashed =
+        (0..mesh.tets().len()).filter(|&c| !(mesh.signed_volume6(c) / before.signed_volume6(c) > 0.2)).count();
+    assert_eq!(squashed, 0, "{squashed} cells of the ball are squashed flat or inside out");
     mesh.with_field(Field::point("r2", r2)).expect("one value per point")
 }
