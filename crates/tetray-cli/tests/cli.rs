@@ -257,3 +257,38 @@ fn a_saved_state_renders_the_same_pixels_and_a_bad_one_is_refused() {
     let out = tetray(&["render", "--state", "missing.json"], d);
     assert!(out.status.code() == Some(1) && stderr(&out).contains("cannot read missing.json"), "{}", stderr(&out));
 }
+
+#[test]
+fn normals_are_smooth_by_default_flat_on_request_and_kept_in_states() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let view = ["render", "--size", "48x40", "--iso", "0.4:1,1,1:1", "--shade", "-q"];
+    let run = |extra: &[&str]| tetray(&[&view[..], extra].concat(), d);
+    let out = run(&["-o", "default.png", "--float-output", "default.npy"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = run(&["--normals", "smooth", "-o", "smooth.png", "--float-output", "smooth.npy"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = run(&["--normals", "flat", "-o", "flat.png", "--float-output", "flat.npy", "--save-state", "flat.json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let read = |name: &str| std::fs::read(d.join(name)).unwrap();
+    assert_eq!(read("default.npy"), read("smooth.npy"), "smooth is the default");
+    assert_ne!(read("smooth.npy"), read("flat.npy"), "flat normals change the image");
+    let state = std::fs::read_to_string(d.join("flat.json")).unwrap();
+    assert!(state.contains("\"normals\": \"flat\""), "{state}");
+    let out = tetray(&["render", "--state", "flat.json", "-o", "again.png", "--float-output", "again.npy", "-q"], d);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(read("again.npy"), read("flat.npy"), "the state keeps flat normals");
+    // A state fixes the normals; bad values are refused, and nothing is written.
+    let out = tetray(&["render", "--state", "flat.json", "--normals", "smooth", "-o", "mixed.png"], d);
+    assert!(!out.status.success() && stderr(&out).contains("--normals"), "{}", stderr(&out));
+    let out = run(&["--normals", "phong", "-o", "phong.png"]);
+    assert!(!out.status.success() && stderr(&out).contains("phong"), "{}", stderr(&out));
+    std::fs::write(d.join("bad.json"), state.replace("\"normals\": \"flat\"", "\"normals\": 3")).unwrap();
+    let out = tetray(&["render", "--state", "bad.json", "-o", "bad.png"], d);
+    let e = stderr(&out);
+    assert!(
+        out.status.code() == Some(1) && e.contains("bad.json: normals: expected \"smooth\" or \"flat\", found 3"),
+        "{e}"
+    );
+    assert!(!d.join("mixed.png").exists() && !d.join("phong.png").exists() && !d.join("bad.png").exists());
+}

@@ -53,6 +53,7 @@
  * @property {number | null} [early_termination]
  * @property {{value: number, color: number[], opacity: number}[]} [isosurfaces]
  * @property {boolean} [shade]
+ * @property {"smooth" | "flat"} [normals]
  * @property {{point: number[], normal: number[]}[]} [clip_planes]
  * @property {number[] | "transparent"} [background]
  * @property {boolean} [colorbar]

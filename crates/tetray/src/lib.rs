@@ -128,8 +128,9 @@ pub struct FrameStats {
     pub entry_count: usize,
     pub frame_bytes: usize,
     pub mapping: Option<ScalarMapping>,
-    /// Time spent computing point gradients for this frame: zero unless it lit something with smooth
-    /// normals and they were not computed for its field before ([`Scene::point_gradients`]).
+    /// Time spent getting the point gradients for this frame: computing them when it lights something
+    /// with smooth normals and they were not computed for its field before ([`Scene::point_gradients`]),
+    /// next to nothing otherwise.
     pub point_gradients: Duration,
 }
 

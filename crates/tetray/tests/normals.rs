@@ -82,9 +82,9 @@ fn smooth_normals_of_a_sphere_are_radial_within_the_bound_and_the_engine_lights_
                         let p = tet.map(|v| scene.mesh.points()[v as usize]);
                         let w = weights(p, x);
                         let mut n = [0.0; 3];
-                        for k in 0..4 {
-                            let g = gradients.at(tet[k]);
-                            (0..3).for_each(|a| n[a] += w[k] * g[a] as f64);
+                        for (&v, wv) in tet.iter().zip(w) {
+                            let g = gradients.at(v);
+                            (0..3).for_each(|a| n[a] += wv * g[a] as f64);
                         }
                         smooth.push(angle_deg(n, x));
                         let g =
