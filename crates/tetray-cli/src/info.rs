@@ -93,9 +93,10 @@ pub fn run(args: &InfoArgs) -> Result<(), CliError> {
             None => println!("    {:<24} {kind:<5} no finite values{nan}", f.name),
         }
     }
-    if !report.warnings.is_empty() {
+    let dropped = scene.dropped_cells_warning();
+    if !report.warnings.is_empty() || dropped.is_some() {
         println!("  notes");
-        for w in &report.warnings {
+        for w in report.warnings.iter().chain(&dropped) {
             println!("    {w}");
         }
     }

@@ -145,6 +145,9 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         }
     };
     let scene = scene.map_err(|e| fail(format!("{name}: {e}")))?;
+    if let Some(warning) = scene.dropped_cells_warning() {
+        eprintln!("warning: {name}: {warning}");
+    }
     let mut rows = Vec::new();
     for frame in 0..args.frames {
         if interrupt::interrupted() {

@@ -74,7 +74,10 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
         mesh.points().len(),
         mesh.tets().len()
     );
-    let model = Model::new(mesh, name, state)?;
+    let model = Model::new(mesh, name.clone(), state)?;
+    if let Some(warning) = model.scene().dropped_cells_warning() {
+        eprintln!("warning: {name}: {warning}");
+    }
     let config = ServerConfig {
         host: args.host.clone(),
         port: args.port,

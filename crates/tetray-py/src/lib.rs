@@ -325,7 +325,12 @@ impl Mesh {
         };
         result.map_err(|e| value_error(self.prefixed(e)))?;
         // A render in flight keeps the scene it started with; the topology does not change.
-        let scene = Scene { mesh, topology: guard.topology.clone(), connectivity_time: guard.connectivity_time };
+        let scene = Scene {
+            mesh,
+            topology: guard.topology.clone(),
+            connectivity_time: guard.connectivity_time,
+            dropped_cells: guard.dropped_cells.clone(),
+        };
         *guard = Arc::new(scene);
         Ok(())
     }

@@ -74,6 +74,10 @@ pub struct Scene {
     pub topology: topology::Topology,
     /// Time spent building the topology (Prep I without reading).
     pub connectivity_time: Duration,
+    /// Zero-volume cells dropped because they shared a face with two or more other cells (see
+    /// [`topology::flat_cells_on_shared_faces`]), in the numbering of the mesh given to [`Scene::new`] or
+    /// [`Scene::new_reordered`]; usually empty.
+    pub dropped_cells: Vec<mesh::CellId>,
 }
 
 /// Everything a frame needs besides the scene.
@@ -144,16 +148,58 @@ pub enum RenderError {
 }
 
 impl Scene {
-    /// Prep I: builds the face connectivity.
+    /// Prep I: builds the face connectivity. Zero-volume cells that share a face with two or more other
+    /// cells (flat tetrahedra pasted onto faces) are dropped first and listed in
+    /// [`Scene::dropped_cells`]; cell fields follow the cells that stay. A face shared by three or more
+    /// cells of non-zero volume is an error naming them.
+    ///
+    /// ```
+    /// use tetray::{Mesh, Scene};
+    ///
+    /// // Two tets on the face (0, 1, 2), and a flat one pasted onto it (point 5 lies in its plane).
+    /// let points = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.2, 0.2, 0.0]];
+    /// let mesh = Mesh::new(points, vec![[0, 1, 2, 3], [0, 1, 2, 5], [0, 1, 2, 4]]).unwrap();
+    /// let scene = Scene::new(mesh).unwrap();
+    /// assert_eq!(scene.dropped_cells, [1]);
+    /// assert_eq!(scene.mesh.tets(), [[0, 1, 2, 3], [0, 1, 2, 4]]);
+    /// ```
     pub fn new(mesh: Mesh) -> Result<Scene, MeshError> {
         let start = Instant::now();
-        let topology = topology::Topology::build(&mesh)?;
-        Ok(Scene { mesh, topology, connectivity_time: start.elapsed() })
+        let (mesh, topology, dropped_cells) = match topology::Topology::build(&mesh) {
+            Ok(topology) => (mesh, topology, Vec::new()),
+            Err(MeshError::NonManifoldFace { .. }) => {
+                let dropped = topology::flat_cells_on_shared_faces(&mesh)?;
+                let mesh = mesh.without_cells(&dropped)?;
+                let topology = topology::Topology::build(&mesh)?;
+                (mesh, topology, dropped)
+            }
+            Err(e) => return Err(e),
+        };
+        Ok(Scene { mesh, topology, connectivity_time: start.elapsed(), dropped_cells })
+    }
+
+    /// The warning for [`Scene::dropped_cells`] (`None` when none was dropped), naming up to ten of them.
+    pub fn dropped_cells_warning(&self) -> Option<String> {
+        let n = self.dropped_cells.len();
+        if n == 0 {
+            return None;
+        }
+        let mut ids: Vec<String> = self.dropped_cells.iter().take(10).map(|c| c.to_string()).collect();
+        if n > 10 {
+            ids.push("...".to_string());
+        }
+        let (cells, share) = if n == 1 { ("cell", "shares") } else { ("cells", "share") };
+        Some(format!(
+            "dropped {n} zero-volume {cells} that {share} a face with two other cells ({}): at most two cells can \
+             share a face",
+            ids.join(", ")
+        ))
     }
 
     /// Prep I with the points and cells first renumbered for locality ([`reorder::reorder`]): the walk
     /// then runs faster on meshes whose file order is not spatial. Point and cell ids change; the
-    /// returned [`reorder::Reordering`] maps them back.
+    /// returned [`reorder::Reordering`] maps them back; when cells were dropped ([`Scene::dropped_cells`],
+    /// then in the given numbering), its `cells` number the given mesh without them.
     ///
     /// ```
     /// use tetray::Scene;
@@ -166,9 +212,14 @@ impl Scene {
     /// assert_eq!(scene.mesh.points()[new], first_point);
     /// ```
     pub fn new_reordered(mesh: Mesh) -> Result<(Scene, reorder::Reordering), MeshError> {
-        let (reordered, reordering) = reorder::reorder(mesh);
+        let (reordered, mut reordering) = reorder::reorder(mesh);
         match Scene::new(reordered) {
-            Ok(scene) => Ok((scene, reordering)),
+            Ok(mut scene) => {
+                if !scene.dropped_cells.is_empty() {
+                    scene.dropped_cells = reordering.drop_cells(&scene.dropped_cells);
+                }
+                Ok((scene, reordering))
+            }
             // Errors name the file's points and cells, not the renumbered ones.
             Err(e) => Err(reordering.error_in_original_numbering(e)),
         }

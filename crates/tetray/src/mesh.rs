@@ -187,6 +187,43 @@ impl Mesh {
         u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0]) + u[2] * (v[0] * w[1] - v[1] * w[0])
     }
 
+    /// Whether cell `c` has exactly zero volume (its four points coplanar, by Shewchuk's exact `orient3d`,
+    /// not an epsilon).
+    pub fn is_flat(&self, c: usize) -> bool {
+        let coord = |v: VertexId| {
+            let p = self.points[v as usize];
+            robust::Coord3D { x: p[0], y: p[1], z: p[2] }
+        };
+        let [a, b, cc, d] = self.tets[c];
+        robust::orient3d(coord(a), coord(b), coord(cc), coord(d)) == 0.0
+    }
+
+    /// The mesh without the cells in `dropped` (sorted ids, no repeats): the other cells keep their order
+    /// and are numbered on from 0, cell fields follow them, points stay as they are (bounds are those of
+    /// the points still used). Fails only when no cell is left.
+    pub(crate) fn without_cells(self, dropped: &[crate::mesh::CellId]) -> Result<Mesh, MeshError> {
+        let (points, tets, fields) = self.into_parts();
+        let mut keep = vec![true; tets.len()];
+        for &c in dropped {
+            keep[c as usize] = false;
+        }
+        let tets: Vec<[VertexId; 4]> = tets.into_iter().zip(&keep).filter(|(_, &k)| k).map(|(t, _)| t).collect();
+        if tets.is_empty() {
+            return Err(MeshError::Empty);
+        }
+        let fields = fields
+            .into_iter()
+            .map(|f| match f.association {
+                Association::Point => f,
+                Association::Cell => {
+                    let values = f.values.into_iter().zip(&keep).filter(|(_, &k)| k).map(|(v, _)| v).collect();
+                    Field { values, ..f }
+                }
+            })
+            .collect();
+        Ok(Mesh::from_valid_parts(points, tets, fields))
+    }
+
     /// Bytes held by the mesh's arrays (points, cells, fields).
     pub fn memory_bytes(&self) -> usize {
         self.points.len() * 24 + self.tets.len() * 16 + self.fields.iter().map(|f| f.values.len() * 8).sum::<usize>()

@@ -20,6 +20,28 @@ pub struct Reordering {
 }
 
 impl Reordering {
+    /// Takes the cells `dropped` (sorted ids in the new numbering) out of the renumbering: `cells` then
+    /// maps the remaining new cells, numbered on from 0, to the old ones without the dropped, also numbered
+    /// on from 0 in their old order. Returns the dropped cells' old ids, sorted.
+    pub fn drop_cells(&mut self, dropped: &[u32]) -> Vec<u32> {
+        let mut old_dropped = vec![false; self.cells.len()];
+        let mut dropped_old_ids: Vec<u32> = dropped.iter().map(|&new| self.cells[new as usize]).collect();
+        for &old in &dropped_old_ids {
+            old_dropped[old as usize] = true;
+        }
+        // The rank of each kept old cell among the kept ones.
+        let mut rank = vec![0u32; self.cells.len()];
+        let mut kept = 0u32;
+        for (old, &gone) in old_dropped.iter().enumerate() {
+            rank[old] = kept;
+            kept += u32::from(!gone);
+        }
+        self.cells =
+            self.cells.iter().filter(|&&old| !old_dropped[old as usize]).map(|&old| rank[old as usize]).collect();
+        dropped_old_ids.sort_unstable();
+        dropped_old_ids
+    }
+
     /// `error` (from the renumbered mesh) with its point and cell ids in the original numbering, so that
     /// it names the places in the file; lists of ids are sorted, as the topology reports them.
     pub fn error_in_original_numbering(&self, error: MeshError) -> MeshError {

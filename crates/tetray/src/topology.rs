@@ -86,6 +86,36 @@ impl Topology {
     }
 }
 
+/// The cells to drop so that no face is shared by more than two cells: the zero-volume cells (exactly, by
+/// [`Mesh::is_flat`]) among those sharing a face with two or more others, as mesh generators and repair
+/// tools leave flat tetrahedra pasted onto faces. Sorted, without repeats; empty when no face is shared by
+/// three or more cells. A face that keeps three or more cells of non-zero volume is an error naming the
+/// face and all its cells. Other flat cells are not touched: the walk passes through them.
+///
+/// This is the slow path of Prep I, taken only when [`Topology::build`] has met an over-shared face: one
+/// global sort of all faces, so that every such face is seen, not only the first.
+pub fn flat_cells_on_shared_faces(mesh: &Mesh) -> Result<Vec<CellId>, MeshError> {
+    let tets = mesh.tets();
+    let mut faces: Vec<([u32; 3], u32)> = vec![([0; 3], 0); tets.len() * 4];
+    fill_faces(tets, &mut faces, |key, payload| (key, payload >> 2));
+    faces.par_sort_unstable();
+    let mut dropped = Vec::new();
+    for run in faces.chunk_by(|a, b| a.0 == b.0).filter(|run| run.len() > 2) {
+        let flat: Vec<CellId> = run.iter().map(|f| f.1).filter(|&c| mesh.is_flat(c as usize)).collect();
+        if run.len() - flat.len() > 2 {
+            return Err(MeshError::NonManifoldFace {
+                vertices: run[0].0,
+                count: run.len(),
+                cells: run.iter().map(|f| f.1).collect(),
+            });
+        }
+        dropped.extend(flat);
+    }
+    dropped.sort_unstable();
+    dropped.dedup();
+    Ok(dropped)
+}
+
 /// The local vertex indices of face `f` (opposite vertex `f`).
 pub const FACE_VERTICES: [[usize; 3]; 4] = [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]];
 

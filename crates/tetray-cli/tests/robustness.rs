@@ -1,0 +1,83 @@
+//! What a new user's files and machines do to `tetray`, run through the real binary: flat cells pasted
+//! onto faces, renders too large for the memory there is, Ctrl-C during reading and Prep I, and reader
+//! warnings in the statistics.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn tetray(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tetray")).args(args).current_dir(dir).output().expect("run tetray")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A legacy VTK file of tetrahedra with the point field `s`.
+fn write_vtk(path: &Path, points: &[[f64; 3]], tets: &[[u32; 4]]) {
+    let mut text =
+        format!("# vtk DataFile Version 3.0\ntest\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} double\n", points.len());
+    for p in points {
+        text += &format!("{} {} {}\n", p[0], p[1], p[2]);
+    }
+    text += &format!("CELLS {} {}\n", tets.len(), tets.len() * 5);
+    for t in tets {
+        text += &format!("4 {} {} {} {}\n", t[0], t[1], t[2], t[3]);
+    }
+    text += &format!("CELL_TYPES {}\n", tets.len());
+    text += &"10\n".repeat(tets.len());
+    text += &format!("POINT_DATA {}\nSCALARS s double 1\nLOOKUP_TABLE default\n", points.len());
+    for (i, p) in points.iter().enumerate() {
+        text += &format!("{}\n", p[0] + 0.5 * p[1] - p[2] + 0.01 * i as f64);
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// Two tets on the face (0, 1, 2), and points for a flat tet (5, in that face's plane) and a real one (6).
+fn points() -> Vec<[f64; 3]> {
+    vec![
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, -1.0],
+        [0.25, 0.25, 0.0],
+        [0.2, 0.2, 0.5],
+    ]
+}
+
+#[test]
+fn flat_cells_on_a_shared_face_are_dropped_with_a_warning_and_a_real_third_cell_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = [[0, 1, 2, 3], [0, 1, 2, 4]];
+    write_vtk(&dir.path().join("plain.vtk"), &points(), &base);
+    write_vtk(&dir.path().join("flat.vtk"), &points(), &[base[0], [2, 1, 0, 5], base[1]]);
+    write_vtk(&dir.path().join("three.vtk"), &points(), &[base[0], [2, 1, 0, 5], base[1], [0, 1, 2, 6]]);
+    for (mesh, out) in [("plain.vtk", "plain.png"), ("flat.vtk", "flat.png")] {
+        let o = tetray(&["render", mesh, "--size", "64", "--no-reorder", "-o", out], dir.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let dropped = stderr(&o)
+            .contains("warning: flat.vtk: dropped 1 zero-volume cell that shares a face with two other cells (1)");
+        assert_eq!(dropped, mesh == "flat.vtk", "{}", stderr(&o));
+    }
+    assert_eq!(
+        std::fs::read(dir.path().join("plain.png")).unwrap(),
+        std::fs::read(dir.path().join("flat.png")).unwrap()
+    );
+    let o = tetray(&["render", "flat.vtk", "--size", "64", "-o", "reordered.png"], dir.path());
+    assert!(o.status.success() && stderr(&o).contains("dropped 1 zero-volume cell"), "{}", stderr(&o));
+    let o = tetray(&["info", "flat.vtk"], dir.path());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("dropped 1 zero-volume cell"), "{o:?}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("tetrahedra      2"), "{o:?}");
+    // A third cell of positive volume on the face: refused, naming the face and its cells.
+    let o = tetray(&["render", "three.vtk", "--size", "64", "-o", "three.png"], dir.path());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains(
+            "three.vtk: face (0, 1, 2) is shared by 4 cells (0, 1, 2, 3); a face can be shared by at most two"
+        ),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.path().join("three.png").exists());
+}
