@@ -136,6 +136,9 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     args.view.state(&loaded, &field, &bounds, 0.0)?.resolve(&mesh).map_err(|e| fail(format!("{name}: {e}")))?;
     // Only the rendered field is needed from here on (a PLOT3D solution brings seven).
     mesh.retain_fields(|f| f.name == field);
+    tetray::memory::prep_estimate(mesh.points().len(), mesh.tets().len())
+        .check()
+        .map_err(|e| fail(format!("{name}: {e}")))?;
     let (scene, reorder_time) = if args.no_reorder {
         (Scene::new(mesh), std::time::Duration::ZERO)
     } else {

@@ -81,3 +81,36 @@ fn flat_cells_on_a_shared_face_are_dropped_with_a_warning_and_a_real_third_cell_
     );
     assert!(!dir.path().join("three.png").exists());
 }
+
+/// A render too large for an address-space limit (`ulimit -v`, 1.5 GB) is refused before anything is
+/// allocated: the figures, exit status 1, no abort, no file.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_render_too_large_for_the_memory_is_refused_with_the_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_tetray");
+    let run = |size: &str, out: &str| {
+        let script = format!("ulimit -v 1500000 && exec '{bin}' render --size {size} -o {out} -q");
+        Command::new("sh").args(["-c", &script]).current_dir(dir.path()).output().expect("run sh")
+    };
+    let o = run("16384", "big.png");
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("default dataset: a 16384x16384 frame needs 9.7 GB (view-space points"), "{err}");
+    assert!(err.contains("float image 4.3 GB") && err.contains(" available"), "{err}");
+    assert!(!err.contains("memory allocation"), "{err}");
+    // The number available is below the limit.
+    let figure: Vec<&str> = err.trim_end().rsplit("), ").next().unwrap().split(' ').collect();
+    let scale = match figure[1] {
+        "GB" => 1e9,
+        "MB" => 1e6,
+        _ => 1e3,
+    };
+    let available = figure[0].parse::<f64>().unwrap() * scale;
+    assert!(available > 0.0 && available < 1.5e9 && figure[2] == "available", "{err}");
+    assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "a file was left");
+    // Under the same limit a small frame renders.
+    let o = run("64", "small.png");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.path().join("small.png").exists());
+}

@@ -143,6 +143,12 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
 }
 
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
+    // The whole file is read into memory: refuse with the figures, not the allocator's abort.
+    let len = std::fs::metadata(path).map_or(0, |m| m.len());
+    tetray::memory::Estimate::new("reading the file")
+        .with("its bytes", len)
+        .check()
+        .map_err(|e| ReadError::new(path.display().to_string(), None, e.to_string()))?;
     std::fs::read(path)
         .map_err(|e| ReadError::new(path.display().to_string(), None, format!("cannot read the file: {e}")))
 }

@@ -71,6 +71,13 @@ impl Mesh {
         read_time: Duration,
         reorder: bool,
     ) -> PyResult<Mesh> {
+        // Prep I's arrays, refused with the figures when the memory is not there.
+        tetray::memory::prep_estimate(mesh.points().len(), mesh.tets().len()).check().map_err(|e| {
+            pyo3::exceptions::PyMemoryError::new_err(match &name {
+                Some(n) => format!("{n}: {e}"),
+                None => e.to_string(),
+            })
+        })?;
         let built = py.detach(|| {
             if reorder {
                 Scene::new_reordered(mesh).map(|(scene, order)| (scene, Some(order)))

@@ -8,7 +8,7 @@ use crate::errors::Cancelled;
 use crate::{value_error, Camera, CancelToken, Mesh, TransferFunction};
 use numpy::ndarray::Array3;
 use numpy::PyArray3;
-use pyo3::exceptions::PyRuntimeError;
+use pyo3::exceptions::{PyMemoryError, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -288,6 +288,7 @@ pub fn render<'py>(
     let rendered = match result.map_err(PyRuntimeError::new_err)? {
         Ok(r) => r,
         Err(RenderError::Cancelled(c)) => return Err(Cancelled::new_err(c.to_string())),
+        Err(e @ RenderError::Memory(_)) => return Err(PyMemoryError::new_err(mesh.prefixed(e))),
         // The CLI's message: `NAME: error` for a mesh read from a file.
         Err(e) => return Err(value_error(mesh.prefixed(e))),
     };

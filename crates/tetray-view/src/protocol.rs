@@ -59,24 +59,17 @@ pub struct Limits {
 }
 
 impl Default for Limits {
-    /// 1 MiB messages, 16384-pixel sides, 8192² pixels, and half the memory available now (8 GiB when
+    /// 1 MiB messages, 16384-pixel sides, 8192² pixels, and half the memory available now
+    /// ([`tetray::memory::available_bytes`]: free memory, `ulimit -v`, the cgroup's limit; 8 GiB when
     /// that is unknown).
     fn default() -> Self {
         Limits {
             max_message_bytes: 1 << 20,
             max_screenshot_side: 16384,
             max_screenshot_pixels: 8192 * 8192,
-            max_render_bytes: available_memory().map_or(8 << 30, |b| b / 2),
+            max_render_bytes: tetray::memory::available_bytes().map_or(8 << 30, |b| b / 2),
         }
     }
-}
-
-/// `MemAvailable` of /proc/meminfo, where there is one.
-fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
 }
 
 fn gib(bytes: u64) -> String {

@@ -112,8 +112,19 @@ pub(crate) fn crossing<R: ViewRay>(ray: &R, points: &[[f64; 3]], v: [u32; 3], s:
 }
 
 impl<'a> Frame<'a> {
-    /// Runs Prep II for one view.
+    /// Runs Prep II for one view. Panics when the memory for its entry offsets is not there (a frame of
+    /// 32768² needs 4.3 GB of them); [`Frame::try_new`] returns that as an error.
     pub fn new(mesh: &'a Mesh, topology: &'a Topology, camera: &Camera, size: ImageSize) -> Frame<'a> {
+        Frame::try_new(mesh, topology, camera, size).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// [`Frame::new`], with an allocation failure of the per-pixel arrays as an error.
+    pub fn try_new(
+        mesh: &'a Mesh,
+        topology: &'a Topology,
+        camera: &Camera,
+        size: ImageSize,
+    ) -> Result<Frame<'a>, crate::memory::OutOfMemory> {
         let [right, up, forward] = camera.basis();
         let eye = camera.position;
         let view_points: Vec<[f64; 3]> = mesh
@@ -149,8 +160,8 @@ impl<'a> Frame<'a> {
         if let Projection::Perspective { .. } = camera.projection {
             frame.eye_cells = frame.locate_origin();
         }
-        frame.build_entry_lists();
-        frame
+        frame.build_entry_lists()?;
+        Ok(frame)
     }
 
     /// The ray through the centre of pixel `(px, py)` (row 0 at the top).
@@ -299,7 +310,7 @@ impl<'a> Frame<'a> {
         eye_side != 0.0 && (eye_side > 0.0) != (cell_side > 0.0)
     }
 
-    fn build_entry_lists(&mut self) {
+    fn build_entry_lists(&mut self) -> Result<(), crate::memory::OutOfMemory> {
         let bfaces = self.topology.boundary_faces();
         let listed: Vec<bool> = bfaces.par_iter().map(|bf| self.faces_camera(bf.cell, bf.face as usize)).collect();
         self.visible_boundary_faces = listed.iter().filter(|&&l| l).count();
@@ -350,7 +361,7 @@ impl<'a> Frame<'a> {
             })
             .collect();
         hits.par_sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
-        let mut offsets = vec![0u32; w * h + 1];
+        let mut offsets: Vec<u32> = crate::memory::try_zeroed("the entry offsets", w * h + 1)?;
         for &(p, _, _) in &hits {
             offsets[p as usize + 1] += 1;
         }
@@ -360,6 +371,7 @@ impl<'a> Frame<'a> {
         self.entries = hits.into_iter().map(|(_, t, f)| Entry { t, boundary_face: f }).collect();
         self.entry_offsets = offsets;
         self.listed = listed;
+        Ok(())
     }
 
     /// Distance at which `ray` enters through triangle `v`, if it crosses it in front of its start. A

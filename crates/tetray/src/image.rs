@@ -48,6 +48,12 @@ impl Image {
         Image { width, height, pixels: vec![[0.0; 4]; width as usize * height as usize] }
     }
 
+    /// [`Image::new`], or an error when the memory is not there (instead of the allocator's abort).
+    pub fn try_new(width: u32, height: u32) -> Result<Image, crate::memory::OutOfMemory> {
+        let what = format!("a {width}x{height} float image");
+        Ok(Image { width, height, pixels: crate::memory::try_zeroed(&what, width as usize * height as usize)? })
+    }
+
     /// 8-bit RGBA bytes, row-major.
     pub fn to_rgba8(&self, background: Background) -> Vec<u8> {
         let mut out = Vec::with_capacity(self.pixels.len() * 4);

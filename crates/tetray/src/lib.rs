@@ -145,6 +145,9 @@ pub enum RenderError {
     BadSize(u32, u32),
     #[error(transparent)]
     Cancelled(#[from] render::Cancelled),
+    /// The frame needs more memory than is available (checked before it is allocated).
+    #[error(transparent)]
+    Memory(#[from] memory::OutOfMemory),
 }
 
 impl Scene {
@@ -252,15 +255,18 @@ impl Scene {
         Ok((Scalars::from_field(field), ScalarMapping { lo, hi, unit_distance }))
     }
 
-    /// Prep II and ray casting for one view.
+    /// Prep II and ray casting for one view. A frame needing more memory than there is
+    /// ([`memory::frame_estimate`], then the image once the entry lists are known) is refused with
+    /// [`RenderError::Memory`] before it is allocated.
     pub fn render(&self, settings: &RenderSettings, control: RenderControl<'_>) -> Result<Rendered, RenderError> {
         let ImageSize { width, height } = settings.size;
         if width == 0 || height == 0 || width > 32768 || height > 32768 {
             return Err(RenderError::BadSize(width, height));
         }
         let (scalars, mapping) = self.mapping(settings)?;
+        memory::frame_estimate(self.mesh.points().len(), settings.size).check()?;
         let start = Instant::now();
-        let frame = Frame::new(&self.mesh, &self.topology, &settings.camera, settings.size);
+        let frame = Frame::try_new(&self.mesh, &self.topology, &settings.camera, settings.size)?;
         let prep2 = start.elapsed();
         let start = Instant::now();
         let shading = Shading { transfer: &settings.transfer, mapping };

@@ -375,14 +375,15 @@ fn progressive_pass(x: u32, y: u32) -> usize {
     }
 }
 
-/// Renders one frame.
+/// Renders one frame. Fails when cancelled, or when the memory for the image is not there (checked
+/// against what is available, then allocated fallibly).
 pub fn render_frame(
     frame: &Frame<'_>,
     scalars: Scalars<'_>,
     shading: Shading<'_>,
     options: &RenderOptions,
     control: RenderControl<'_>,
-) -> Result<(Image, RayStats), Cancelled> {
+) -> Result<(Image, RayStats), crate::RenderError> {
     let integrator = AnyIntegrator::new(options.integrator, shading);
     let shader = RayShader::new(frame, scalars, &integrator, options);
     let (w, h) = (frame.size.width, frame.size.height);
@@ -397,7 +398,13 @@ pub fn render_frame(
     let done = std::sync::atomic::AtomicUsize::new(0);
     // Each tile writes its pixels into the image as it finishes (one short lock per tile), so no copy of
     // the whole image is held besides the image itself.
-    let image = std::sync::Mutex::new(Image::new(w, h));
+    // The entry lists are known now: the image is the last large allocation of the frame.
+    let pixels = w as u64 * h as u64;
+    crate::memory::Estimate::new(format!("a {w}x{h} frame"))
+        .with("float image", pixels * 16)
+        .with("its 8-bit copy for the PNG", pixels * 4)
+        .check()?;
+    let image = std::sync::Mutex::new(Image::try_new(w, h)?);
     let mut stats = RayStats::default();
     let degenerate = std::sync::Mutex::new(Vec::<u32>::new());
     for pass in 0..passes {
@@ -437,7 +444,7 @@ pub fn render_frame(
             })
             .collect();
         for r in results {
-            let Some(tile_stats) = r else { return Err(Cancelled) };
+            let Some(tile_stats) = r else { return Err(Cancelled.into()) };
             stats.merge(&tile_stats);
         }
     }
