@@ -1,7 +1,7 @@
-//! Ctrl-C during `tetray render`: the first SIGINT (or SIGTERM) asks the render to stop after the tiles in
-//! progress, and the command exits with status 130 without writing the frame it was rendering; a second
-//! one ends the process at once. Reading and Prep I are not interruptible part-way: the render stops as
-//! soon as they finish.
+//! Ctrl-C during `tetray render`: the first SIGINT (or SIGTERM) asks the work in progress to stop (the
+//! reader between chunks of the file, Prep I between its passes, the render after the tiles in progress),
+//! and the command exits with status 130 without writing the frame it was rendering; a second one ends the
+//! process at once.
 
 use std::fmt;
 use std::sync::atomic::{AtomicBool, Ordering};

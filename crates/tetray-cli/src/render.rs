@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use tetray::annotate;
 use tetray::frame::ImageSize;
 use tetray::render::{DegenerateFix, RenderControl, TileReport};
-use tetray::{Mesh, RenderError, Scene};
+use tetray::{Mesh, PrepError, RenderError, Scene};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum DegenerateArg {
@@ -94,8 +94,14 @@ pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String,
         }
         Some(path) => {
             let options = tetray_io::ReadOptions { q_file: q.map(Path::to_path_buf) };
-            let mesh = tetray_io::read(path, &options)?;
-            Ok((mesh, path.display().to_string(), start.elapsed()))
+            let name = path.display().to_string();
+            // Ctrl-C stops the read part-way (once `interrupt::install` has run; otherwise it ends the process).
+            let (mesh, report) = tetray_io::read_with_report_cancellable(path, &options, &interrupt::INTERRUPTED)
+                .map_err(|e| if e.cancelled { Box::new(Interrupted) as CliError } else { e.into() })?;
+            for warning in &report.warnings {
+                eprintln!("warning: {name}: {warning}");
+            }
+            Ok((mesh, name, start.elapsed()))
         }
     }
 }
@@ -136,18 +142,13 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     args.view.state(&loaded, &field, &bounds, 0.0)?.resolve(&mesh).map_err(|e| fail(format!("{name}: {e}")))?;
     // Only the rendered field is needed from here on (a PLOT3D solution brings seven).
     mesh.retain_fields(|f| f.name == field);
-    tetray::memory::prep_estimate(mesh.points().len(), mesh.tets().len())
-        .check()
-        .map_err(|e| fail(format!("{name}: {e}")))?;
-    let (scene, reorder_time) = if args.no_reorder {
-        (Scene::new(mesh), std::time::Duration::ZERO)
-    } else {
-        match Scene::new_reordered(mesh) {
-            Ok((scene, reordering)) => (Ok(scene), reordering.time),
-            Err(e) => (Err(e), std::time::Duration::ZERO),
-        }
-    };
-    let scene = scene.map_err(|e| fail(format!("{name}: {e}")))?;
+    // Prep I: its memory checked first, stopped part-way by Ctrl-C.
+    let (scene, reordering) =
+        Scene::prepare(mesh, !args.no_reorder, Some(&interrupt::INTERRUPTED)).map_err(|e| match e {
+            PrepError::Cancelled(_) => Box::new(Interrupted) as CliError,
+            e => fail(format!("{name}: {e}")),
+        })?;
+    let reorder_time = reordering.map_or(Duration::ZERO, |r| r.time);
     if let Some(warning) = scene.dropped_cells_warning() {
         eprintln!("warning: {name}: {warning}");
     }

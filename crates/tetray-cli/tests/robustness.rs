@@ -114,3 +114,94 @@ fn a_render_too_large_for_the_memory_is_refused_with_the_figures() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dir.path().join("small.png").exists());
 }
+
+/// A legacy VTK (ASCII) file of `n`³ unit hexahedra with the point field `s`: at `n` = 80, 2.6 million
+/// tetrahedra, which take seconds to read and seconds more for Prep I.
+fn write_big_vtk(path: &Path, n: usize) {
+    use std::fmt::Write;
+    let m = n + 1;
+    let mut text =
+        format!("# vtk DataFile Version 3.0\nbig\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} float\n", m * m * m);
+    for k in 0..m {
+        for j in 0..m {
+            for i in 0..m {
+                writeln!(text, "{i} {j} {k}").unwrap();
+            }
+        }
+    }
+    writeln!(text, "CELLS {} {}", n * n * n, 9 * n * n * n).unwrap();
+    let id = |i: usize, j: usize, k: usize| i + m * (j + m * k);
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let corners = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1)];
+                text += "8";
+                for (a, b, c) in corners {
+                    write!(text, " {}", id(i + a, j + b, k + c)).unwrap();
+                }
+                text += "\n";
+            }
+        }
+    }
+    writeln!(text, "CELL_TYPES {}", n * n * n).unwrap();
+    text += &"12\n".repeat(n * n * n);
+    writeln!(text, "POINT_DATA {}\nSCALARS s float 1\nLOOKUP_TABLE default", m * m * m).unwrap();
+    for p in 0..m * m * m {
+        writeln!(text, "{}", p % 997).unwrap();
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// Ctrl-C while reading, renumbering and building the connectivity of a large mesh: each stops within a
+/// fraction of a second, with status 130, and writes nothing. The moments come from an uninterrupted run's
+/// `--stats-json` (the middle of each stage).
+#[cfg(unix)]
+#[test]
+fn an_interrupt_during_reading_and_prep_one_stops_promptly_and_writes_nothing() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("big.vtk");
+    write_big_vtk(&mesh, 80);
+    let work = dir.path().join("work");
+    std::fs::create_dir(&work).unwrap();
+    let args = ["render", mesh.to_str().unwrap(), "--size", "8", "-q", "-o", "out.png", "--stats-json", "stats.json"];
+    let full = tetray(&args, &work);
+    assert!(full.status.success(), "{}", stderr(&full));
+    let stats = std::fs::read_to_string(work.join("stats.json")).unwrap();
+    let figure = |key: &str| -> f64 {
+        let at = stats.find(&format!("\"{key}\": ")).unwrap() + key.len() + 4;
+        stats[at..].split([',', '}']).next().unwrap().trim().parse().unwrap()
+    };
+    let (read, reorder, connectivity) = (figure("read_s"), figure("reorder_s"), figure("connectivity_s"));
+    eprintln!("uninterrupted: read {read:.2} s, renumbering {reorder:.2} s, connectivity {connectivity:.2} s");
+    assert!(read > 0.5 && connectivity > 0.5, "the mesh is too small to interrupt: {stats}");
+    for f in std::fs::read_dir(&work).unwrap() {
+        std::fs::remove_file(f.unwrap().path()).unwrap();
+    }
+    for (stage, at) in [
+        ("reading", 0.5 * read),
+        ("renumbering", read + 0.5 * reorder),
+        ("connectivity", read + reorder + 0.5 * connectivity),
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tetray"))
+            .args(args)
+            .current_dir(&work)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("run tetray");
+        std::thread::sleep(Duration::from_secs_f64(at));
+        assert!(child.try_wait().unwrap().is_none(), "{stage}: ended before the interrupt");
+        let kill = Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().expect("run sh");
+        assert!(kill.success());
+        let signalled = Instant::now();
+        let out = child.wait_with_output().unwrap();
+        let took = signalled.elapsed().as_secs_f64();
+        let err = stderr(&out);
+        eprintln!("{stage}: interrupted {at:.2} s in, stopped {took:.3} s after the signal");
+        assert_eq!(out.status.code(), Some(130), "{stage}: {err}");
+        assert!(err.contains("tetray: interrupted"), "{stage}: {err}");
+        assert!(took < 1.5, "{stage}: took {took:.2} s to stop");
+        let left: Vec<_> = std::fs::read_dir(&work).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert!(left.is_empty(), "{stage}: files left behind: {left:?}");
+    }
+}

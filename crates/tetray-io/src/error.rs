@@ -28,6 +28,8 @@ pub struct ReadError {
     pub file: String,
     pub location: Option<Location>,
     pub message: String,
+    /// The read was stopped through its cancel flag ([`crate::read_with_report_cancellable`]).
+    pub cancelled: bool,
 }
 
 struct LocationPrefix<'a>(&'a Option<Location>);
@@ -43,7 +45,12 @@ impl fmt::Display for LocationPrefix<'_> {
 
 impl ReadError {
     pub fn new(file: impl Into<String>, location: Option<Location>, message: impl Into<String>) -> Self {
-        ReadError { file: file.into(), location, message: message.into() }
+        ReadError { file: file.into(), location, message: message.into(), cancelled: false }
+    }
+
+    /// The error of a read stopped through its cancel flag.
+    pub fn cancelled(file: impl Into<String>) -> Self {
+        ReadError { cancelled: true, ..Self::new(file, None, "reading was cancelled") }
     }
 
     pub fn at_line(file: impl Into<String>, line: usize, message: impl Into<String>) -> Self {

@@ -104,6 +104,7 @@ impl UnstructuredGrid {
         report: &mut ReadReport,
     ) -> Result<Mesh, ReadError> {
         let n_cells = self.num_cells();
+        crate::cancel::check(file)?;
         let split = tetrahedralize(&self.cell_types, &self.cell_offsets, &self.connectivity)
             .map_err(|e| ReadError::new(file, e.cell().and_then(locate), e.to_string()))?;
         if report.cell_counts.is_empty() {
@@ -149,6 +150,7 @@ impl UnstructuredGrid {
             ));
         }
 
+        crate::cancel::check(file)?;
         let wrap = |e: MeshError, located: Option<Location>| ReadError::new(file, located, e.to_string());
         let cell_of_tet = split.cell_of_tet;
         let mut mesh = Mesh::new(self.points, split.tets).map_err(|e| {
@@ -161,6 +163,7 @@ impl UnstructuredGrid {
             wrap(e, cell.and_then(locate))
         })?;
         let mut names = HashSet::new();
+        crate::cancel::check(file)?;
         for array in self.point_data {
             add_array(&mut mesh, array, Association::Point, &mut names, report).map_err(|e| wrap(e, None))?;
         }

@@ -45,6 +45,7 @@
 //! binary data) and what was expected there and what was found instead. Errors from [`tetray::Mesh::new`]
 //! and [`tetray::Mesh::add_field`] are passed on inside a `ReadError` with the file's name.
 
+mod cancel;
 pub mod error;
 pub mod grid;
 pub mod msh;
@@ -149,8 +150,16 @@ pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
         .with("its bytes", len)
         .check()
         .map_err(|e| ReadError::new(path.display().to_string(), None, e.to_string()))?;
-    std::fs::read(path)
-        .map_err(|e| ReadError::new(path.display().to_string(), None, format!("cannot read the file: {e}")))
+    // In chunks, so that a cancelled read stops here too.
+    use std::io::Read;
+    let name = path.display().to_string();
+    let fail = |e: std::io::Error| ReadError::new(&name, None, format!("cannot read the file: {e}"));
+    let mut file = std::fs::File::open(path).map_err(fail)?;
+    let mut bytes = Vec::with_capacity(len as usize);
+    while (&mut file).take(16 << 20).read_to_end(&mut bytes).map_err(fail)? > 0 {
+        cancel::check(&name)?;
+    }
+    Ok(bytes)
 }
 
 /// Reads a mesh file (see the crate documentation for the formats). `options.q_file` is the solution of a
@@ -159,6 +168,35 @@ pub fn read(path: &Path, options: &ReadOptions) -> Result<Mesh, ReadError> {
     let (mesh, report) = read_with_report(path, options)?;
     grid::print_warnings(&path.display().to_string(), &report);
     Ok(mesh)
+}
+
+/// As [`read_with_report`], stopping soon after `cancel` is set (from another thread: a Ctrl-C handler)
+/// with an error whose `cancelled` is true. The reader looks at the flag between chunks of the file's
+/// bytes, every few thousand tokens of a text file and between the stages of building the mesh.
+///
+/// ```
+/// use std::sync::atomic::AtomicBool;
+///
+/// let dir = tempfile::tempdir().unwrap();
+/// let path = dir.path().join("one.off");
+/// std::fs::write(&path, "4 1\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n0 1 2 3\n").unwrap();
+/// let options = tetray_io::ReadOptions::default();
+/// let (mesh, _) = tetray_io::read_with_report_cancellable(&path, &options, &AtomicBool::new(false)).unwrap();
+/// assert_eq!(mesh.tets().len(), 1);
+/// let e = tetray_io::read_with_report_cancellable(&path, &options, &AtomicBool::new(true)).unwrap_err();
+/// assert!(e.cancelled && e.to_string().ends_with("reading was cancelled"));
+/// ```
+pub fn read_with_report_cancellable(
+    path: &Path,
+    options: &ReadOptions,
+    cancel: &std::sync::atomic::AtomicBool,
+) -> Result<(Mesh, ReadReport), ReadError> {
+    let result = cancel::with_flag(cancel, || read_with_report(path, options));
+    // A reader that saw the flag stopped as if its input had ended: whatever it returned, it was cancelled.
+    if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err(ReadError::cancelled(path.display().to_string()));
+    }
+    result
 }
 
 /// As [`read`], returning the warnings (instead of printing them) and the file's cell counts.

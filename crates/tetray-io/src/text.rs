@@ -38,8 +38,17 @@ impl<'a> Cursor<'a> {
         }
     }
 
+    /// Every 4096 bytes or so of tokens, a cancelled read ([`crate::cancel`]) moves the cursor to the end,
+    /// so that the reader stops as at the end of its input.
+    fn stop_if_cancelled(&mut self) {
+        if self.pos & 0xfff < 16 && crate::cancel::requested() {
+            self.pos = self.bytes.len();
+        }
+    }
+
     /// The next whitespace-separated token and where it starts, or `None` at the end of the file.
     pub fn token(&mut self) -> Option<(usize, &'a [u8])> {
+        self.stop_if_cancelled();
         self.skip_whitespace();
         let start = self.pos;
         while self.pos < self.bytes.len() && !self.bytes[self.pos].is_ascii_whitespace() {
@@ -51,6 +60,7 @@ impl<'a> Cursor<'a> {
     /// The next non-blank line (without its line ending) and where it starts; the cursor is left just
     /// after the line's `\n`, where binary data begins.
     pub fn line(&mut self) -> Option<(usize, &'a [u8])> {
+        self.stop_if_cancelled();
         self.skip_whitespace();
         if self.pos >= self.bytes.len() {
             return None;

@@ -28,11 +28,48 @@ use tetray::camera::{Camera as EngineCamera, Orbit, Projection};
 use tetray::mesh::Bounds;
 use tetray::reorder::Reordering;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction as EngineTransfer};
-use tetray::{Association, Field, Mesh as EngineMesh, MeshError, Scene};
+use tetray::{Association, Field, Mesh as EngineMesh, MeshError, PrepError, Scene};
 use tetray_io::grid::unique_name;
 
 pub(crate) fn value_error(message: impl Into<String>) -> PyErr {
     PyValueError::new_err(message.into())
+}
+
+/// Runs `work` without the GIL on a scoped thread, handing it a cancel flag, while this thread checks
+/// Python's signals every 20 ms (as rendering does): an exception there (Ctrl-C's KeyboardInterrupt) sets
+/// the flag, and is raised once `work` has stopped.
+pub(crate) fn interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> T + Send) -> PyResult<T> {
+    use std::sync::mpsc::{self, RecvTimeoutError};
+    let flag = AtomicBool::new(false);
+    let (result, py_error) = py.detach(|| {
+        std::thread::scope(|s| {
+            let (tx, rx) = mpsc::channel::<()>();
+            let flag = &flag;
+            let worker = s.spawn(move || {
+                let result = work(flag);
+                let _ = tx.send(());
+                result
+            });
+            let mut py_error: Option<PyErr> = None;
+            loop {
+                let finished = !matches!(rx.recv_timeout(Duration::from_millis(20)), Err(RecvTimeoutError::Timeout));
+                if py_error.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        flag.store(true, Ordering::Relaxed);
+                        py_error = Some(e);
+                    }
+                }
+                if finished {
+                    break;
+                }
+            }
+            (worker.join(), py_error)
+        })
+    });
+    if let Some(e) = py_error {
+        return Err(e);
+    }
+    result.map_err(|_| pyo3::exceptions::PyRuntimeError::new_err("tetray panicked while reading or in Prep I"))
 }
 
 /// A validated tetrahedral mesh with its face connectivity (Prep I is done on construction).
@@ -71,25 +108,18 @@ impl Mesh {
         read_time: Duration,
         reorder: bool,
     ) -> PyResult<Mesh> {
-        // Prep I's arrays, refused with the figures when the memory is not there.
-        tetray::memory::prep_estimate(mesh.points().len(), mesh.tets().len()).check().map_err(|e| {
-            pyo3::exceptions::PyMemoryError::new_err(match &name {
-                Some(n) => format!("{n}: {e}"),
-                None => e.to_string(),
-            })
-        })?;
-        let built = py.detach(|| {
-            if reorder {
-                Scene::new_reordered(mesh).map(|(scene, order)| (scene, Some(order)))
-            } else {
-                Scene::new(mesh).map(|scene| (scene, None))
-            }
-        });
+        // Prep I, its memory checked first (MemoryError with the figures), stopped part-way by Ctrl-C.
+        let built = interruptible(py, |cancel| Scene::prepare(mesh, reorder, Some(cancel)))?;
         let (scene, order) = built.map_err(|e| {
-            value_error(match &name {
+            let message = match &name {
                 Some(n) => format!("{n}: {e}"),
                 None => e.to_string(),
-            })
+            };
+            match e {
+                PrepError::Memory(_) => pyo3::exceptions::PyMemoryError::new_err(message),
+                PrepError::Cancelled(_) => errors::Cancelled::new_err(message),
+                PrepError::Mesh(_) => value_error(message),
+            }
         })?;
         Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time, order })
     }
@@ -362,10 +392,16 @@ impl Mesh {
 fn read_mesh(py: Python<'_>, path: PathBuf, q: Option<PathBuf>, reorder: bool) -> PyResult<Mesh> {
     let start = Instant::now();
     let options = tetray_io::ReadOptions { q_file: q.clone() };
-    let result = py.detach(|| tetray_io::read(&path, &options));
+    // Ctrl-C stops the read part-way (KeyboardInterrupt).
+    let result = interruptible(py, |cancel| tetray_io::read_with_report_cancellable(&path, &options, cancel))?;
     let elapsed = start.elapsed();
     match result {
-        Ok(mesh) => Mesh::build(py, mesh, Some(path.display().to_string()), elapsed, reorder),
+        Ok((mesh, report)) => {
+            for warning in &report.warnings {
+                eprintln!("warning: {}: {warning}", path.display());
+            }
+            Mesh::build(py, mesh, Some(path.display().to_string()), elapsed, reorder)
+        }
         Err(e) => Err(errors::read_error(py, &e, &path, q.as_deref())),
     }
 }

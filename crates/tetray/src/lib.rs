@@ -64,6 +64,7 @@ use camera::Camera;
 use frame::{Frame, ImageSize};
 use integrate::Shading;
 use render::{RayStats, RenderControl, RenderOptions};
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 use transfer::{ScalarMapping, TransferFunction};
 use walk::Scalars;
@@ -150,6 +151,29 @@ pub enum RenderError {
     Memory(#[from] memory::OutOfMemory),
 }
 
+/// Why Prep I stopped ([`Scene::prepare`]).
+#[derive(Debug, thiserror::Error)]
+pub enum PrepError {
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    /// Its arrays need more memory than is available ([`memory::prep_estimate`]).
+    #[error(transparent)]
+    Memory(#[from] memory::OutOfMemory),
+    #[error("Prep I was cancelled")]
+    Cancelled(#[from] render::Cancelled),
+}
+
+impl PrepError {
+    /// The mesh error of a Prep I run without a cancel flag or a memory check, which can fail on nothing
+    /// else.
+    pub(crate) fn into_mesh_error(self) -> MeshError {
+        match self {
+            PrepError::Mesh(e) => e,
+            other => unreachable!("Prep I without a cancel flag or memory check failed: {other}"),
+        }
+    }
+}
+
 impl Scene {
     /// Prep I: builds the face connectivity. Zero-volume cells that share a face with two or more other
     /// cells (flat tetrahedra pasted onto faces) are dropped first and listed in
@@ -167,18 +191,51 @@ impl Scene {
     /// assert_eq!(scene.mesh.tets(), [[0, 1, 2, 3], [0, 1, 2, 4]]);
     /// ```
     pub fn new(mesh: Mesh) -> Result<Scene, MeshError> {
+        Scene::connect(mesh, None).map_err(PrepError::into_mesh_error)
+    }
+
+    /// [`Scene::new`], stopping once `cancel` is set.
+    fn connect(mesh: Mesh, cancel: Option<&AtomicBool>) -> Result<Scene, PrepError> {
         let start = Instant::now();
-        let (mesh, topology, dropped_cells) = match topology::Topology::build(&mesh) {
+        let (mesh, topology, dropped_cells) = match topology::Topology::build_cancellable(&mesh, cancel) {
             Ok(topology) => (mesh, topology, Vec::new()),
-            Err(MeshError::NonManifoldFace { .. }) => {
-                let dropped = topology::flat_cells_on_shared_faces(&mesh)?;
+            Err(PrepError::Mesh(MeshError::NonManifoldFace { .. })) => {
+                let dropped = topology::flat_cells_cancellable(&mesh, cancel)?;
                 let mesh = mesh.without_cells(&dropped)?;
-                let topology = topology::Topology::build(&mesh)?;
+                let topology = topology::Topology::build_cancellable(&mesh, cancel)?;
                 (mesh, topology, dropped)
             }
             Err(e) => return Err(e),
         };
         Ok(Scene { mesh, topology, connectivity_time: start.elapsed(), dropped_cells })
+    }
+
+    /// Prep I as the front ends run it: the memory it needs checked first ([`memory::prep_estimate`]),
+    /// then the renumbering when `reorder` ([`Scene::new_reordered`], else [`Scene::new`]), then the
+    /// connectivity; it stops between chunks of work, with [`PrepError::Cancelled`], soon after `cancel`
+    /// is set (a Ctrl-C handler's flag).
+    ///
+    /// ```
+    /// use std::sync::atomic::AtomicBool;
+    /// use tetray::{PrepError, Scene};
+    ///
+    /// let mesh = || tetray::structured::default_dataset_with_size([6, 5, 4]);
+    /// let (scene, reordering) = Scene::prepare(mesh(), true, None).unwrap();
+    /// assert!(reordering.is_some() && scene.topology.boundary_faces().len() > 0);
+    /// let cancelled = AtomicBool::new(true);
+    /// assert!(matches!(Scene::prepare(mesh(), true, Some(&cancelled)), Err(PrepError::Cancelled(_))));
+    /// ```
+    pub fn prepare(
+        mesh: Mesh,
+        reorder: bool,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(Scene, Option<reorder::Reordering>), PrepError> {
+        memory::prep_estimate(mesh.points().len(), mesh.tets().len()).check()?;
+        if reorder {
+            Scene::reordered(mesh, cancel).map(|(scene, reordering)| (scene, Some(reordering)))
+        } else {
+            Scene::connect(mesh, cancel).map(|scene| (scene, None))
+        }
     }
 
     /// The warning for [`Scene::dropped_cells`] (`None` when none was dropped), naming up to ten of them.
@@ -215,8 +272,13 @@ impl Scene {
     /// assert_eq!(scene.mesh.points()[new], first_point);
     /// ```
     pub fn new_reordered(mesh: Mesh) -> Result<(Scene, reorder::Reordering), MeshError> {
-        let (reordered, mut reordering) = reorder::reorder(mesh);
-        match Scene::new(reordered) {
+        Scene::reordered(mesh, None).map_err(PrepError::into_mesh_error)
+    }
+
+    /// [`Scene::new_reordered`], stopping once `cancel` is set.
+    fn reordered(mesh: Mesh, cancel: Option<&AtomicBool>) -> Result<(Scene, reorder::Reordering), PrepError> {
+        let (reordered, mut reordering) = reorder::reorder_cancellable(mesh, cancel)?;
+        match Scene::connect(reordered, cancel) {
             Ok(mut scene) => {
                 if !scene.dropped_cells.is_empty() {
                     scene.dropped_cells = reordering.drop_cells(&scene.dropped_cells);
@@ -224,7 +286,8 @@ impl Scene {
                 Ok((scene, reordering))
             }
             // Errors name the file's points and cells, not the renumbered ones.
-            Err(e) => Err(reordering.error_in_original_numbering(e)),
+            Err(PrepError::Mesh(e)) => Err(reordering.error_in_original_numbering(e).into()),
+            Err(e) => Err(e),
         }
     }
 

@@ -95,6 +95,15 @@ pub struct RenderControl<'a> {
 #[error("rendering was cancelled")]
 pub struct Cancelled;
 
+/// `Err(Cancelled)` once `cancel` is set: the check Prep I makes between its chunks of work.
+#[inline]
+pub(crate) fn check_cancel(cancel: Option<&AtomicBool>) -> Result<(), Cancelled> {
+    match cancel {
+        Some(flag) if flag.load(Ordering::Relaxed) => Err(Cancelled),
+        _ => Ok(()),
+    }
+}
+
 /// Ray statistics of one frame (the degenerate-ray figures of the paper's section 2.7 and more).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RayStats {

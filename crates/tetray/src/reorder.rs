@@ -98,6 +98,16 @@ fn key(code: u64, index: usize) -> u64 {
 /// follow their points or cells. Returns the renumbering so that callers can map ids back. Consumes the
 /// mesh so that each old array is freed as soon as its new one exists.
 pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
+    // Without a flag nothing can cancel it.
+    reorder_cancellable(mesh, None).expect("not cancellable")
+}
+
+/// [`reorder`], stopping between its passes once `cancel` is set (the mesh is then gone).
+pub fn reorder_cancellable(
+    mesh: Mesh,
+    cancel: Option<&std::sync::atomic::AtomicBool>,
+) -> Result<(Mesh, Reordering), crate::render::Cancelled> {
+    let check = || crate::render::check_cancel(cancel);
     let start = std::time::Instant::now();
     let bounds = mesh.bounds();
     let scale: [f64; 3] = [0, 1, 2].map(|k| {
@@ -113,7 +123,9 @@ pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
 
     let mut keys: Vec<u64> =
         points.par_iter().enumerate().map(|(i, &p)| key(morton(p, bounds.min, scale), i)).collect();
+    check()?;
     keys.par_sort_unstable();
+    check()?;
     let point_old: Vec<u32> = keys.par_iter().map(|&k| low_index(k)).collect();
     drop(keys);
     let mut point_new = vec![0u32; points.len()];
@@ -128,15 +140,19 @@ pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
         .enumerate()
         .map(|(c, tet)| (u64::from(tet.iter().map(|&v| point_new[v as usize]).min().unwrap_or(0)) << 32) | c as u64)
         .collect();
+    check()?;
     keys.par_sort_unstable();
+    check()?;
     let cell_old: Vec<u32> = keys.par_iter().map(|&k| low_index(k)).collect();
     drop(keys);
 
     let new_points: Vec<[f64; 3]> = point_old.par_iter().map(|&old| points[old as usize]).collect();
     drop(points);
+    check()?;
     let new_tets: Vec<[VertexId; 4]> =
         cell_old.par_iter().map(|&old| tets[old as usize].map(|v| point_new[v as usize])).collect();
     drop(tets);
+    check()?;
     let fields = fields
         .into_iter()
         .map(|f| {
@@ -150,7 +166,7 @@ pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
         .collect();
     // A permutation of a valid mesh is valid: no need to check it again.
     let reordered = Mesh::from_valid_parts(new_points, new_tets, fields);
-    (reordered, Reordering { points: point_old, cells: cell_old, time: start.elapsed() })
+    Ok((reordered, Reordering { points: point_old, cells: cell_old, time: start.elapsed() }))
 }
 
 #[cfg(test)]

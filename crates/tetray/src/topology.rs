@@ -11,7 +11,10 @@
 
 use crate::error::MeshError;
 use crate::mesh::{CellId, Mesh};
+use crate::render::check_cancel;
+use crate::PrepError;
 use rayon::prelude::*;
+use std::sync::atomic::AtomicBool;
 
 /// Marks a `neighbors` entry as a boundary face; the low 31 bits index [`Topology::boundary_faces`].
 pub const BOUNDARY_BIT: u32 = 1 << 31;
@@ -95,10 +98,17 @@ impl Topology {
 /// This is the slow path of Prep I, taken only when [`Topology::build`] has met an over-shared face: one
 /// global sort of all faces, so that every such face is seen, not only the first.
 pub fn flat_cells_on_shared_faces(mesh: &Mesh) -> Result<Vec<CellId>, MeshError> {
+    flat_cells_cancellable(mesh, None).map_err(PrepError::into_mesh_error)
+}
+
+/// [`flat_cells_on_shared_faces`], stopping once `cancel` is set.
+pub(crate) fn flat_cells_cancellable(mesh: &Mesh, cancel: Option<&AtomicBool>) -> Result<Vec<CellId>, PrepError> {
     let tets = mesh.tets();
     let mut faces: Vec<([u32; 3], u32)> = vec![([0; 3], 0); tets.len() * 4];
     fill_faces(tets, &mut faces, |key, payload| (key, payload >> 2));
+    check_cancel(cancel)?;
     faces.par_sort_unstable();
+    check_cancel(cancel)?;
     let mut dropped = Vec::new();
     for run in faces.chunk_by(|a, b| a.0 == b.0).filter(|run| run.len() > 2) {
         let flat: Vec<CellId> = run.iter().map(|f| f.1).filter(|&c| mesh.is_flat(c as usize)).collect();
@@ -107,7 +117,8 @@ pub fn flat_cells_on_shared_faces(mesh: &Mesh) -> Result<Vec<CellId>, MeshError>
                 vertices: run[0].0,
                 count: run.len(),
                 cells: run.iter().map(|f| f.1).collect(),
-            });
+            }
+            .into());
         }
         dropped.extend(flat);
     }
@@ -132,7 +143,7 @@ pub struct BoundaryFace {
 /// by (second vertex, third vertex, payload), are exactly the global sort's order, so the topology and the
 /// numbering of the boundary faces are the same; but the work is linear, the sorts are small and local,
 /// and the records are 12 bytes for any number of points.
-fn build_bucketed(mesh: &Mesh) -> Result<Topology, MeshError> {
+fn build_bucketed(mesh: &Mesh, cancel: Option<&AtomicBool>) -> Result<Topology, PrepError> {
     use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
     let tets = mesh.tets();
     let points = mesh.points().len();
@@ -156,6 +167,7 @@ fn build_bucketed(mesh: &Mesh) -> Result<Topology, MeshError> {
         total += c.swap(0, Relaxed) as usize;
     }
     starts.push(total);
+    check_cancel(cancel)?;
     // Records [second vertex, third vertex, payload]: a plain array compares in that order.
     let mut faces: Vec<[AtomicU32; 3]> =
         (0..total).into_par_iter().map(|_| [AtomicU32::new(0), AtomicU32::new(0), AtomicU32::new(0)]).collect();
@@ -170,6 +182,7 @@ fn build_bucketed(mesh: &Mesh) -> Result<Topology, MeshError> {
         }
     });
     drop(counts);
+    check_cancel(cancel)?;
     // Sort the buckets, in parallel over runs of vertices (each through a small buffer: the records stay
     // atomics, which cost nothing once the array is owned again).
     const VERTICES_PER_TASK: usize = 4096;
@@ -182,6 +195,10 @@ fn build_bucketed(mesh: &Mesh) -> Result<Topology, MeshError> {
         rest = tail;
     }
     chunks.into_par_iter().for_each(|(first, chunk)| {
+        // Once cancelled, the remaining chunks are skipped (the records are dropped unsorted).
+        if check_cancel(cancel).is_err() {
+            return;
+        }
         let base = starts[first];
         let mut buffer: Vec<[u32; 3]> = Vec::new();
         for v in first..(first + VERTICES_PER_TASK).min(points) {
@@ -196,10 +213,14 @@ fn build_bucketed(mesh: &Mesh) -> Result<Topology, MeshError> {
             }
         }
     });
+    check_cancel(cancel)?;
     let faces: Vec<[u32; 3]> = faces.into_iter().map(|r| r.map(AtomicU32::into_inner)).collect();
     // Link, bucket by bucket: the same runs, in the same order, as over the globally sorted records.
     let mut topology = Topology { neighbors: vec![[0u32; 4]; tets.len()], boundary_faces: Vec::new() };
     for v in 0..points {
+        if v % 65536 == 0 {
+            check_cancel(cancel)?;
+        }
         topology.link_run(&faces[starts[v]..starts[v + 1]], |r| [r[0], r[1]], |r| r[2], |r| [v as u32, r[0], r[1]])?;
     }
     Ok(topology)
@@ -223,7 +244,12 @@ pub enum Across {
 impl Topology {
     /// Rebuilds connectivity. Fails on a face shared by three or more cells.
     pub fn build(mesh: &Mesh) -> Result<Topology, MeshError> {
-        build_bucketed(mesh)
+        build_bucketed(mesh, None).map_err(PrepError::into_mesh_error)
+    }
+
+    /// [`Topology::build`], stopping between chunks of its work once `cancel` is set.
+    pub fn build_cancellable(mesh: &Mesh, cancel: Option<&AtomicBool>) -> Result<Topology, PrepError> {
+        build_bucketed(mesh, cancel)
     }
 
     /// [`Topology::build`] by one global sort of all face records (the simple way, kept to test the
