@@ -217,12 +217,21 @@ class Mesh:
         else:
             tets = cells
         self._native = _tetray.Mesh.from_arrays(pts, _as_tets(tets), _fields(point_data, cell_data), None, reorder)
+        _warn(self._native)
 
     @classmethod
     def _wrap(cls, native: "_tetray.Mesh") -> "Mesh":
         mesh = cls.__new__(cls)
         mesh._native = native
+        _warn(native)
         return mesh
+
+    @property
+    def warnings(self) -> List[str]:
+        """What reading and Prep I warned of (skipped or corner-only cells, NaN values, zero-volume cells
+        dropped from faces they over-shared), one message each; also given to :func:`warnings.warn` when
+        the mesh is made, and in every rendered image's ``stats["warnings"]``."""
+        return self._native.warnings
 
     @classmethod
     def _build(cls, points, tets, fields, name: Optional[str], reorder: bool = True) -> "Mesh":
@@ -364,6 +373,13 @@ class Mesh:
         fields = ", ".join(f"{n} ({self.association(n)})" for n in self.fields) or "none"
         name = f" {self.name}," if self.name else ""
         return f"<tetray.Mesh:{name} {self.n_points} points, {self.n_cells} tetrahedra, fields: {fields}>"
+
+
+def _warn(native: "_tetray.Mesh") -> None:
+    """Passes the native mesh's warnings to :func:`warnings.warn` (``FILE: message`` for a file)."""
+    prefix = f"{native.name}: " if native.name else ""
+    for message in native.warnings:
+        warnings.warn(prefix + message, stacklevel=4)
 
 
 def read(path: PathLike, q: Optional[PathLike] = None, reorder: bool = True) -> Mesh:

@@ -82,15 +82,16 @@ fn numbered(path: &Path, frame: u32, frames: u32) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Reads the mesh (or builds the default one) and returns it with its name and read time.
-pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String, Duration), CliError> {
+/// Reads the mesh (or builds the default one) and returns it with its name, read time and the reader's
+/// warnings (printed on stderr as they come, and kept for the statistics).
+pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String, Duration, Vec<String>), CliError> {
     let start = Instant::now();
     match mesh {
         None => {
             if q.is_some() {
                 return Err(fail("--q needs a PLOT3D grid file as the mesh"));
             }
-            Ok((tetray::structured::default_dataset(), "default dataset".to_string(), start.elapsed()))
+            Ok((tetray::structured::default_dataset(), "default dataset".to_string(), start.elapsed(), Vec::new()))
         }
         Some(path) => {
             let options = tetray_io::ReadOptions { q_file: q.map(Path::to_path_buf) };
@@ -101,7 +102,7 @@ pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String,
             for warning in &report.warnings {
                 eprintln!("warning: {name}: {warning}");
             }
-            Ok((mesh, name, start.elapsed()))
+            Ok((mesh, name, start.elapsed(), report.warnings))
         }
     }
 }
@@ -135,7 +136,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
 
     // From here on, Ctrl-C stops the render cleanly (see `interrupt`).
     interrupt::install();
-    let (mut mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let (mut mesh, name, read_time, mut warnings) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let field = args.view.field_name(&loaded, &mesh, &name)?;
     // Errors in the view (an empty range, a bad camera) name the mesh and come before Prep I.
     let bounds = mesh.bounds();
@@ -151,6 +152,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     let reorder_time = reordering.map_or(Duration::ZERO, |r| r.time);
     if let Some(warning) = scene.dropped_cells_warning() {
         eprintln!("warning: {name}: {warning}");
+        warnings.push(warning);
     }
     let mut rows = Vec::new();
     for frame in 0..args.frames {
@@ -217,9 +219,12 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     }
     if args.stats {
         println!("{}", stats::footer(&scene, &rows));
+        for warning in &warnings {
+            println!("warning: {warning}");
+        }
     }
     if let Some(path) = &args.stats_json {
-        tetray::image::write_atomically(path, stats::to_json(&scene, &rows).as_bytes())?;
+        tetray::image::write_atomically(path, stats::to_json(&scene, &rows, &warnings).as_bytes())?;
     }
     Ok(())
 }

@@ -165,7 +165,8 @@ fn json_string(s: &str) -> String {
     out + "\""
 }
 
-pub fn to_json(scene: &Scene, rows: &[FrameRow]) -> String {
+/// The statistics as JSON; `warnings` are the reader's and Prep I's (without the file's name).
+pub fn to_json(scene: &Scene, rows: &[FrameRow], warnings: &[String]) -> String {
     let frames: Vec<String> = rows
         .iter()
         .map(|r| {
@@ -198,8 +199,9 @@ pub fn to_json(scene: &Scene, rows: &[FrameRow]) -> String {
         .collect();
     let tets = scene.mesh.tets().len();
     format!(
-        "{{\n  \"dataset\": {},\n  \"points\": {},\n  \"tets\": {},\n  \"boundary_faces\": {},\n  \"mesh_bytes\": {},\n  \"topology_bytes\": {},\n  \"bytes_per_tet\": {},\n  \"frames\": [\n{}\n  ]\n}}\n",
+        "{{\n  \"dataset\": {},\n  \"warnings\": [{}],\n  \"points\": {},\n  \"tets\": {},\n  \"boundary_faces\": {},\n  \"mesh_bytes\": {},\n  \"topology_bytes\": {},\n  \"bytes_per_tet\": {},\n  \"frames\": [\n{}\n  ]\n}}\n",
         json_string(rows.first().map(|r| r.dataset.as_str()).unwrap_or("")),
+        warnings.iter().map(|w| json_string(w)).collect::<Vec<_>>().join(", "),
         scene.mesh.points().len(),
         tets,
         scene.topology.boundary_faces().len(),

@@ -173,7 +173,7 @@ fn auto(args: &AutoArgs) -> Result<(), CliError> {
             presets::names().join(", ")
         ))
     })?;
-    let (mesh, name, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let (mesh, name, _, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let field = choose_field(&mesh, args.scalar.as_deref(), &name)?;
     let range = resolve_range(args.range.as_ref().map(|r| (r[0], r[1])), args.log_scale, field)?;
     let hist = if args.by_count {
@@ -273,7 +273,7 @@ fn plot(args: &PlotArgs) -> Result<(), CliError> {
     if args.bins == 0 || args.bins > 1 << 16 {
         return Err(fail(format!("--bins {} must be between 1 and 65536", args.bins)));
     }
-    let (mesh, name, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let (mesh, name, _, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let field = choose_field(&mesh, args.scalar.as_deref(), &name)?;
     let built = args.transfer.build(field)?;
     let hist = Histogram::of_field(&mesh, field, built.range, args.bins, built.log)?;

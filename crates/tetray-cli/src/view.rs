@@ -62,7 +62,7 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
             .build_global()
             .map_err(|e| fail(format!("cannot start {n} threads: {e}")))?;
     }
-    let (mesh, name, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let (mesh, name, _, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let field = args.view.field_name(&loaded, &mesh, &name)?;
     let mut state = args.view.state(&loaded, &field, &mesh.bounds(), 0.0)?;
     if args.view.size.is_none() && loaded.from_file.is_none() {

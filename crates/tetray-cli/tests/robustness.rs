@@ -178,24 +178,35 @@ fn an_interrupt_during_reading_and_prep_one_stops_promptly_and_writes_nothing() 
     for f in std::fs::read_dir(&work).unwrap() {
         std::fs::remove_file(f.unwrap().path()).unwrap();
     }
-    for (stage, at) in [
+    for (stage, mut at) in [
         ("reading", 0.5 * read),
         ("renumbering", read + 0.5 * reorder),
         ("connectivity", read + reorder + 0.5 * connectivity),
     ] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_tetray"))
-            .args(args)
-            .current_dir(&work)
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("run tetray");
-        std::thread::sleep(Duration::from_secs_f64(at));
-        assert!(child.try_wait().unwrap().is_none(), "{stage}: ended before the interrupt");
-        let kill = Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().expect("run sh");
-        assert!(kill.success());
-        let signalled = Instant::now();
-        let out = child.wait_with_output().unwrap();
-        let took = signalled.elapsed().as_secs_f64();
+        // The machine's load varies between runs: a run that ends before its interrupt is tried again,
+        // interrupted sooner.
+        let (out, took) = loop {
+            let mut child = Command::new(env!("CARGO_BIN_EXE_tetray"))
+                .args(args)
+                .current_dir(&work)
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .expect("run tetray");
+            std::thread::sleep(Duration::from_secs_f64(at));
+            if child.try_wait().unwrap().is_some() {
+                assert!(at > 0.2, "{stage}: the run ends too soon to interrupt");
+                at *= 0.7;
+                for f in std::fs::read_dir(&work).unwrap() {
+                    std::fs::remove_file(f.unwrap().path()).unwrap();
+                }
+                continue;
+            }
+            let kill = Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().expect("run sh");
+            assert!(kill.success());
+            let signalled = Instant::now();
+            let out = child.wait_with_output().unwrap();
+            break (out, signalled.elapsed().as_secs_f64());
+        };
         let err = stderr(&out);
         eprintln!("{stage}: interrupted {at:.2} s in, stopped {took:.3} s after the signal");
         assert_eq!(out.status.code(), Some(130), "{stage}: {err}");
@@ -204,4 +215,41 @@ fn an_interrupt_during_reading_and_prep_one_stops_promptly_and_writes_nothing() 
         let left: Vec<_> = std::fs::read_dir(&work).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert!(left.is_empty(), "{stage}: files left behind: {left:?}");
     }
+}
+
+/// Reader warnings (skipped cells, NaN values) and the dropped flat cells go into `--stats` and
+/// `--stats-json`, not only stderr.
+#[test]
+fn warnings_go_into_the_statistics() {
+    let dir = tempfile::tempdir().unwrap();
+    // The flat-cell mesh of above, plus a triangle (skipped) and a NaN in the field.
+    let mut points = points();
+    points.truncate(6);
+    let mut text =
+        format!("# vtk DataFile Version 3.0\nw\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS {} double\n", points.len());
+    for p in &points {
+        text += &format!("{} {} {}\n", p[0], p[1], p[2]);
+    }
+    text += "CELLS 4 19\n4 0 1 2 3\n4 2 1 0 5\n4 0 1 2 4\n3 0 1 3\nCELL_TYPES 4\n10\n10\n10\n5\n";
+    text += "POINT_DATA 6\nSCALARS s double 1\nLOOKUP_TABLE default\n0 1 2 nan 4 5\n";
+    std::fs::write(dir.path().join("w.vtk"), text).unwrap();
+    let o = tetray(&["render", "w.vtk", "--size", "16", "--stats", "--stats-json", "s.json"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let expected = [
+        "skipped 1 triangle: only 3D cells are rendered",
+        "field 's' has 1 NaN values of 6 (point data), rendered transparent",
+        "dropped 1 zero-volume cell that shares a face with two other cells (1): at most two cells can share a face",
+    ];
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let json = std::fs::read_to_string(dir.path().join("s.json")).unwrap();
+    let listed = json.lines().find(|l| l.trim_start().starts_with("\"warnings\"")).unwrap();
+    for w in expected {
+        assert!(stderr(&o).contains(&format!("warning: w.vtk: {w}")), "{}", stderr(&o));
+        assert!(stdout.contains(&format!("warning: {w}")), "{stdout}");
+        assert!(listed.contains(&format!("\"{w}\"")), "{listed}");
+    }
+    // A clean mesh has none.
+    let o = tetray(&["render", "--size", "16", "-q", "--stats-json", "clean.json"], dir.path());
+    assert!(o.status.success());
+    assert!(std::fs::read_to_string(dir.path().join("clean.json")).unwrap().contains("\"warnings\": [],"));
 }

@@ -256,5 +256,14 @@ pub fn read_with_report(path: &Path, options: &ReadOptions) -> Result<(Mesh, Rea
         )),
     }?;
     report.format = format;
+    for field in mesh.fields() {
+        let nan = field.values.iter().filter(|v| v.is_nan()).count();
+        if nan > 0 {
+            let (n, of) =
+                (field.values.len(), if field.association == tetray::Association::Point { "point" } else { "cell" });
+            report
+                .warn(format!("field '{}' has {nan} NaN values of {n} ({of} data), rendered transparent", field.name));
+        }
+    }
     Ok((mesh, report))
 }

@@ -86,6 +86,9 @@ pub struct Mesh {
     /// The spatial renumbering Prep I applied (as the CLI does by default), if any: the engine holds the
     /// mesh in the new order, Python sees the order it gave. `points[new] = old`, `cells[new] = old`.
     order: Option<Reordering>,
+    /// What reading and Prep I warned of (skipped or corner-only cells, dropped flat cells, ...), one
+    /// message each without the file's name; renders report them in their statistics.
+    warnings: Vec<String>,
 }
 
 impl Mesh {
@@ -121,7 +124,8 @@ impl Mesh {
                 PrepError::Mesh(_) => value_error(message),
             }
         })?;
-        Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time, order })
+        let warnings = scene.dropped_cells_warning().into_iter().collect();
+        Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time, order, warnings })
     }
 
     /// Values per point or per cell of the engine's order, in the order the mesh was given.
@@ -267,6 +271,13 @@ impl Mesh {
         self.scene().topology.boundary_faces().len()
     }
 
+    /// What reading and Prep I warned of, one message each (without the file's name); the Python layer
+    /// passes them to `warnings.warn`.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.warnings.clone()
+    }
+
     /// Seconds spent reading the file (0 for meshes built from arrays).
     #[getter]
     fn read_s(&self) -> f64 {
@@ -397,10 +408,9 @@ fn read_mesh(py: Python<'_>, path: PathBuf, q: Option<PathBuf>, reorder: bool) -
     let elapsed = start.elapsed();
     match result {
         Ok((mesh, report)) => {
-            for warning in &report.warnings {
-                eprintln!("warning: {}: {warning}", path.display());
-            }
-            Mesh::build(py, mesh, Some(path.display().to_string()), elapsed, reorder)
+            let mut mesh = Mesh::build(py, mesh, Some(path.display().to_string()), elapsed, reorder)?;
+            mesh.warnings.splice(0..0, report.warnings);
+            Ok(mesh)
         }
         Err(e) => Err(errors::read_error(py, &e, &path, q.as_deref())),
     }

@@ -72,6 +72,7 @@ fn stats_dict<'py>(
     d.set_item("threads", threads)?;
     d.set_item("integrator", format!("{:?}", settings.options.integrator).to_lowercase())?;
     d.set_item("scalar", field)?;
+    d.set_item("warnings", mesh.warnings.clone())?;
     if let Some(m) = s.mapping {
         d.set_item("range", (m.lo, m.hi))?;
         d.set_item("unit_distance", m.unit_distance)?;
