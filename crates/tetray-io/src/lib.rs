@@ -179,7 +179,7 @@ pub fn read(path: &Path, options: &ReadOptions) -> Result<Mesh, ReadError> {
 ///
 /// let dir = tempfile::tempdir().unwrap();
 /// let path = dir.path().join("one.off");
-/// std::fs::write(&path, "4 1\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n0 1 2 3\n").unwrap();
+/// std::fs::write(&path, "4 1\n0 0 0 1\n1 0 0 2\n0 1 0 3\n0 0 1 4\n0 1 2 3\n").unwrap();
 /// let options = tetray_io::ReadOptions::default();
 /// let (mesh, _) = tetray_io::read_with_report_cancellable(&path, &options, &AtomicBool::new(false)).unwrap();
 /// assert_eq!(mesh.tets().len(), 1);
