@@ -188,6 +188,7 @@ class Mesh:
         fields = _fields(point_data, cell_data)
         if celltypes is None and not (isinstance(cells, tuple) and len(cells) == 3):
             self._native = _tetray.Mesh.from_arrays(_as_points(points), _as_tets(cells), fields, None, reorder)
+            _warn_native(self._native)
             return
         native = Mesh._from_cells(points, *_vtk_cells(cells, celltypes), fields, None, reorder, stacklevel=2)
         self._native = native._native
@@ -206,7 +207,15 @@ class Mesh:
     def _wrap(cls, native: "_tetray.Mesh") -> "Mesh":
         mesh = cls.__new__(cls)
         mesh._native = native
+        _warn_native(native)
         return mesh
+
+    @property
+    def warnings(self) -> List[str]:
+        """What reading and Prep I warned of (skipped or corner-only cells, NaN values, zero-volume cells
+        dropped from faces they over-shared), one message each; also given to :func:`warnings.warn` when
+        the mesh is made, and in every rendered image's ``stats["warnings"]``."""
+        return self._native.warnings
 
     @classmethod
     def _build(cls, points, tets, fields, name: Optional[str], reorder: bool = True) -> "Mesh":
@@ -348,6 +357,13 @@ class Mesh:
         fields = ", ".join(f"{n} ({self.association(n)})" for n in self.fields) or "none"
         name = f" {self.name}," if self.name else ""
         return f"<tetray.Mesh:{name} {self.n_points} points, {self.n_cells} tetrahedra, fields: {fields}>"
+
+
+def _warn_native(native: "_tetray.Mesh") -> None:
+    """Passes the native mesh's warnings to :func:`warnings.warn` (``FILE: message`` for a file)."""
+    prefix = f"{native.name}: " if native.name else ""
+    for message in native.warnings:
+        warnings.warn(prefix + message, stacklevel=4)
 
 
 def read(path: PathLike, q: Optional[PathLike] = None, reorder: bool = True) -> Mesh:

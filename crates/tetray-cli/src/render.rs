@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use tetray::annotate;
 use tetray::frame::ImageSize;
 use tetray::render::{DegenerateFix, RenderControl, TileReport};
-use tetray::{Mesh, RenderError, Scene};
+use tetray::{Mesh, PrepError, RenderError, Scene};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum DegenerateArg {
@@ -83,20 +83,27 @@ fn numbered(path: &Path, frame: u32, frames: u32) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Reads the mesh (or builds the default one) and returns it with its name and read time.
-pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String, Duration), CliError> {
+/// Reads the mesh (or builds the default one) and returns it with its name, read time and the reader's
+/// warnings (printed on stderr as they come, and kept for the statistics).
+pub fn load_mesh(mesh: Option<&Path>, q: Option<&Path>) -> Result<(Mesh, String, Duration, Vec<String>), CliError> {
     let start = Instant::now();
     match mesh {
         None => {
             if q.is_some() {
                 return Err(fail("--q needs a PLOT3D grid file as the mesh"));
             }
-            Ok((tetray::structured::default_dataset(), "default dataset".to_string(), start.elapsed()))
+            Ok((tetray::structured::default_dataset(), "default dataset".to_string(), start.elapsed(), Vec::new()))
         }
         Some(path) => {
             let options = tetray_io::ReadOptions { q_file: q.map(Path::to_path_buf) };
-            let mesh = tetray_io::read(path, &options)?;
-            Ok((mesh, path.display().to_string(), start.elapsed()))
+            let name = path.display().to_string();
+            // Ctrl-C stops the read part-way (once `interrupt::install` has run; otherwise it ends the process).
+            let (mesh, report) = tetray_io::read_with_report_cancellable(path, &options, &interrupt::INTERRUPTED)
+                .map_err(|e| if e.cancelled { Box::new(Interrupted) as CliError } else { e.into() })?;
+            for warning in &report.warnings {
+                eprintln!("warning: {name}: {warning}");
+            }
+            Ok((mesh, name, start.elapsed(), report.warnings))
         }
     }
 }
@@ -145,7 +152,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
 
     // From here on, Ctrl-C stops the render cleanly (see `interrupt`).
     interrupt::install();
-    let (mut mesh, name, read_time) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let (mut mesh, name, read_time, mut warnings) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let choice = args.view.field_choice(&loaded, &mesh, &name)?;
     if let Some(note) = choice.note() {
         if !args.quiet {
@@ -164,15 +171,17 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     }
     // Only the rendered field is needed from here on (a PLOT3D solution brings seven).
     mesh.retain_fields(|f| f.name == field);
-    let (scene, reorder_time) = if args.no_reorder {
-        (Scene::new(mesh), std::time::Duration::ZERO)
-    } else {
-        match Scene::new_reordered(mesh) {
-            Ok((scene, reordering)) => (Ok(scene), reordering.time),
-            Err(e) => (Err(e), std::time::Duration::ZERO),
-        }
-    };
-    let scene = scene.map_err(|e| fail(format!("{name}: {e}")))?;
+    // Prep I: its memory checked first, stopped part-way by Ctrl-C.
+    let (scene, reordering) =
+        Scene::prepare(mesh, !args.no_reorder, Some(&interrupt::INTERRUPTED)).map_err(|e| match e {
+            PrepError::Cancelled(_) => Box::new(Interrupted) as CliError,
+            e => fail(format!("{name}: {e}")),
+        })?;
+    let reorder_time = reordering.map_or(Duration::ZERO, |r| r.time);
+    if let Some(warning) = scene.dropped_cells_warning() {
+        eprintln!("warning: {name}: {warning}");
+        warnings.push(warning);
+    }
     let mut loaded = loaded;
     args.view.choose_transfer(&mut loaded, &scene, &choice).map_err(|e| fail(format!("{name}: {e}")))?;
     // tetray's colour bar goes only into PNG output (one asked for with --colorbar needs a PNG, above).
@@ -242,9 +251,12 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     }
     if args.stats {
         println!("{}", stats::footer(&scene, &rows));
+        for warning in &warnings {
+            println!("warning: {warning}");
+        }
     }
     if let Some(path) = &args.stats_json {
-        tetray::image::write_atomically(path, stats::to_json(&scene, &rows).as_bytes())?;
+        tetray::image::write_atomically(path, stats::to_json(&scene, &rows, &warnings).as_bytes())?;
     }
     Ok(())
 }

@@ -62,7 +62,7 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
             .build_global()
             .map_err(|e| fail(format!("cannot start {n} threads: {e}")))?;
     }
-    let (mut mesh, name, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let (mut mesh, name, _, _) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
     let choice = args.view.field_choice(&loaded, &mesh, &name)?;
     if let Some(note) = choice.note() {
         eprintln!("{name}: {note}{}", crate::render::plot3d_hint(args.mesh.as_deref(), args.q.as_deref(), &mesh));
@@ -83,6 +83,9 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
     let mut state = args.view.state(&loaded, choice.field(), &bounds, 0.0)?;
     if args.view.size.is_none() && loaded.from_file.is_none() {
         state.size = ImageSize { width: 960, height: 720 };
+    }
+    if let Some(warning) = scene.dropped_cells_warning() {
+        eprintln!("warning: {name}: {warning}");
     }
     let model = Model::from_scene(Arc::new(scene), name, state)?;
     let config = ServerConfig {

@@ -75,6 +75,7 @@ impl UnstructuredGrid {
         locate: &dyn Fn(usize) -> Option<Location>,
         report: &mut ReadReport,
     ) -> Result<Mesh, ReadError> {
+        crate::cancel::check(file)?;
         let cells = VtkCells { types: &self.cell_types, offsets: &self.cell_offsets, connectivity: &self.connectivity };
         let built = mesh_from_cells(self.points, cells, self.point_data, self.cell_data)
             .map_err(|e| ReadError::new(file, e.cell().and_then(locate), e.to_string()))?;
@@ -85,6 +86,7 @@ impl UnstructuredGrid {
                 .map(|&(t, n)| (cell_type_info(t).map_or("?", |(name, _)| name).to_string(), n))
                 .collect();
         }
+        crate::cancel::check(file)?;
         report.warnings.extend(built.warnings);
         Ok(built.mesh)
     }

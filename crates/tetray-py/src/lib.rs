@@ -29,10 +29,47 @@ use tetray::cells::{add_array, mesh_from_cells, DataArray, VtkCells};
 use tetray::mesh::Bounds;
 use tetray::reorder::Reordering;
 use tetray::transfer::{ColorNode, OpacityNode, TransferFunction as EngineTransfer};
-use tetray::{Association, Field, Mesh as EngineMesh, MeshError, Scene};
+use tetray::{Association, Field, Mesh as EngineMesh, MeshError, PrepError, Scene};
 
 pub(crate) fn value_error(message: impl Into<String>) -> PyErr {
     PyValueError::new_err(message.into())
+}
+
+/// Runs `work` without the GIL on a scoped thread, handing it a cancel flag, while this thread checks
+/// Python's signals every 20 ms (as rendering does): an exception there (Ctrl-C's KeyboardInterrupt) sets
+/// the flag, and is raised once `work` has stopped.
+pub(crate) fn interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> T + Send) -> PyResult<T> {
+    use std::sync::mpsc::{self, RecvTimeoutError};
+    let flag = AtomicBool::new(false);
+    let (result, py_error) = py.detach(|| {
+        std::thread::scope(|s| {
+            let (tx, rx) = mpsc::channel::<()>();
+            let flag = &flag;
+            let worker = s.spawn(move || {
+                let result = work(flag);
+                let _ = tx.send(());
+                result
+            });
+            let mut py_error: Option<PyErr> = None;
+            loop {
+                let finished = !matches!(rx.recv_timeout(Duration::from_millis(20)), Err(RecvTimeoutError::Timeout));
+                if py_error.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        flag.store(true, Ordering::Relaxed);
+                        py_error = Some(e);
+                    }
+                }
+                if finished {
+                    break;
+                }
+            }
+            (worker.join(), py_error)
+        })
+    });
+    if let Some(e) = py_error {
+        return Err(e);
+    }
+    result.map_err(|_| pyo3::exceptions::PyRuntimeError::new_err("tetray panicked while reading or in Prep I"))
 }
 
 /// A validated tetrahedral mesh with its face connectivity (Prep I is done on construction).
@@ -49,6 +86,9 @@ pub struct Mesh {
     /// The spatial renumbering Prep I applied (as the CLI does by default), if any: the engine holds the
     /// mesh in the new order, Python sees the order it gave. `points[new] = old`, `cells[new] = old`.
     order: Option<Reordering>,
+    /// What reading and Prep I warned of (skipped or corner-only cells, dropped flat cells, ...), one
+    /// message each without the file's name; renders report them in their statistics.
+    warnings: Vec<String>,
 }
 
 impl Mesh {
@@ -71,20 +111,21 @@ impl Mesh {
         read_time: Duration,
         reorder: bool,
     ) -> PyResult<Mesh> {
-        let built = py.detach(|| {
-            if reorder {
-                Scene::new_reordered(mesh).map(|(scene, order)| (scene, Some(order)))
-            } else {
-                Scene::new(mesh).map(|scene| (scene, None))
-            }
-        });
+        // Prep I, its memory checked first (MemoryError with the figures), stopped part-way by Ctrl-C.
+        let built = interruptible(py, |cancel| Scene::prepare(mesh, reorder, Some(cancel)))?;
         let (scene, order) = built.map_err(|e| {
-            value_error(match &name {
+            let message = match &name {
                 Some(n) => format!("{n}: {e}"),
                 None => e.to_string(),
-            })
+            };
+            match e {
+                PrepError::Memory(_) => pyo3::exceptions::PyMemoryError::new_err(message),
+                PrepError::Cancelled(_) => errors::Cancelled::new_err(message),
+                PrepError::Mesh(_) => value_error(message),
+            }
         })?;
-        Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time, order })
+        let warnings = scene.dropped_cells_warning().into_iter().collect();
+        Ok(Mesh { scene: Mutex::new(Arc::new(scene)), name, read_time, order, warnings })
     }
 
     /// Values per point or per cell of the engine's order, in the order the mesh was given.
@@ -262,6 +303,13 @@ impl Mesh {
         self.scene().topology.boundary_faces().len()
     }
 
+    /// What reading and Prep I warned of, one message each (without the file's name); the Python layer
+    /// passes them to `warnings.warn`.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.warnings.clone()
+    }
+
     /// Seconds spent reading the file (0 for meshes built from arrays).
     #[getter]
     fn read_s(&self) -> f64 {
@@ -357,7 +405,8 @@ impl Mesh {
         };
         result.map_err(|e| value_error(self.prefixed(e)))?;
         // A render in flight keeps the scene it started with; the topology does not change.
-        let scene = Scene::with_topology(mesh, guard.topology.clone(), guard.connectivity_time);
+        let mut scene = Scene::with_topology(mesh, guard.topology.clone(), guard.connectivity_time);
+        scene.dropped_cells = guard.dropped_cells.clone();
         *guard = Arc::new(scene);
         Ok(())
     }
@@ -382,10 +431,15 @@ impl Mesh {
 fn read_mesh(py: Python<'_>, path: PathBuf, q: Option<PathBuf>, reorder: bool) -> PyResult<Mesh> {
     let start = Instant::now();
     let options = tetray_io::ReadOptions { q_file: q.clone() };
-    let result = py.detach(|| tetray_io::read(&path, &options));
+    // Ctrl-C stops the read part-way (KeyboardInterrupt).
+    let result = interruptible(py, |cancel| tetray_io::read_with_report_cancellable(&path, &options, cancel))?;
     let elapsed = start.elapsed();
     match result {
-        Ok(mesh) => Mesh::build(py, mesh, Some(path.display().to_string()), elapsed, reorder),
+        Ok((mesh, report)) => {
+            let mut mesh = Mesh::build(py, mesh, Some(path.display().to_string()), elapsed, reorder)?;
+            mesh.warnings.splice(0..0, report.warnings);
+            Ok(mesh)
+        }
         Err(e) => Err(errors::read_error(py, &e, &path, q.as_deref())),
     }
 }

@@ -67,6 +67,7 @@ use camera::Camera;
 use frame::{Frame, ImageSize};
 use integrate::Shading;
 use render::{RayStats, RenderControl, RenderOptions};
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use transfer::{ScalarMapping, TransferFunction};
@@ -78,6 +79,10 @@ pub struct Scene {
     pub topology: topology::Topology,
     /// Time spent building the topology (Prep I without reading).
     pub connectivity_time: Duration,
+    /// Zero-volume cells dropped because they shared a face with two or more other cells (see
+    /// [`topology::flat_cells_on_shared_faces`]), in the numbering of the mesh given to [`Scene::new`] or
+    /// [`Scene::new_reordered`]; usually empty.
+    pub dropped_cells: Vec<mesh::CellId>,
     /// The point gradients of the last field a frame lit with smooth normals, kept for the next frames.
     point_gradients: Mutex<Option<CachedGradients>>,
 }
@@ -158,20 +163,122 @@ pub enum RenderError {
     BadSize(u32, u32),
     #[error(transparent)]
     Cancelled(#[from] render::Cancelled),
+    /// The frame needs more memory than is available (checked before it is allocated).
+    #[error(transparent)]
+    Memory(#[from] memory::OutOfMemory),
+}
+
+/// Why Prep I stopped ([`Scene::prepare`]).
+#[derive(Debug, thiserror::Error)]
+pub enum PrepError {
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    /// Its arrays need more memory than is available ([`memory::prep_estimate`]).
+    #[error(transparent)]
+    Memory(#[from] memory::OutOfMemory),
+    #[error("Prep I was cancelled")]
+    Cancelled(#[from] render::Cancelled),
+}
+
+impl PrepError {
+    /// The mesh error of a Prep I run without a cancel flag or a memory check, which can fail on nothing
+    /// else.
+    pub(crate) fn into_mesh_error(self) -> MeshError {
+        match self {
+            PrepError::Mesh(e) => e,
+            other => unreachable!("Prep I without a cancel flag or memory check failed: {other}"),
+        }
+    }
 }
 
 impl Scene {
-    /// Prep I: builds the face connectivity.
+    /// Prep I: builds the face connectivity. Zero-volume cells that share a face with two or more other
+    /// cells (flat tetrahedra pasted onto faces) are dropped first and listed in
+    /// [`Scene::dropped_cells`]; cell fields follow the cells that stay. A face shared by three or more
+    /// cells of non-zero volume is an error naming them.
+    ///
+    /// ```
+    /// use tetray::{Mesh, Scene};
+    ///
+    /// // Two tets on the face (0, 1, 2), and a flat one pasted onto it (point 5 lies in its plane).
+    /// let points = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.2, 0.2, 0.0]];
+    /// let mesh = Mesh::new(points, vec![[0, 1, 2, 3], [0, 1, 2, 5], [0, 1, 2, 4]]).unwrap();
+    /// let scene = Scene::new(mesh).unwrap();
+    /// assert_eq!(scene.dropped_cells, [1]);
+    /// assert_eq!(scene.mesh.tets(), [[0, 1, 2, 3], [0, 1, 2, 4]]);
+    /// ```
     pub fn new(mesh: Mesh) -> Result<Scene, MeshError> {
+        Scene::connect(mesh, None).map_err(PrepError::into_mesh_error)
+    }
+
+    /// [`Scene::new`], stopping once `cancel` is set.
+    fn connect(mesh: Mesh, cancel: Option<&AtomicBool>) -> Result<Scene, PrepError> {
         let start = Instant::now();
-        let topology = topology::Topology::build(&mesh)?;
-        Ok(Scene::with_topology(mesh, topology, start.elapsed()))
+        let (mesh, topology, dropped_cells) = match topology::Topology::build_cancellable(&mesh, cancel) {
+            Ok(topology) => (mesh, topology, Vec::new()),
+            Err(PrepError::Mesh(MeshError::NonManifoldFace { .. })) => {
+                let dropped = topology::flat_cells_cancellable(&mesh, cancel)?;
+                let mesh = mesh.without_cells(&dropped)?;
+                let topology = topology::Topology::build_cancellable(&mesh, cancel)?;
+                (mesh, topology, dropped)
+            }
+            Err(e) => return Err(e),
+        };
+        let mut scene = Scene::with_topology(mesh, topology, start.elapsed());
+        scene.dropped_cells = dropped_cells;
+        Ok(scene)
+    }
+
+    /// Prep I as the front ends run it: the memory it needs checked first ([`memory::prep_estimate`]),
+    /// then the renumbering when `reorder` ([`Scene::new_reordered`], else [`Scene::new`]), then the
+    /// connectivity; it stops between chunks of work, with [`PrepError::Cancelled`], soon after `cancel`
+    /// is set (a Ctrl-C handler's flag).
+    ///
+    /// ```
+    /// use std::sync::atomic::AtomicBool;
+    /// use tetray::{PrepError, Scene};
+    ///
+    /// let mesh = || tetray::structured::default_dataset_with_size([6, 5, 4]);
+    /// let (scene, reordering) = Scene::prepare(mesh(), true, None).unwrap();
+    /// assert!(reordering.is_some() && scene.topology.boundary_faces().len() > 0);
+    /// let cancelled = AtomicBool::new(true);
+    /// assert!(matches!(Scene::prepare(mesh(), true, Some(&cancelled)), Err(PrepError::Cancelled(_))));
+    /// ```
+    pub fn prepare(
+        mesh: Mesh,
+        reorder: bool,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(Scene, Option<reorder::Reordering>), PrepError> {
+        memory::prep_estimate(mesh.points().len(), mesh.tets().len()).check()?;
+        if reorder {
+            Scene::reordered(mesh, cancel).map(|(scene, reordering)| (scene, Some(reordering)))
+        } else {
+            Scene::connect(mesh, cancel).map(|scene| (scene, None))
+        }
+    }
+
+    /// The warning for [`Scene::dropped_cells`] (`None` when none was dropped), naming up to ten of them.
+    pub fn dropped_cells_warning(&self) -> Option<String> {
+        let n = self.dropped_cells.len();
+        if n == 0 {
+            return None;
+        }
+        let mut ids: Vec<String> = self.dropped_cells.iter().take(10).map(|c| c.to_string()).collect();
+        if n > 10 {
+            ids.push("...".to_string());
+        }
+        let (cells, share) = if n == 1 { ("cell", "shares") } else { ("cells", "share") };
+        Some(format!(
+            "dropped {n} zero-volume {cells} that {share} a face with two other cells ({}): at most two cells can \
+             share a face",
+            ids.join(", ")
+        ))
     }
 
     /// A scene from a mesh and a topology already built for its points and cells (for instance when only
     /// the fields changed), which took `connectivity_time` to build.
     pub fn with_topology(mesh: Mesh, topology: topology::Topology, connectivity_time: Duration) -> Scene {
-        Scene { mesh, topology, connectivity_time, point_gradients: Mutex::new(None) }
+        Scene { mesh, topology, connectivity_time, dropped_cells: Vec::new(), point_gradients: Mutex::new(None) }
     }
 
     /// The point gradients of the point field `field` of this scene's mesh ([`gradients`]), computed the
@@ -205,7 +312,8 @@ impl Scene {
 
     /// Prep I with the points and cells first renumbered for locality ([`reorder::reorder`]): the walk
     /// then runs faster on meshes whose file order is not spatial. Point and cell ids change; the
-    /// returned [`reorder::Reordering`] maps them back.
+    /// returned [`reorder::Reordering`] maps them back; when cells were dropped ([`Scene::dropped_cells`],
+    /// then in the given numbering), its `cells` number the given mesh without them.
     ///
     /// ```
     /// use tetray::Scene;
@@ -218,11 +326,22 @@ impl Scene {
     /// assert_eq!(scene.mesh.points()[new], first_point);
     /// ```
     pub fn new_reordered(mesh: Mesh) -> Result<(Scene, reorder::Reordering), MeshError> {
-        let (reordered, reordering) = reorder::reorder(mesh);
-        match Scene::new(reordered) {
-            Ok(scene) => Ok((scene, reordering)),
+        Scene::reordered(mesh, None).map_err(PrepError::into_mesh_error)
+    }
+
+    /// [`Scene::new_reordered`], stopping once `cancel` is set.
+    fn reordered(mesh: Mesh, cancel: Option<&AtomicBool>) -> Result<(Scene, reorder::Reordering), PrepError> {
+        let (reordered, mut reordering) = reorder::reorder_cancellable(mesh, cancel)?;
+        match Scene::connect(reordered, cancel) {
+            Ok(mut scene) => {
+                if !scene.dropped_cells.is_empty() {
+                    scene.dropped_cells = reordering.drop_cells(&scene.dropped_cells);
+                }
+                Ok((scene, reordering))
+            }
             // Errors name the file's points and cells, not the renumbered ones.
-            Err(e) => Err(reordering.error_in_original_numbering(e)),
+            Err(PrepError::Mesh(e)) => Err(reordering.error_in_original_numbering(e).into()),
+            Err(e) => Err(e),
         }
     }
 
@@ -258,13 +377,16 @@ impl Scene {
         Ok((Scalars::from_field(field), ScalarMapping { lo, hi, unit_distance }))
     }
 
-    /// Prep II and ray casting for one view.
+    /// Prep II and ray casting for one view. A frame needing more memory than there is
+    /// ([`memory::frame_estimate`], then the image once the entry lists are known) is refused with
+    /// [`RenderError::Memory`] before it is allocated.
     pub fn render(&self, settings: &RenderSettings, control: RenderControl<'_>) -> Result<Rendered, RenderError> {
         let ImageSize { width, height } = settings.size;
         if width == 0 || height == 0 || width > 32768 || height > 32768 {
             return Err(RenderError::BadSize(width, height));
         }
         let (scalars, mapping) = self.mapping(settings)?;
+        memory::frame_estimate(self.mesh.points().len(), settings.size).check()?;
         let start = Instant::now();
         let point_gradients = match scalars {
             Scalars::Point(_) if settings.options.needs_point_gradients() => {
@@ -274,7 +396,7 @@ impl Scene {
         };
         let point_gradients_time = start.elapsed();
         let start = Instant::now();
-        let frame = Frame::new(&self.mesh, &self.topology, &settings.camera, settings.size);
+        let frame = Frame::try_new(&self.mesh, &self.topology, &settings.camera, settings.size)?;
         let prep2 = start.elapsed();
         let start = Instant::now();
         let shading = Shading { transfer: &settings.transfer, mapping };

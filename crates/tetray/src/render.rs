@@ -111,6 +111,15 @@ pub struct RenderControl<'a> {
 #[error("rendering was cancelled")]
 pub struct Cancelled;
 
+/// `Err(Cancelled)` once `cancel` is set: the check Prep I makes between its chunks of work.
+#[inline]
+pub(crate) fn check_cancel(cancel: Option<&AtomicBool>) -> Result<(), Cancelled> {
+    match cancel {
+        Some(flag) if flag.load(Ordering::Relaxed) => Err(Cancelled),
+        _ => Ok(()),
+    }
+}
+
 /// Ray statistics of one frame (the degenerate-ray figures of the paper's section 2.7 and more).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RayStats {
@@ -468,9 +477,10 @@ fn progressive_pass(x: u32, y: u32) -> usize {
     }
 }
 
-/// Renders one frame. When the options light anything with smooth normals
-/// ([`RenderOptions::needs_point_gradients`]) and the field is point data, `point_gradients` are the
-/// field's ([`crate::Scene::point_gradients`] keeps them from frame to frame); `None` (or gradients of
+/// Renders one frame. Fails when cancelled, or when the memory for the image is not there (checked
+/// against what is available, then allocated fallibly). When the options light anything with smooth
+/// normals ([`RenderOptions::needs_point_gradients`]) and the field is point data, `point_gradients` are
+/// the field's ([`crate::Scene::point_gradients`] keeps them from frame to frame); `None` (or gradients of
 /// another length) computes them for this frame.
 pub fn render_frame(
     frame: &Frame<'_>,
@@ -479,7 +489,7 @@ pub fn render_frame(
     options: &RenderOptions,
     point_gradients: Option<&PointGradients>,
     control: RenderControl<'_>,
-) -> Result<(Image, RayStats), Cancelled> {
+) -> Result<(Image, RayStats), crate::RenderError> {
     let integrator = AnyIntegrator::new(options.integrator, shading);
     let computed;
     let point_gradients = match scalars {
@@ -505,7 +515,13 @@ pub fn render_frame(
     let done = std::sync::atomic::AtomicUsize::new(0);
     // Each tile writes its pixels into the image as it finishes (one short lock per tile), so no copy of
     // the whole image is held besides the image itself.
-    let image = std::sync::Mutex::new(Image::new(w, h));
+    // The entry lists are known now: the image is the last large allocation of the frame.
+    let pixels = w as u64 * h as u64;
+    crate::memory::Estimate::new(format!("a {w}x{h} frame"))
+        .with("float image", pixels * 16)
+        .with("its 8-bit copy for the PNG", pixels * 4)
+        .check()?;
+    let image = std::sync::Mutex::new(Image::try_new(w, h)?);
     let mut stats = RayStats::default();
     let degenerate = std::sync::Mutex::new(Vec::<u32>::new());
     for pass in 0..passes {
@@ -545,7 +561,7 @@ pub fn render_frame(
             })
             .collect();
         for r in results {
-            let Some(tile_stats) = r else { return Err(Cancelled) };
+            let Some(tile_stats) = r else { return Err(Cancelled.into()) };
             stats.merge(&tile_stats);
         }
     }

@@ -20,6 +20,28 @@ pub struct Reordering {
 }
 
 impl Reordering {
+    /// Takes the cells `dropped` (sorted ids in the new numbering) out of the renumbering: `cells` then
+    /// maps the remaining new cells, numbered on from 0, to the old ones without the dropped, also numbered
+    /// on from 0 in their old order. Returns the dropped cells' old ids, sorted.
+    pub fn drop_cells(&mut self, dropped: &[u32]) -> Vec<u32> {
+        let mut old_dropped = vec![false; self.cells.len()];
+        let mut dropped_old_ids: Vec<u32> = dropped.iter().map(|&new| self.cells[new as usize]).collect();
+        for &old in &dropped_old_ids {
+            old_dropped[old as usize] = true;
+        }
+        // The rank of each kept old cell among the kept ones.
+        let mut rank = vec![0u32; self.cells.len()];
+        let mut kept = 0u32;
+        for (old, &gone) in old_dropped.iter().enumerate() {
+            rank[old] = kept;
+            kept += u32::from(!gone);
+        }
+        self.cells =
+            self.cells.iter().filter(|&&old| !old_dropped[old as usize]).map(|&old| rank[old as usize]).collect();
+        dropped_old_ids.sort_unstable();
+        dropped_old_ids
+    }
+
     /// `error` (from the renumbered mesh) with its point and cell ids in the original numbering, so that
     /// it names the places in the file; lists of ids are sorted, as the topology reports them.
     pub fn error_in_original_numbering(&self, error: MeshError) -> MeshError {
@@ -76,6 +98,16 @@ fn key(code: u64, index: usize) -> u64 {
 /// follow their points or cells. Returns the renumbering so that callers can map ids back. Consumes the
 /// mesh so that each old array is freed as soon as its new one exists.
 pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
+    // Without a flag nothing can cancel it.
+    reorder_cancellable(mesh, None).expect("not cancellable")
+}
+
+/// [`reorder`], stopping between its passes once `cancel` is set (the mesh is then gone).
+pub fn reorder_cancellable(
+    mesh: Mesh,
+    cancel: Option<&std::sync::atomic::AtomicBool>,
+) -> Result<(Mesh, Reordering), crate::render::Cancelled> {
+    let check = || crate::render::check_cancel(cancel);
     let start = std::time::Instant::now();
     let bounds = mesh.bounds();
     let scale: [f64; 3] = [0, 1, 2].map(|k| {
@@ -91,7 +123,9 @@ pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
 
     let mut keys: Vec<u64> =
         points.par_iter().enumerate().map(|(i, &p)| key(morton(p, bounds.min, scale), i)).collect();
+    check()?;
     keys.par_sort_unstable();
+    check()?;
     let point_old: Vec<u32> = keys.par_iter().map(|&k| low_index(k)).collect();
     drop(keys);
     let mut point_new = vec![0u32; points.len()];
@@ -106,15 +140,19 @@ pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
         .enumerate()
         .map(|(c, tet)| (u64::from(tet.iter().map(|&v| point_new[v as usize]).min().unwrap_or(0)) << 32) | c as u64)
         .collect();
+    check()?;
     keys.par_sort_unstable();
+    check()?;
     let cell_old: Vec<u32> = keys.par_iter().map(|&k| low_index(k)).collect();
     drop(keys);
 
     let new_points: Vec<[f64; 3]> = point_old.par_iter().map(|&old| points[old as usize]).collect();
     drop(points);
+    check()?;
     let new_tets: Vec<[VertexId; 4]> =
         cell_old.par_iter().map(|&old| tets[old as usize].map(|v| point_new[v as usize])).collect();
     drop(tets);
+    check()?;
     let fields = fields
         .into_iter()
         .map(|f| {
@@ -128,7 +166,7 @@ pub fn reorder(mesh: Mesh) -> (Mesh, Reordering) {
         .collect();
     // A permutation of a valid mesh is valid: no need to check it again.
     let reordered = Mesh::from_valid_parts(new_points, new_tets, fields);
-    (reordered, Reordering { points: point_old, cells: cell_old, time: start.elapsed() })
+    Ok((reordered, Reordering { points: point_old, cells: cell_old, time: start.elapsed() }))
 }
 
 #[cfg(test)]
