@@ -183,7 +183,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         warnings.push(warning);
     }
     let mut loaded = loaded;
-    args.view.choose_transfer(&mut loaded, &scene, &choice).map_err(|e| fail(format!("{name}: {e}")))?;
+    args.view.choose_transfer(&mut loaded, &scene, &choice, &name)?;
     // tetray's colour bar goes only into PNG output (one asked for with --colorbar needs a PNG, above).
     loaded.chosen &= png_output;
     let mut rows = Vec::new();

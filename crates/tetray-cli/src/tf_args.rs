@@ -107,6 +107,7 @@ impl TransferArgs {
         scene: &tetray::Scene,
         choice: &tetray::defaults::FieldChoice,
         unit_distance: Option<f64>,
+        mesh_name: &str,
     ) -> Result<TransferFile, CliError> {
         let colormap = match &self.colormap {
             Some(name) => {
@@ -120,7 +121,11 @@ impl TransferArgs {
             log: self.log_scale,
             unit_distance,
         };
-        let mut file = tetray::defaults::transfer(scene, choice, &request)?;
+        let cancel = Some(&crate::interrupt::INTERRUPTED);
+        let mut file = match tetray::defaults::transfer_cancellable(scene, choice, &request, cancel) {
+            Err(_) if crate::interrupt::interrupted() => return Err(Box::new(crate::interrupt::Interrupted)),
+            made => made.map_err(|e| fail(format!("{mesh_name}: {e}")))?,
+        };
         if let Some(f) = self.opacity_scale {
             let opacity: Vec<OpacityNode> =
                 file.transfer.opacity_nodes().iter().map(|n| OpacityNode { u: n.u, opacity: n.opacity * f }).collect();

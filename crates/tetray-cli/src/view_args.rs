@@ -208,10 +208,11 @@ impl ViewOptions {
         loaded: &mut LoadedView,
         scene: &tetray::Scene,
         choice: &FieldChoice,
+        mesh_name: &str,
     ) -> Result<(), CliError> {
         let uniform = matches!(choice, FieldChoice::Uniform { .. });
         if loaded.chosen || (uniform && loaded.from_file.is_none()) {
-            loaded.transfer = self.transfer.chosen(scene, choice, self.unit_distance)?;
+            loaded.transfer = self.transfer.chosen(scene, choice, self.unit_distance, mesh_name)?;
             loaded.chosen = !uniform;
         }
         Ok(())

@@ -274,7 +274,8 @@ pub fn draw_colorbar_with(
     let margin = (small / 64).max(3);
     let gap = 2 * scale;
     let tick_len = 3 * scale;
-    let title_h = char_h + 2 * gap;
+    // Half a line more than the title needs: the top tick's label is centred on the bar's top edge.
+    let title_h = char_h + char_h / 2 + 2 * gap;
     let mut bar_h = ((height as f64 * 0.6) as u32).min(height.saturating_sub(2 * margin + title_h + char_h));
     if bar_h % 2 == 0 {
         bar_h = bar_h.saturating_sub(1);

@@ -30,6 +30,7 @@ use crate::presets::{self, TransferFile};
 use crate::state::{resolve_range, StateError};
 use crate::transfer::{ColorNode, OpacityNode, TransferFunction};
 use crate::Scene;
+use std::sync::atomic::AtomicBool;
 
 /// The default background, linear RGB in [0, 1]: a dark slate.
 pub const BACKGROUND: [f64; 3] = [0.12, 0.12, 0.15];
@@ -155,6 +156,17 @@ fn mean_chord_units(scene: &Scene, unit_distance: Option<f64>) -> f64 {
 /// documentation), with its range and log setting, as explicit nodes; the uniform medium for
 /// [`FieldChoice::Uniform`] (whatever `request` says: there is no value to map).
 pub fn transfer(scene: &Scene, choice: &FieldChoice, request: &TransferRequest) -> Result<TransferFile, StateError> {
+    transfer_cancellable(scene, choice, request, None)
+}
+
+/// [`transfer`], stopping soon after `cancel` is set (the histogram of a large mesh takes a while) with
+/// the error "cancelled".
+pub fn transfer_cancellable(
+    scene: &Scene,
+    choice: &FieldChoice,
+    request: &TransferRequest,
+    cancel: Option<&AtomicBool>,
+) -> Result<TransferFile, StateError> {
     let chord = mean_chord_units(scene, request.unit_distance);
     if let FieldChoice::Uniform { .. } = choice {
         // A range around the constant value (or 0, the added field's), wide enough for any magnitude.
@@ -175,7 +187,7 @@ pub fn transfer(scene: &Scene, choice: &FieldChoice, request: &TransferRequest) 
     }
     let field = crate::state::choose_field(&scene.mesh, Some(choice.field()))?;
     let range = resolve_range(request.range, request.log, field)?;
-    let histogram = Histogram::of_field(&scene.mesh, field, range, 256, request.log)
+    let histogram = Histogram::of_field_cancellable(&scene.mesh, field, range, 256, request.log, cancel)
         .map_err(|e| problem(format!("field '{}': {e}", field.name)))?;
     let colormap = match &request.colormap {
         Some(c) => c.clone(),

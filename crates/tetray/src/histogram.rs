@@ -48,6 +48,7 @@ use crate::mesh::{Association, Field, Mesh};
 use crate::presets::{sample_adaptive, simplify, SAMPLING_TOLERANCE};
 use crate::topology::{Topology, FACE_VERTICES};
 use crate::transfer::{ColorNode, OpacityNode, TransferFunction};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Why a histogram, a logarithmic range or an automatic transfer function cannot be made.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -62,6 +63,8 @@ pub enum HistogramError {
     WeightsLength { values: usize, weights: usize },
     #[error("no value (with positive weight) falls in the range [{0}, {1}]")]
     Empty(f64, f64),
+    #[error("cancelled")]
+    Cancelled,
 }
 
 /// The logarithmic mapping of a positive range `[lo, hi]`.
@@ -231,6 +234,20 @@ impl Histogram {
         bins: usize,
         log: bool,
     ) -> Result<Histogram, HistogramError> {
+        Histogram::of_field_cancellable(mesh, field, range, bins, log, None)
+    }
+
+    /// [`Histogram::of_field`], stopping with [`HistogramError::Cancelled`] soon after `cancel` is set (it
+    /// looks every 65536 cells).
+    pub fn of_field_cancellable(
+        mesh: &Mesh,
+        field: &Field,
+        range: (f64, f64),
+        bins: usize,
+        log: bool,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<Histogram, HistogramError> {
+        let cancelled = |c: usize| c % 65536 == 0 && cancel.is_some_and(|f| f.load(Ordering::Relaxed));
         let (lo, hi) = range;
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
             return Err(HistogramError::BadRange(lo, hi));
@@ -252,6 +269,9 @@ impl Histogram {
         let bin_of = |s: f64| ((u_of(s) * bins as f64).floor().max(0.0) as usize).min(bins - 1);
         if field.association == Association::Cell {
             for (c, &s) in field.values.iter().enumerate() {
+                if cancelled(c) {
+                    return Err(HistogramError::Cancelled);
+                }
                 let (v, u) = (volume(c), u_of(s));
                 if !s.is_finite() {
                     h.unplaced += 1;
@@ -276,6 +296,9 @@ impl Histogram {
             .collect();
         let delta = 1e-6 * (hi - lo);
         for (c, tet) in mesh.tets().iter().enumerate() {
+            if cancelled(c) {
+                return Err(HistogramError::Cancelled);
+            }
             let mut s = tet.map(|p| field.values[p as usize]);
             if s.iter().any(|x| !x.is_finite()) {
                 h.unplaced += 1;
