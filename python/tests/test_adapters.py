@@ -96,7 +96,9 @@ def test_lower_dimensional_cells_are_skipped_and_cell_data_follows(small):
 def render_all(mesh, size=(40, 36)):
     """Every field of the mesh rendered from one camera (the first field's range, its own for the rest)."""
     camera = tetray.Camera.orbit(mesh, azimuth=-35, elevation=25)
-    return {s: tetray.render(mesh, s, camera=camera, size=size).rgba for s in mesh.fields}
+    # A transfer function blind to the data, so that every field shows (tetray's own is clear at the modes).
+    ramp = tetray.TransferFunction.default()
+    return {s: tetray.render(mesh, s, camera=camera, transfer_function=ramp, size=size).rgba for s in mesh.fields}
 
 
 def assert_renders_equal(mesh, reference):

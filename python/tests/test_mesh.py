@@ -179,7 +179,8 @@ def test_mixed_cells_from_arrays_render_like_the_file(tmp_path, capfd):
     read_warnings = {line.split(": ", 2)[2] for line in capfd.readouterr().err.splitlines()}
     camera = tetray.Camera.orbit(reference, azimuth=40, elevation=30)
     scalars = ["density", "flow_y", "part"]
-    expected = [tetray.render(reference, s, camera=camera, size=(48, 40)).rgba for s in scalars]
+    ramp = tetray.TransferFunction.default()  # blind to the data, so that every field shows
+    expected = [tetray.render(reference, s, camera=camera, transfer_function=ramp, size=(48, 40)).rgba for s in scalars]
     assert all(np.count_nonzero(e[..., 3]) > 500 for e in expected)
     with pytest.warns(UserWarning) as caught:
         meshes = list(mixed_forms(points, cells, types, point_data, cell_data))
@@ -196,7 +197,8 @@ def test_mixed_cells_from_arrays_render_like_the_file(tmp_path, capfd):
         np.testing.assert_array_equal(mesh.cells, reference.cells)
         np.testing.assert_array_equal(mesh.cell_data["part"], reference.cell_data["part"])
         for s, image in zip(scalars, expected):
-            np.testing.assert_array_equal(tetray.render(mesh, s, camera=camera, size=(48, 40)).rgba, image)
+            rendered = tetray.render(mesh, s, camera=camera, transfer_function=ramp, size=(48, 40)).rgba
+            np.testing.assert_array_equal(rendered, image)
     # Each cell's value is on each of its tetrahedra, and the split is conforming: the boundary is the
     # block's bottom (4 x 3 squares) and sides (2 x (4 x 3 + 3 x 3) squares), two triangles a square,
     # and the caps' four triangles per top square; a crack or an overlap would add faces.

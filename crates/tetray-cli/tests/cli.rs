@@ -151,6 +151,25 @@ fn meshes_without_a_varying_field_render_their_shape_with_a_note() {
 }
 
 #[test]
+fn a_plot3d_grid_without_its_solution_renders_its_shape_and_names_q() {
+    let Some(data) = shared_data() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let xyz = data.join("blunt_fin/bluntfinxyz.bin");
+    let out = tetray(&["render", xyz.to_str().unwrap(), "--size", "48", "-o", "grid.png"], dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(err.contains("the mesh has no field: rendering its shape as a uniform medium"), "{err}");
+    assert!(err.contains("--q FILE"), "{err}");
+    assert!(coverage(&dir.path().join("grid.png")) > 0.05);
+    // The LOX post's density is identically 1: the first field that varies is taken, and named.
+    let (xyz, q) = (data.join("lox_post/postxyz.bin"), data.join("lox_post/postq.bin"));
+    let args = ["render", xyz.to_str().unwrap(), "--q", q.to_str().unwrap(), "--size", "48", "-o", "lox.png"];
+    let out = tetray(&args, dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("field 'density' is constant (1): rendering 'momentum_x'"), "{}", stderr(&out));
+}
+
+#[test]
 fn orbit_frames_stats_json_and_float_output() {
     let dir = tempfile::tempdir().unwrap();
     let args = [

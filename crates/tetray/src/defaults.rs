@@ -52,7 +52,8 @@ pub enum FieldChoice {
     /// A field of the mesh; `note` says why it was taken when the rule passed over another.
     Field { name: String, note: Option<String> },
     /// No field varies: the shape as a uniform medium, with a note saying so. `field` is a constant field
-    /// to carry it, or `None` when the mesh has no field at all (then [`uniform_field`] adds one).
+    /// to carry it, or `None` when the mesh has no field at all (then [`uniform_field`] adds one). (A
+    /// mesh whose fields have no finite value at all gets its first field, and that field's range error.)
     Uniform { field: Option<String>, note: String },
 }
 
@@ -105,13 +106,17 @@ pub fn choose_field(mesh: &Mesh, named: Option<&str>) -> Result<FieldChoice, Sta
             name: f.name.clone(),
             note: Some(format!("field {}: rendering '{}', the first field that varies", what(preferred), f.name)),
         }),
-        None => {
-            let list: Vec<String> = fields.iter().map(what).collect();
-            Ok(FieldChoice::Uniform {
-                field: fields.iter().find(|f| f.finite_range().is_some()).map(|f| f.name.clone()),
-                note: format!("no field varies ({}): rendering the shape as a uniform medium", list.join(", ")),
-            })
-        }
+        None => match fields.iter().find(|f| f.finite_range().is_some()) {
+            Some(constant) => {
+                let list: Vec<String> = fields.iter().map(what).collect();
+                Ok(FieldChoice::Uniform {
+                    field: Some(constant.name.clone()),
+                    note: format!("no field varies ({}): rendering the shape as a uniform medium", list.join(", ")),
+                })
+            }
+            // Every value is NaN: rendering it is transparent, and its range error says so.
+            None => Ok(FieldChoice::Field { name: preferred.name.clone(), note: None }),
+        },
     }
 }
 

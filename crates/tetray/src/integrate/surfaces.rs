@@ -77,19 +77,10 @@ impl Lighting {
     }
 }
 
-/// The gradient of the linear function with values `s` at the tetrahedron `p`, or `None` for a flat cell.
+/// The gradient of the linear function with values `s` at the tetrahedron `p`, or `None` for a flat cell
+/// (or a gradient too large to be finite, which lighting leaves unlit either way).
 pub fn cell_gradient(p: [[f64; 3]; 4], s: [f64; 4]) -> Option<[f64; 3]> {
-    let e = [1, 2, 3].map(|i| [p[i][0] - p[0][0], p[i][1] - p[0][1], p[i][2] - p[0][2]]);
-    let ds = [s[1] - s[0], s[2] - s[0], s[3] - s[0]];
-    let cross =
-        |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-    // Solving e_i · g = ds_i by Cramer's rule: g = (ds0 e1×e2 + ds1 e2×e0 + ds2 e0×e1) / det.
-    let (c12, c20, c01) = (cross(e[1], e[2]), cross(e[2], e[0]), cross(e[0], e[1]));
-    let det = e[0][0] * c12[0] + e[0][1] * c12[1] + e[0][2] * c12[2];
-    if det == 0.0 || !det.is_finite() {
-        return None;
-    }
-    Some([0, 1, 2].map(|k| (ds[0] * c12[k] + ds[1] * c20[k] + ds[2] * c01[k]) / det))
+    crate::gradients::gradient_and_det(p, s).map(|(g, _)| g)
 }
 
 /// The isosurface crossings of a segment, in ray order: `(t, index into isos)`.
