@@ -170,13 +170,13 @@ def mixed_forms(points, cells, types, point_data, cell_data):
     yield tetray.Mesh(points, (types, offsets, connectivity), **fields)
 
 
-def test_mixed_cells_from_arrays_render_like_the_file(tmp_path, capfd):
+def test_mixed_cells_from_arrays_render_like_the_file(tmp_path):
     points, cells, types, point_data, cell_data = mixed_cells()
     assert {5, 10, 11, 12, 13, 14, 24} <= set(types)
     path = write_vtk(tmp_path / "mixed.vtk", points, cells, point_data, cell_data, celltypes=types)
-    capfd.readouterr()
-    reference = tetray.read(path)
-    read_warnings = {line.split(": ", 2)[2] for line in capfd.readouterr().err.splitlines()}
+    with pytest.warns(UserWarning):
+        reference = tetray.read(path)
+    read_warnings = set(reference.warnings)
     camera = tetray.Camera.orbit(reference, azimuth=40, elevation=30)
     scalars = ["density", "flow_y", "part"]
     ramp = tetray.TransferFunction.default()  # blind to the data, so that every field shows

@@ -24,7 +24,7 @@
 //! assert!(tf.range.is_some() && !tf.log);
 //! ```
 
-use crate::histogram::{self, AutoOptions, Histogram};
+use crate::histogram::{self, AutoOptions, Histogram, HistogramError};
 use crate::mesh::{Association, Field, Mesh};
 use crate::presets::{self, TransferFile};
 use crate::state::{resolve_range, StateError};
@@ -199,12 +199,16 @@ pub fn transfer_cancellable(
         None => presets::colormap(COLORMAP).expect("the default colour map is built in"),
     };
     let options = AutoOptions { colormap, target_depth: DEPTH, mean_chord: chord, ..AutoOptions::default() };
-    let made =
-        histogram::auto_transfer(&histogram, &options).map_err(|e| problem(format!("field '{}': {e}", field.name)))?;
+    let made = match histogram::auto_transfer(&histogram, &options) {
+        Ok(made) => Some(made),
+        // No volume in the range (a range beside the data, or values all NaN): nothing to shape.
+        Err(HistogramError::Empty(..)) => None,
+        Err(e) => return Err(problem(format!("field '{}': {e}", field.name))),
+    };
     let cell = if field.association == Association::Cell { " (cell data)" } else { "" };
     // A field of a few values (a block id, a 0/1 flag) has only dominant modes, all of which the
     // histogram's rule makes clear: then a uniform opacity, coloured by value, shows the parts.
-    if made.expected_depth < 0.1 * DEPTH {
+    let Some(made) = made.filter(|m| m.expected_depth >= 0.1 * DEPTH) else {
         let tf = TransferFunction::new(options.colormap, vec![OpacityNode { u: 0.0, opacity: DEPTH / chord }])
             .map_err(|e| problem(e.to_string()))?;
         return Ok(TransferFile {
@@ -212,12 +216,12 @@ pub fn transfer_cancellable(
             range: Some(range),
             log: request.log,
             description: Some(format!(
-                "tetray's default for '{}'{cell} over [{}, {}]: its histogram has no rare values, so a uniform \
-                 opacity (optical depth {DEPTH} along a mean chord) coloured by value",
+                "tetray's default for '{}'{cell} over [{}, {}]: its histogram has no rare values (or none in the \
+                 range), so a uniform opacity (optical depth {DEPTH} along a mean chord) coloured by value",
                 field.name, range.0, range.1
             )),
         });
-    }
+    };
     Ok(TransferFile {
         transfer: made.transfer,
         range: Some(range),
