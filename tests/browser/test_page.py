@@ -119,8 +119,9 @@ def test_transfer_function_drag_changes_picture(default_server, browser, screens
     before_state = page.state()
     before_pixels = page.canvas_rgba()
     opacity = before_state["transfer"]["opacity"]
-    # The node that most of the volume's emission comes through: raise the highest interior one.
-    index = max(range(1, len(opacity) - 1), key=lambda i: opacity[i][1])
+    # tetray's transfer function is clear where most of the volume is: raising its clearest interior node
+    # adds emission across the picture.
+    index = min(range(1, len(opacity) - 1), key=lambda i: opacity[i][1])
     plot = browser.find_element(By.CSS_SELECTOR, ".tv-tf-plot")
     page.js("arguments[0].scrollIntoView({block: 'center'});", plot)
     dx, dy, pixels_per_unit = opacity_node_position(page, plot, index)
@@ -169,7 +170,8 @@ def test_final_canvas_equals_tetray_render(dataset, request, browser, cli, scree
         assert saved.get(key) == shown.get(key), f"the server's {key} is not the page's: {saved.get(key)} vs {shown.get(key)}"
     (tmp_path / "page-state.json").write_text(json.dumps(shown, indent=1))
 
-    engine = render_state(cli, server, saved, tmp_path)
+    # The canvas shows the volume; the state's colour bar and outline go into saved images only.
+    engine = render_state(cli, server, {**saved, "colorbar": False, "outline": False}, tmp_path)
     assert engine.shape == canvas.shape, (engine.shape, canvas.shape)
     diff = np.abs(engine.astype(np.int16) - canvas.astype(np.int16))
     worst = int(diff.max())
