@@ -91,27 +91,46 @@ def big_file(tmp_path_factory):
 
 
 def interrupt_after(seconds, call):
-    """Runs ``call`` with a SIGINT sent after ``seconds``; returns how long after it KeyboardInterrupt came."""
+    """Runs ``call`` with a SIGINT sent after ``seconds``; returns how long after it KeyboardInterrupt came,
+    or None when ``call`` ended before the signal (the machine's load varies; the caller tries sooner)."""
     if threading.current_thread() is not threading.main_thread():
         pytest.skip("signals are delivered to the main thread only")
-    fired = []
+    fired, done = [], []
 
     def handler(signum, frame):
         fired.append(time.perf_counter())
-        raise KeyboardInterrupt
+        if not done:  # a signal that comes after the call is ignored
+            raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGINT, handler)
     timer = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
+    stopped = None
     try:
         timer.start()
-        with pytest.raises(KeyboardInterrupt):
+        try:
             call()
-        stopped = time.perf_counter()
+            done.append(True)
+        except KeyboardInterrupt:
+            stopped = time.perf_counter()
     finally:
+        done.append(True)
+        timer.cancel()
         timer.join()
         signal.signal(signal.SIGINT, previous)
-    assert fired, "the signal came after the call ended"
+    if stopped is None:
+        return None
+    assert fired, "KeyboardInterrupt without the signal"
     return stopped - fired[0]
+
+
+def interrupt_promptly(at, call, what):
+    """``interrupt_after``, tried sooner while the call ends before the signal; the delay it took."""
+    while True:
+        took = interrupt_after(at, call)
+        if took is not None:
+            return took
+        assert at > 0.05, f"{what}: the call ends too soon to interrupt"
+        at *= 0.6
 
 
 def test_ctrl_c_during_reading_and_prep_one_raises_keyboard_interrupt_promptly(big_file):
@@ -123,14 +142,14 @@ def test_ctrl_c_during_reading_and_prep_one_raises_keyboard_interrupt_promptly(b
         ("renumbering", read + 0.5 * reorder),
         ("connectivity", read + reorder + 0.5 * connectivity),
     ]:
-        took = interrupt_after(at, lambda: tetray.read(big_file))
+        took = interrupt_promptly(at, lambda: tetray.read(big_file), stage)
         assert took < 1.5, f"{stage}: took {took:.2f} s after SIGINT"
     # From arrays: Prep I alone.
     points, cells, values = mesh.points, mesh.cells, mesh.field("s")
     start = time.perf_counter()
     tetray.Mesh(points, cells, point_data={"s": values})
     whole = time.perf_counter() - start
-    took = interrupt_after(0.6 * whole, lambda: tetray.Mesh(points, cells, point_data={"s": values}))
+    took = interrupt_promptly(0.6 * whole, lambda: tetray.Mesh(points, cells, point_data={"s": values}), "Mesh()")
     assert took < 1.5, f"Mesh(): took {took:.2f} s after SIGINT (the whole construction takes {whole:.2f} s)"
 
 
