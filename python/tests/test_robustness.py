@@ -64,8 +64,8 @@ def test_a_render_too_large_for_the_memory_raises_memory_error_with_the_figures(
     assert second == "0"
 
 
-def write_big_vtk(path, n=80):
-    """A legacy VTK (ASCII) file of n³ unit hexahedra with the point field ``s``: at n = 80, 2.6 million
+def write_big_vtk(path, n=100):
+    """A legacy VTK (ASCII) file of n³ unit hexahedra with the point field ``s``: at n = 100, 5 million
     tetrahedra, which take seconds to read and seconds more for Prep I."""
     m = n + 1
     k, j, i = np.meshgrid(np.arange(m), np.arange(m), np.arange(m), indexing="ij")

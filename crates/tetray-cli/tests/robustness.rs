@@ -115,7 +115,7 @@ fn a_render_too_large_for_the_memory_is_refused_with_the_figures() {
     assert!(dir.path().join("small.png").exists());
 }
 
-/// A legacy VTK (ASCII) file of `n`³ unit hexahedra with the point field `s`: at `n` = 80, 2.6 million
+/// A legacy VTK (ASCII) file of `n`³ unit hexahedra with the point field `s`: at `n` = 100, 5 million
 /// tetrahedra, which take seconds to read and seconds more for Prep I.
 fn write_big_vtk(path: &Path, n: usize) {
     use std::fmt::Write;
@@ -161,7 +161,7 @@ fn an_interrupt_during_reading_and_prep_one_stops_promptly_and_writes_nothing() 
     use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
     let mesh = dir.path().join("big.vtk");
-    write_big_vtk(&mesh, 80);
+    write_big_vtk(&mesh, 100);
     let work = dir.path().join("work");
     std::fs::create_dir(&work).unwrap();
     let args = ["render", mesh.to_str().unwrap(), "--size", "8", "-q", "-o", "out.png", "--stats-json", "stats.json"];
