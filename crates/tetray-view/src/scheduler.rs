@@ -2,6 +2,10 @@
 //! interacting state gets one coarse frame, a still state the full image refined pass by pass and then
 //! its exact final frame; and flow control, at most [`MAX_UNACKNOWLEDGED`] frames on the wire.
 //!
+//! "The latest state wins" holds wherever a frame waits, not only while it renders: a frame of a state
+//! that a newer one has superseded (see [`Currency`]) is dropped by the encoder and by the outbox, so a
+//! final frame that finished just before the next state came is never sent after it.
+//!
 //! Three stages, each on its own thread so that none waits on another's work:
 //!
 //! * [`Scheduler::submit`] (the caller's thread, e.g. the WebSocket reader) replaces the pending job and
@@ -19,7 +23,7 @@ use crate::model::Model;
 use crate::protocol::Outgoing;
 use serde_json::{json, Map, Value};
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
@@ -107,19 +111,58 @@ pub struct Job {
     pub received: Instant,
 }
 
+/// Which submission a frame belongs to.
+#[derive(Clone, Copy, Debug)]
+struct Ticket {
+    /// 1 for the first state submitted, then one more for each.
+    generation: u64,
+    interacting: bool,
+}
+
+/// The newest submissions, which tell a frame still worth sending from a superseded one.
+#[derive(Debug, Default)]
+struct Currency {
+    newest: AtomicU64,
+    newest_still: AtomicU64,
+}
+
+impl Currency {
+    /// The ticket of the state submitted now (submissions are serialised by the scheduler's lock).
+    fn issue(&self, interacting: bool) -> Ticket {
+        let generation = self.newest.fetch_add(1, Ordering::SeqCst) + 1;
+        if !interacting {
+            self.newest_still.store(generation, Ordering::SeqCst);
+        }
+        Ticket { generation, interacting }
+    }
+
+    /// A still state's frames are current until any newer state comes. An interacting state's coarse
+    /// frame is current until a newer still state: the moves of one drag let each other's coarse frames
+    /// finish (see [`Scheduler::submit`]), and what finishes is shown.
+    fn is_current(&self, ticket: Ticket) -> bool {
+        if ticket.interacting {
+            ticket.generation > self.newest_still.load(Ordering::SeqCst)
+        } else {
+            ticket.generation == self.newest.load(Ordering::SeqCst)
+        }
+    }
+}
+
 /// A frame ready to be sent: its header (without `seq` and `latency_ms`, set when it goes out) and payload.
 struct Frame {
     header: Map<String, Value>,
     payload: Vec<u8>,
     received: Instant,
+    ticket: Ticket,
 }
 
 /// Flow control: frames go out while fewer than [`MAX_UNACKNOWLEDGED`] wait for an `ack`; meanwhile only
 /// the newest frame is kept (frames come in state order, so a kept final frame is only replaced by a
-/// frame of a newer state).
+/// frame of a newer state), and it is dropped if a newer state supersedes it before there is room.
 pub struct Outbox {
     inner: Mutex<OutboxInner>,
     sink: Arc<dyn Fn(Outgoing) + Send + Sync>,
+    currency: Currency,
 }
 
 struct OutboxInner {
@@ -130,11 +173,18 @@ struct OutboxInner {
 
 impl Outbox {
     fn new(sink: Arc<dyn Fn(Outgoing) + Send + Sync>) -> Outbox {
-        Outbox { inner: Mutex::new(OutboxInner { next_seq: 1, in_flight: VecDeque::new(), held: None }), sink }
+        Outbox {
+            inner: Mutex::new(OutboxInner { next_seq: 1, in_flight: VecDeque::new(), held: None }),
+            sink,
+            currency: Currency::default(),
+        }
     }
 
     fn offer(&self, frame: Frame) {
         let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        if !self.currency.is_current(frame.ticket) {
+            return;
+        }
         if inner.in_flight.len() < MAX_UNACKNOWLEDGED {
             self.send(&mut inner, frame);
         } else {
@@ -176,7 +226,7 @@ impl Outbox {
             inner.in_flight.pop_front();
         }
         if inner.in_flight.len() < MAX_UNACKNOWLEDGED {
-            if let Some(frame) = inner.held.take() {
+            if let Some(frame) = inner.held.take().filter(|f| self.currency.is_current(f.ticket)) {
                 self.send(&mut inner, frame);
             }
         }
@@ -245,7 +295,7 @@ struct InFlight {
 }
 
 struct Control {
-    pending: Option<Job>,
+    pending: Option<(Job, Ticket)>,
     in_flight: Option<InFlight>,
     formats: Formats,
     shutdown: bool,
@@ -263,8 +313,8 @@ struct EncodeJob {
     format: &'static str,
     background: Background,
     received: Instant,
-    /// Dropped unencoded once raised (a refining frame of a cancelled render).
-    cancel: Option<Arc<AtomicBool>>,
+    /// Dropped unencoded once superseded (e.g. a refining frame of a cancelled render).
+    ticket: Ticket,
 }
 
 /// A session's render and encoder threads and its outbox.
@@ -318,7 +368,8 @@ impl Scheduler {
                 f.cancel.store(true, Ordering::Relaxed);
             }
         }
-        control.pending = Some(job);
+        let ticket = self.outbox.currency.issue(job.interacting);
+        control.pending = Some((job, ticket));
         self.shared.wake.notify_all();
     }
 
@@ -367,18 +418,18 @@ impl Drop for Scheduler {
 fn render_loop(shared: &Shared, model: &Model, encoder: &mpsc::Sender<EncodeJob>, sink: &(dyn Fn(Outgoing) + Sync)) {
     let mut cost = Cost::default();
     loop {
-        let (job, cancel, formats) = {
+        let (job, ticket, cancel, formats) = {
             let mut control = shared.control.lock().unwrap_or_else(|e| e.into_inner());
             control.in_flight = None;
             loop {
                 if control.shutdown {
                     return;
                 }
-                if let Some(job) = control.pending.take() {
+                if let Some((job, ticket)) = control.pending.take() {
                     // Taken and marked in flight under one lock: a state submitted from now on cancels it.
                     let cancel = Arc::new(AtomicBool::new(false));
                     control.in_flight = Some(InFlight { cancel: cancel.clone(), interacting: job.interacting });
-                    break (job, cancel, control.formats);
+                    break (job, ticket, cancel, control.formats);
                 }
                 control = shared.wake.wait(control).unwrap_or_else(|e| e.into_inner());
             }
@@ -387,9 +438,9 @@ fn render_loop(shared: &Shared, model: &Model, encoder: &mpsc::Sender<EncodeJob>
         // reported like an error and the next state renders.
         let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             if job.interacting {
-                render_coarse(model, &job, &cancel, formats, &mut cost, encoder)
+                render_coarse(model, &job, ticket, &cancel, formats, &mut cost, encoder)
             } else {
-                render_still(model, &job, &cancel, formats, &mut cost, encoder)
+                render_still(model, &job, ticket, &cancel, formats, &mut cost, encoder)
             }
         }));
         let message = match result {
@@ -426,6 +477,7 @@ fn header(job: &Job, quality: &str, stride: u32, is_final: bool, render: Duratio
 fn render_coarse(
     model: &Model,
     job: &Job,
+    ticket: Ticket,
     cancel: &AtomicBool,
     formats: Formats,
     cost: &mut Cost,
@@ -444,7 +496,7 @@ fn render_coarse(
         format: formats.progress_format.name(),
         background: job.background,
         received: job.received,
-        cancel: None,
+        ticket,
     });
     Ok(())
 }
@@ -466,7 +518,8 @@ struct PassGrid {
 fn render_still(
     model: &Model,
     job: &Job,
-    cancel: &Arc<AtomicBool>,
+    ticket: Ticket,
+    cancel: &AtomicBool,
     formats: Formats,
     cost: &mut Cost,
     encoder: &mpsc::Sender<EncodeJob>,
@@ -504,7 +557,7 @@ fn render_still(
                 format: formats.progress_format.name(),
                 background: job.background,
                 received: job.received,
-                cancel: Some(cancel.clone()),
+                ticket,
             });
         }
     };
@@ -520,7 +573,7 @@ fn render_still(
         format: formats.final_format.name(),
         background: job.background,
         received: job.received,
-        cancel: None,
+        ticket,
     });
     Ok(())
 }
@@ -563,7 +616,7 @@ fn background_for(format: &str, background: Background) -> Background {
 
 fn encode_loop(jobs: mpsc::Receiver<EncodeJob>, outbox: &Outbox, sink: &(dyn Fn(Outgoing) + Sync)) {
     for job in jobs {
-        if job.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed)) {
+        if !outbox.currency.is_current(job.ticket) {
             continue;
         }
         let Image { width, height, .. } = job.image;
@@ -590,7 +643,7 @@ fn encode_loop(jobs: mpsc::Receiver<EncodeJob>, outbox: &Outbox, sink: &(dyn Fn(
         header.insert("format".into(), json!(job.format));
         header.insert("width".into(), json!(width));
         header.insert("height".into(), json!(height));
-        outbox.offer(Frame { header, payload, received: job.received });
+        outbox.offer(Frame { header, payload, received: job.received, ticket: job.ticket });
     }
 }
 
@@ -648,15 +701,17 @@ mod tests {
         assert_eq!(cost.per_ray, Some(1.5e-6));
     }
 
-    fn frame(state_seq: u64, is_final: bool) -> Frame {
+    fn frame(ticket: Ticket, state_seq: u64, is_final: bool) -> Frame {
         let mut header = Map::new();
         header.insert("state_seq".into(), json!(state_seq));
         header.insert("final".into(), json!(is_final));
-        Frame { header, payload: Vec::new(), received: Instant::now() }
+        Frame { header, payload: Vec::new(), received: Instant::now(), ticket }
     }
 
-    #[test]
-    fn the_outbox_holds_only_the_newest_frame_while_two_wait() {
+    type SentLog = Arc<Mutex<Vec<Value>>>;
+
+    /// An outbox whose sink records the headers of the binary messages it sends.
+    fn recording_outbox() -> (Outbox, SentLog) {
         let sent = Arc::new(Mutex::new(Vec::<Value>::new()));
         let log = sent.clone();
         let outbox = Outbox::new(Arc::new(move |m| {
@@ -664,31 +719,66 @@ mod tests {
                 log.lock().unwrap().push(encode::open_envelope(&b).unwrap().0);
             }
         }));
-        let seqs = |sent: &Mutex<Vec<Value>>| -> Vec<(u64, u64)> {
-            sent.lock()
-                .unwrap()
-                .iter()
-                .map(|h| (h["seq"].as_u64().unwrap(), h["state_seq"].as_u64().unwrap()))
-                .collect()
-        };
-        outbox.offer(frame(1, false));
-        outbox.offer(frame(1, false));
-        outbox.offer(frame(1, false));
-        outbox.offer(frame(1, true));
+        (outbox, sent)
+    }
+
+    /// (seq, state_seq) of each message sent.
+    fn seqs(sent: &Mutex<Vec<Value>>) -> Vec<(u64, u64)> {
+        sent.lock().unwrap().iter().map(|h| (h["seq"].as_u64().unwrap(), h["state_seq"].as_u64().unwrap())).collect()
+    }
+
+    #[test]
+    fn the_outbox_holds_only_the_newest_frame_while_two_wait() {
+        let (outbox, sent) = recording_outbox();
+        let t1 = outbox.currency.issue(false);
+        outbox.offer(frame(t1, 1, false));
+        outbox.offer(frame(t1, 1, false));
+        outbox.offer(frame(t1, 1, false));
+        outbox.offer(frame(t1, 1, true));
         assert_eq!(seqs(&sent), vec![(1, 1), (2, 1)]);
         assert_eq!(outbox.unacknowledged(), 2);
         outbox.ack(1).unwrap();
         // The held frame is the final one; the refining frame before it was dropped.
         assert_eq!(seqs(&sent), vec![(1, 1), (2, 1), (3, 1)]);
         assert_eq!(sent.lock().unwrap()[2]["final"], true);
-        outbox.offer(frame(2, false));
+        let t2 = outbox.currency.issue(false);
+        outbox.offer(frame(t2, 2, false));
         assert_eq!(outbox.unacknowledged(), 2);
-        outbox.send_now(frame(0, false).header, &[]);
+        outbox.send_now(frame(t2, 0, false).header, &[]);
         assert_eq!(outbox.unacknowledged(), 2, "screenshots never count");
         assert_eq!(seqs(&sent)[3], (4, 0));
         assert!(outbox.ack(5).is_err());
         outbox.ack(4).unwrap();
         assert_eq!(seqs(&sent)[4], (5, 2), "the held frame goes out after the screenshot");
         assert_eq!(outbox.unacknowledged(), 1);
+    }
+
+    #[test]
+    fn a_frame_superseded_while_held_or_before_it_is_offered_is_never_sent() {
+        let (outbox, sent) = recording_outbox();
+        let t1 = outbox.currency.issue(false);
+        outbox.offer(frame(t1, 1, false));
+        outbox.offer(frame(t1, 1, false));
+        outbox.offer(frame(t1, 1, true));
+        // State 2 comes while state 1's final frame is held: the ack makes room, and nothing of 1 goes out.
+        let t2 = outbox.currency.issue(false);
+        outbox.ack(2).unwrap();
+        assert_eq!(seqs(&sent), vec![(1, 1), (2, 1)]);
+        // Nor does a frame of state 1 offered late (one the encoder had in hand).
+        outbox.offer(frame(t1, 1, true));
+        outbox.offer(frame(t2, 2, true));
+        assert_eq!(seqs(&sent), vec![(1, 1), (2, 1), (3, 2)]);
+    }
+
+    #[test]
+    fn coarse_frames_of_a_drag_stay_current_until_a_still_state_comes() {
+        let currency = Currency::default();
+        let still = currency.issue(false);
+        let move1 = currency.issue(true);
+        assert!(!currency.is_current(still), "a move supersedes the still state before it");
+        let move2 = currency.issue(true);
+        assert!(currency.is_current(move1) && currency.is_current(move2), "the moves of one drag show each other");
+        let release = currency.issue(false);
+        assert!(!currency.is_current(move1) && !currency.is_current(move2) && currency.is_current(release));
     }
 }

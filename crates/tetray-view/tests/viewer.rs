@@ -448,16 +448,20 @@ async fn refining_frames_are_the_final_pixels_at_their_stride() {
 async fn a_new_state_cancels_the_frame_in_flight() {
     let (server, _) = start();
     let mut c = Client::connect(&server).await;
-    // Large enough to take a second or more: it is still rendering when the next state comes.
+    // Large enough that it usually is still rendering when the next state comes. Whether it is or not,
+    // the first frame is acknowledged only after the next state is sent: until then at most two frames
+    // of state 1 go out (its first two refining frames), and the rest, its final frame included, has
+    // been superseded by the time there is room. (Acknowledging first made this a race, which a quick
+    // machine lost: the final frame finished and went out before state 2 came.)
     c.send(state_message(1, &state_at(1600, 1600), false)).await;
     let first = match c.next(Duration::from_secs(30)).await.expect("a first frame") {
         Incoming::Binary(h, _) => h,
         Incoming::Text(v) => panic!("{v}"),
     };
     assert_eq!((first["state_seq"].as_u64(), first["quality"].as_str()), (Some(1), Some("refining")));
-    c.ack(&first).await;
     let sent = Instant::now();
     c.send(state_message(2, &state_at(64, 48), false)).await;
+    c.ack(&first).await;
     let frames = c.frames_until_final(2).await;
     let elapsed = sent.elapsed();
     assert!(frames.iter().all(|(h, _)| !(h["final"] == true && h["state_seq"] == 1)), "the cancelled final arrived");
