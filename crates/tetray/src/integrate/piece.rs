@@ -92,6 +92,8 @@ use errorfunctions::RealErrorFunctions;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx512;
 
 /// Light emitted and transmittance of one piece with linear extinction and colour.
 #[derive(Clone, Copy, Debug, PartialEq)]

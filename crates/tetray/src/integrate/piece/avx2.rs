@@ -16,14 +16,14 @@ use std::arch::x86_64::*;
 /// A rule laid out in vectors of four lanes: `φ = b0 phi0 + b1 phi1` and the three weight rows per lane.
 /// Lanes past the rule's nodes have zero weights; the transmittance lane (if any) has `phi0 = phi1 = 1/2`,
 /// so its `e^{-φ}` is `e^{-D}`.
-struct Lanes<const V: usize> {
-    phi0: [[f64; 4]; V],
-    phi1: [[f64; 4]; V],
-    w00: [[f64; 4]; V],
-    w01: [[f64; 4]; V],
-    w11: [[f64; 4]; V],
+pub(super) struct Lanes<const V: usize> {
+    pub(super) phi0: [[f64; 4]; V],
+    pub(super) phi1: [[f64; 4]; V],
+    pub(super) w00: [[f64; 4]; V],
+    pub(super) w01: [[f64; 4]; V],
+    pub(super) w11: [[f64; 4]; V],
     /// The lane (counted over all vectors) holding `e^{-D}`, if the rule left one free.
-    transmittance_lane: Option<usize>,
+    pub(super) transmittance_lane: Option<usize>,
 }
 
 impl<const V: usize> Lanes<V> {
@@ -54,9 +54,9 @@ impl<const V: usize> Lanes<V> {
     }
 }
 
-const LANES6: Lanes<2> = Lanes::new(&WEIGHTS6);
-const LANES8: Lanes<2> = Lanes::new(&WEIGHTS8);
-const LANES10: Lanes<3> = Lanes::new(&WEIGHTS10);
+pub(super) const LANES6: Lanes<2> = Lanes::new(&WEIGHTS6);
+pub(super) const LANES8: Lanes<2> = Lanes::new(&WEIGHTS8);
+pub(super) const LANES10: Lanes<3> = Lanes::new(&WEIGHTS10);
 
 /// `(W0, W1, T)` as [`super::piece_weights`] defines them, for `depth = b0/2 + b1/2 ≤ 1`. Callers must
 /// have checked that the CPU supports AVX2 and FMA (which is what makes the call `unsafe`).
