@@ -10,8 +10,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 use tetray::annotate;
 use tetray::frame::ImageSize;
-use tetray::render::{DegenerateFix, RenderControl, TileReport};
+use tetray::render::{DegenerateFix, RenderControl, TileReport, WalkMode};
 use tetray::{Mesh, PrepError, RenderError, Scene};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum WalkArg {
+    Auto,
+    OneRay,
+}
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum DegenerateArg {
@@ -58,6 +64,10 @@ pub struct RenderArgs {
     /// Render coarse to fine (as an interactive viewer does; the image is the same).
     #[arg(long)]
     pub progressive: bool,
+    /// How rays are walked: eight at a time in AVX-512 lanes where the CPU and view allow (auto), or one
+    /// at a time (one-ray, to compare: the image is the same bit for bit).
+    #[arg(long, value_enum, default_value_t = WalkArg::Auto)]
+    pub walk: WalkArg,
     /// Print the paper's Table 2 figures for each frame.
     #[arg(long)]
     pub stats: bool,
@@ -202,6 +212,10 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         // Neither changes what a state describes: the same pixels in another order, and the paper's
         // remedy kept for comparison.
         settings.options.progressive = args.progressive;
+        settings.options.walk = match args.walk {
+            WalkArg::Auto => WalkMode::Auto,
+            WalkArg::OneRay => WalkMode::OneRay,
+        };
         settings.options.degenerate_fix = match args.degenerate_fix {
             DegenerateArg::None => DegenerateFix::None,
             DegenerateArg::Average => DegenerateFix::Average,

@@ -41,6 +41,21 @@ pub struct RenderOptions {
     pub normals: Normals,
     /// Clipping planes (world coordinates): each ray keeps its part on the kept side of all of them.
     pub clip_planes: Vec<ClipPlane>,
+    /// How rays are walked (the same image either way).
+    pub walk: WalkMode,
+}
+
+/// How the renderer walks its rays. Both modes give the same image bit for bit; `OneRay` is there to
+/// compare them and to measure.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WalkMode {
+    /// Eight rays at a time in vector lanes ([`crate::walk::lanes`]) where the CPU has AVX-512 and the
+    /// frame allows (a perspective view, point data, no clipping, isosurfaces or lighting); otherwise one
+    /// at a time.
+    #[default]
+    Auto,
+    /// One ray at a time ([`crate::walk::RayCursor`]).
+    OneRay,
 }
 
 /// What to do with pixels whose ray passed exactly through a vertex or along an edge or face (the rays
@@ -68,6 +83,7 @@ impl Default for RenderOptions {
             lighting: None,
             normals: Normals::Smooth,
             clip_planes: Vec::new(),
+            walk: WalkMode::Auto,
         }
     }
 }
@@ -185,6 +201,63 @@ pub struct RayShader<'a> {
     basis: [[f64; 3]; 3],
     /// No clipping, isosurfaces or lighting: segments go straight to the integrator.
     plain: bool,
+    /// Plain, and walked eight rays at a time ([`WalkMode::Auto`]).
+    lanes: bool,
+}
+
+/// Whether the lanes can walk this frame's rays: a perspective view with point scalars on a CPU with
+/// AVX-512 (see [`crate::walk::lanes`]).
+fn lanes_suit(frame: &Frame<'_>, scalars: Scalars<'_>) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        matches!(scalars, Scalars::Point(_))
+            && matches!(frame.camera.projection, crate::camera::Projection::Perspective { .. })
+            && crate::walk::lanes::available()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (frame, scalars);
+        false
+    }
+}
+
+/// [`RayShader::shade_plain`]'s accumulation, one ray per lane.
+#[cfg(target_arch = "x86_64")]
+struct LaneShading<'s, I> {
+    integrator: &'s I,
+    stop_at: f64,
+    lights: [PixelLight; crate::walk::lanes::RAYS],
+    nan: [u64; crate::walk::lanes::RAYS],
+    done: Vec<(u32, [f32; 4], RayReport, u64)>,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl<I: Integrator> crate::walk::lanes::LaneConsumer for LaneShading<'_, I> {
+    #[inline]
+    fn begin(&mut self, lane: usize, _pixel: usize) {
+        self.lights[lane] = PixelLight::default();
+        self.nan[lane] = 0;
+    }
+
+    #[inline(always)]
+    fn segment(&mut self, lane: usize, seg: &Segment) -> Flow {
+        if seg.s_in.is_nan() || seg.s_out.is_nan() {
+            self.nan[lane] += 1;
+            return Flow::Continue;
+        }
+        let light = &mut self.lights[lane];
+        self.integrator.add_segment(light, seg);
+        if light.opacity >= self.stop_at {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+
+    fn end(&mut self, lane: usize, pixel: usize, report: &RayReport) {
+        let rgba = self.integrator.finish(&self.lights[lane]);
+        self.done.push((pixel as u32, rgba.map(|c| c as f32), *report, self.nan[lane]));
+    }
 }
 
 /// The normal inside one cell, for lighting (see [`crate::integrate::surfaces`]).
@@ -215,6 +288,7 @@ impl<'a> RayShader<'a> {
             .iter()
             .map(|p| ClipPlane { point: to_view(sub(p.point, eye)), normal: to_view(p.normal) })
             .collect();
+        let plain = clip_planes.is_empty() && options.isosurfaces.is_empty() && options.lighting.is_none();
         RayShader {
             frame,
             scalars,
@@ -223,7 +297,8 @@ impl<'a> RayShader<'a> {
             isosurfaces: &options.isosurfaces,
             lighting: options.lighting,
             surface_lighting: options.lighting.unwrap_or_default(),
-            plain: clip_planes.is_empty() && options.isosurfaces.is_empty() && options.lighting.is_none(),
+            plain,
+            lanes: plain && options.walk == WalkMode::Auto && lanes_suit(frame, scalars),
             clip_planes,
             point_gradients: point_gradients.map(PointGradients::as_slice),
             basis: [right, up, forward],
@@ -306,6 +381,44 @@ impl<'a> RayShader<'a> {
             };
         }
         self.shade_general(ray, source)
+    }
+
+    /// The pixels `pixels` shaded as [`RayShader::shade_pixel`] does, eight rays at a time: (index, RGBA,
+    /// report, NaN segments) in pixel order. Only for a shader with `lanes` set.
+    #[cfg(target_arch = "x86_64")]
+    fn shade_lanes(&self, pixels: &[u32]) -> Vec<(u32, [f32; 4], RayReport, u64)> {
+        fn run<I: Integrator>(
+            shader: &RayShader<'_>,
+            integrator: &I,
+            pixels: &[u32],
+        ) -> Vec<(u32, [f32; 4], RayReport, u64)> {
+            let mut lanes = LaneShading {
+                integrator,
+                stop_at: shader.stop_at,
+                lights: [PixelLight::default(); crate::walk::lanes::RAYS],
+                nan: [0; crate::walk::lanes::RAYS],
+                done: Vec::with_capacity(pixels.len()),
+            };
+            crate::walk::lanes::walk_pixels(shader.frame, shader.scalars, pixels, &mut lanes);
+            lanes.done.sort_unstable_by_key(|d| d.0);
+            lanes.done
+        }
+        match self.integrator {
+            AnyIntegrator::Exact(i) => {
+                // Eight segments at a time as well (`integrate::lanes`).
+                let mut lanes = crate::integrate::lanes::ExactLanes::new(i, self.stop_at, pixels.len());
+                crate::walk::lanes::walk_pixels(self.frame, self.scalars, pixels, &mut lanes);
+                lanes.done.sort_unstable_by_key(|d| d.0);
+                lanes.done
+            }
+            AnyIntegrator::Bunyk(i) => run(self, i, pixels),
+            AnyIntegrator::Mip(i) => run(self, i, pixels),
+        }
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    fn shade_lanes(&self, _pixels: &[u32]) -> Vec<(u32, [f32; 4], RayReport, u64)> {
+        unreachable!("lanes are x86-64 only")
     }
 
     /// [`RayShader::shade`] without clipping, isosurfaces or lighting.
@@ -533,18 +646,30 @@ pub fn render_frame(
                 }
                 let mut pixels = Vec::with_capacity(((rect[2] - rect[0]) * (rect[3] - rect[1])) as usize);
                 let mut tile_stats = RayStats::default();
-                for y in rect[1]..rect[3] {
-                    for x in rect[0]..rect[2] {
-                        if options.progressive && progressive_pass(x, y) != pass {
-                            continue;
+                let mut record = |index: u32, rgba: [f32; 4], report: &RayReport, nan: u64| {
+                    tile_stats.add(report, nan);
+                    if report.predicates.ties > 0 {
+                        degenerate.lock().unwrap_or_else(|e| e.into_inner()).push(index);
+                    }
+                    pixels.push((index, rgba));
+                };
+                let in_pass = |x: u32, y: u32| !options.progressive || progressive_pass(x, y) == pass;
+                if shader.lanes {
+                    let list: Vec<u32> = (rect[1]..rect[3])
+                        .flat_map(|y| (rect[0]..rect[2]).filter(move |&x| in_pass(x, y)).map(move |x| y * w + x))
+                        .collect();
+                    for (index, rgba, report, nan) in shader.shade_lanes(&list) {
+                        record(index, rgba, &report, nan);
+                    }
+                } else {
+                    for y in rect[1]..rect[3] {
+                        for x in rect[0]..rect[2] {
+                            if in_pass(x, y) {
+                                let index = y * w + x;
+                                let (rgba, report, nan) = shader.shade_pixel(index as usize);
+                                record(index, rgba, &report, nan);
+                            }
                         }
-                        let index = (y * w + x) as usize;
-                        let (rgba, report, nan) = shader.shade_pixel(index);
-                        tile_stats.add(&report, nan);
-                        if report.predicates.ties > 0 {
-                            degenerate.lock().unwrap_or_else(|e| e.into_inner()).push(index as u32);
-                        }
-                        pixels.push((index as u32, rgba));
                     }
                 }
                 {

@@ -52,6 +52,16 @@ pub struct Interval {
     opacity_delta: f64,
 }
 
+/// See [`Interval::parts`].
+pub(crate) struct IntervalParts {
+    pub u0: f64,
+    pub width: f64,
+    pub rgb0: [f64; 3],
+    pub rgb_delta: [f64; 3],
+    pub opacity0: f64,
+    pub opacity_delta: f64,
+}
+
 impl Interval {
     fn new(u: [f64; 2], rgb: [[f64; 3]; 2], opacity: [f64; 2]) -> Interval {
         Interval {
@@ -61,6 +71,19 @@ impl Interval {
             width: u[1] - u[0],
             rgb_delta: [0, 1, 2].map(|k| rgb[1][k] - rgb[0][k]),
             opacity_delta: opacity[1] - opacity[0],
+        }
+    }
+
+    /// What [`Interval::at`] computes from: the start, the width, the start's colour and opacity and
+    /// their end-to-end differences (for vector code that must compute the same values).
+    pub(crate) fn parts(&self) -> IntervalParts {
+        IntervalParts {
+            u0: self.u[0],
+            width: self.width,
+            rgb0: self.rgb[0],
+            rgb_delta: self.rgb_delta,
+            opacity0: self.opacity[0],
+            opacity_delta: self.opacity_delta,
         }
     }
 

@@ -13,6 +13,9 @@
 //! [`RayCursor`] walks a ray one cell per call, to stop and resume anywhere along it;
 //! [`walk_ray_entries`] runs one to the end.
 
+#[cfg(target_arch = "x86_64")]
+pub mod lanes;
+
 use crate::camera::{cross, dot, sub};
 use crate::frame::{crossing, edge_side, face_vertices, triangle_sides, AnyRay, Frame};
 use crate::mesh::{Association, CellId};

@@ -21,6 +21,8 @@
 //! and clipping planes are applied to the segments before they reach an integrator ([`surfaces`],
 //! [`crate::render`]).
 
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod lanes;
 pub mod piece;
 pub mod surfaces;
 

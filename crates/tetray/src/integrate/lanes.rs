@@ -1,0 +1,268 @@
+//! The exact integrator for the rays of [`crate::walk::lanes`], eight segments at once.
+//!
+//! A step of eight lanes yields one segment per ray. Each segment that lies strictly inside one interval
+//! of the transfer function (between two breakpoints: the common case, one piece) is integrated in the
+//! vector lanes: its ends' colour and opacity from the interval, the piece's weights from
+//! [`super::piece::avx512::weights`], and the compositing; the others (a breakpoint inside, a NaN
+//! scalar, a piece deeper than the quadrature's range) by [`Exact`] itself, lane by lane. Every operation
+//! is the one [`Exact`] performs, in its order, so each ray's light is the one-ray integrator's bit for
+//! bit. (The one difference in state: the vector path keeps no [`super::EndSample`], so the next segment
+//! evaluates its start afresh, which gives the same values.)
+
+use super::{Exact, Integrator, PixelLight};
+use crate::walk::lanes::{Batch, LaneConsumer, RAYS};
+use crate::walk::{Flow, RayReport, Segment};
+use std::arch::x86_64::*;
+
+/// Intervals the vector path can look up with one permute (more fall back to [`Exact`]).
+const MAX_INTERVALS: usize = 8;
+
+/// The transfer function and scalar mapping laid out for the vector path.
+struct Tables {
+    /// The mapping's `lo` and `hi - lo` (positive).
+    lo: f64,
+    width: f64,
+    inv_unit: f64,
+    breakpoints: Vec<f64>,
+    /// Per interval (padded to eight): start, width, colour at the start and its change, opacity at the
+    /// start and its change, and whether the interval has no width (then its start values hold).
+    u0: [f64; MAX_INTERVALS],
+    iwidth: [f64; MAX_INTERVALS],
+    rgb0: [[f64; MAX_INTERVALS]; 3],
+    rgb_delta: [[f64; MAX_INTERVALS]; 3],
+    opacity0: [f64; MAX_INTERVALS],
+    opacity_delta: [f64; MAX_INTERVALS],
+}
+
+impl Tables {
+    fn new(exact: &Exact<'_>) -> Option<Tables> {
+        let mapping = exact.shading.mapping;
+        let width = mapping.hi - mapping.lo;
+        let intervals = exact.shading.transfer.intervals();
+        if !(width > 0.0) || intervals.len() > MAX_INTERVALS {
+            return None;
+        }
+        let mut t = Tables {
+            lo: mapping.lo,
+            width,
+            inv_unit: exact.inv_unit,
+            breakpoints: exact.shading.transfer.breakpoints().to_vec(),
+            u0: [0.0; MAX_INTERVALS],
+            iwidth: [0.0; MAX_INTERVALS],
+            rgb0: [[0.0; MAX_INTERVALS]; 3],
+            rgb_delta: [[0.0; MAX_INTERVALS]; 3],
+            opacity0: [0.0; MAX_INTERVALS],
+            opacity_delta: [0.0; MAX_INTERVALS],
+        };
+        for (i, interval) in intervals.iter().enumerate() {
+            let p = interval.parts();
+            t.u0[i] = p.u0;
+            t.iwidth[i] = p.width;
+            for c in 0..3 {
+                t.rgb0[c][i] = p.rgb0[c];
+                t.rgb_delta[c][i] = p.rgb_delta[c];
+            }
+            t.opacity0[i] = p.opacity0;
+            t.opacity_delta[i] = p.opacity_delta;
+        }
+        Some(t)
+    }
+}
+
+/// The exact integrator's light for [`RAYS`] rays, one array per quantity, fed by the lanes.
+pub(crate) struct ExactLanes<'e> {
+    exact: &'e Exact<'e>,
+    stop_at: f64,
+    tables: Option<Tables>,
+    color: [[f64; RAYS]; 3],
+    opacity: [f64; RAYS],
+    hint: [u64; RAYS],
+    nan: [u64; RAYS],
+    /// Finished rays: (pixel, premultiplied RGBA, walk report, NaN segments skipped).
+    pub done: Vec<(u32, [f32; 4], RayReport, u64)>,
+}
+
+impl<'e> ExactLanes<'e> {
+    /// Rays integrated by `exact`, each stopped once its opacity reaches `stop_at`.
+    pub fn new(exact: &'e Exact<'e>, stop_at: f64, capacity: usize) -> Self {
+        ExactLanes {
+            exact,
+            stop_at,
+            tables: Tables::new(exact),
+            color: [[0.0; RAYS]; 3],
+            opacity: [0.0; RAYS],
+            hint: [0; RAYS],
+            nan: [0; RAYS],
+            done: Vec::with_capacity(capacity),
+        }
+    }
+
+    /// One segment of lane `lane` by [`Exact`] itself (NaN scalars counted and skipped, as the renderer
+    /// does), without the stop test.
+    fn add_one(&mut self, lane: usize, seg: &Segment) {
+        if seg.s_in.is_nan() || seg.s_out.is_nan() {
+            self.nan[lane] += 1;
+            return;
+        }
+        let mut light = PixelLight {
+            color: [0, 1, 2].map(|c| self.color[c][lane]),
+            opacity: self.opacity[lane],
+            hint: self.hint[lane] as u32,
+            ..PixelLight::default()
+        };
+        self.exact.add_segment(&mut light, seg);
+        for c in 0..3 {
+            self.color[c][lane] = light.color[c];
+        }
+        self.opacity[lane] = light.opacity;
+        self.hint[lane] = light.hint as u64;
+    }
+
+    /// [`LaneConsumer::segments`] with the vector path.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F and DQ.
+    #[target_feature(enable = "avx512f,avx512dq")]
+    unsafe fn segments_avx512(&mut self, first: usize, mask: u8, batch: &Batch, t: &Tables) -> u8 {
+        macro_rules! ld {
+            ($a:expr) => {
+                _mm512_loadu_pd($a.as_ptr())
+            };
+        }
+        let zero = _mm512_setzero_pd();
+        let one = _mm512_set1_pd(1.0);
+        let (t_in, t_out, s_in, s_out) = (ld!(batch.t_in), ld!(batch.t_out), ld!(batch.s_in), ld!(batch.s_out));
+        let nan =
+            mask & (_mm512_cmp_pd_mask::<_CMP_UNORD_Q>(s_in, s_in) | _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(s_out, s_out));
+        let length = _mm512_sub_pd(t_out, t_in);
+        // `Exact::add` does nothing with a segment of no length.
+        let work = mask & !nan & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(length, zero);
+        // `ScalarMapping::normalise`.
+        let (lo, width) = (_mm512_set1_pd(t.lo), _mm512_set1_pd(t.width));
+        let u0 = _mm512_div_pd(_mm512_sub_pd(s_in, lo), width);
+        let u1 = _mm512_div_pd(_mm512_sub_pd(s_out, lo), width);
+        let inf = _mm512_set1_pd(f64::INFINITY);
+        let finite = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u0), inf)
+            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u1), inf);
+        let increasing = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(u0, u1);
+        let u_lo = _mm512_mask_blend_pd(increasing, u1, u0);
+        let u_hi = _mm512_mask_blend_pd(increasing, u0, u1);
+        // Strictly inside interval h: h breakpoints below u_lo and h at or below u_hi.
+        let (mut below, mut at_or_below) = (_mm512_setzero_si512(), _mm512_setzero_si512());
+        let step = _mm512_set1_epi64(1);
+        for &b in &t.breakpoints {
+            let b = _mm512_set1_pd(b);
+            below = _mm512_mask_add_epi64(below, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, u_lo), below, step);
+            at_or_below =
+                _mm512_mask_add_epi64(at_or_below, _mm512_cmp_pd_mask::<_CMP_LE_OQ>(b, u_hi), at_or_below, step);
+        }
+        let vector = work & finite & _mm512_cmpeq_epi64_mask(below, at_or_below);
+        let h = below;
+        let pick = |table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
+        // `Interval::at` at both ends.
+        let (iu0, iwidth) = (pick(&t.u0), pick(&t.iwidth));
+        let sloped = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(iwidth, zero);
+        let fraction = |u: __m512d| {
+            let w = _mm512_div_pd(_mm512_sub_pd(u, iu0), iwidth);
+            let w = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(w, zero), w, zero);
+            _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, one), w, one)
+        };
+        let (wa, wb) = (fraction(u0), fraction(u1));
+        let at = |base: __m512d, delta: __m512d, w: __m512d| {
+            _mm512_mask_blend_pd(sloped, base, _mm512_add_pd(base, _mm512_mul_pd(w, delta)))
+        };
+        let (op0, op_delta) = (pick(&t.opacity0), pick(&t.opacity_delta));
+        let (oa, ob) = (at(op0, op_delta, wa), at(op0, op_delta, wb));
+        let emits = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(oa, zero) | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ob, zero);
+        // `piece::emission_absorption`: optical thicknesses, then the weights for depths up to 1.
+        let inv_unit = _mm512_set1_pd(t.inv_unit);
+        let thickness = |o: __m512d| {
+            let tau = _mm512_mul_pd(o, inv_unit);
+            let tau = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(tau, zero), tau);
+            let b = _mm512_mul_pd(length, tau);
+            let b = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_ORD_Q>(b, b), b);
+            _mm512_min_pd(b, _mm512_set1_pd(f64::MAX))
+        };
+        let (b0, b1) = (thickness(oa), thickness(ob));
+        let half = _mm512_set1_pd(0.5);
+        let depth = _mm512_add_pd(_mm512_mul_pd(half, b0), _mm512_mul_pd(half, b1));
+        let shallow = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(depth, one);
+        let integrate = vector & emits & shallow;
+        // Lanes left to `Exact`: a breakpoint inside, an infinite scalar, or a deep piece.
+        let careful = work & !(vector & (!emits | shallow));
+        if integrate != 0 {
+            let [w0, w1, transmittance] = super::piece::avx512::weights(b0, b1, depth, integrate);
+            let opacity = ld!(self.opacity[first..]);
+            let remaining = _mm512_sub_pd(one, opacity);
+            for c in 0..3 {
+                let (base, delta) = (pick(&t.rgb0[c]), pick(&t.rgb_delta[c]));
+                let (ca, cb) = (at(base, delta, wa), at(base, delta, wb));
+                let piece = _mm512_add_pd(_mm512_mul_pd(ca, w0), _mm512_mul_pd(cb, w1));
+                let color = ld!(self.color[c][first..]);
+                let color = _mm512_add_pd(color, _mm512_mul_pd(remaining, piece));
+                _mm512_mask_storeu_pd(self.color[c][first..].as_mut_ptr(), integrate, color);
+            }
+            let opacity = _mm512_sub_pd(one, _mm512_mul_pd(remaining, transmittance));
+            _mm512_mask_storeu_pd(self.opacity[first..].as_mut_ptr(), integrate, opacity);
+        }
+        _mm512_mask_storeu_epi64(self.hint[first..].as_mut_ptr() as *mut i64, vector & !careful, h);
+        let mut odd = nan | careful;
+        while odd != 0 {
+            let l = odd.trailing_zeros() as usize;
+            odd &= odd - 1;
+            self.add_one(first + l, &batch.segment(l));
+        }
+        // The stop test of every lane but those whose scalar was NaN (as the renderer's).
+        mask & !nan & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(ld!(self.opacity[first..]), _mm512_set1_pd(self.stop_at))
+    }
+}
+
+impl LaneConsumer for ExactLanes<'_> {
+    fn begin(&mut self, lane: usize, _pixel: usize) {
+        for c in 0..3 {
+            self.color[c][lane] = 0.0;
+        }
+        self.opacity[lane] = 0.0;
+        self.hint[lane] = 0;
+        self.nan[lane] = 0;
+    }
+
+    fn segment(&mut self, lane: usize, seg: &Segment) -> Flow {
+        let nan = seg.s_in.is_nan() || seg.s_out.is_nan();
+        self.add_one(lane, seg);
+        if !nan && self.opacity[lane] >= self.stop_at {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+
+    #[inline]
+    fn segments(&mut self, first: usize, mask: u8, batch: &Batch) -> u8 {
+        match self.tables.take() {
+            Some(t) => {
+                // SAFETY: the lanes run only where the CPU has AVX-512 F and DQ.
+                let stop = unsafe { self.segments_avx512(first, mask, batch, &t) };
+                self.tables = Some(t);
+                stop
+            }
+            None => {
+                let mut stop = 0;
+                let mut bits = mask;
+                while bits != 0 {
+                    let l = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if self.segment(first + l, &batch.segment(l)) == Flow::Stop {
+                        stop |= 1 << l;
+                    }
+                }
+                stop
+            }
+        }
+    }
+
+    fn end(&mut self, lane: usize, pixel: usize, report: &RayReport) {
+        let light = [self.color[0][lane], self.color[1][lane], self.color[2][lane], self.opacity[lane]];
+        self.done.push((pixel as u32, light.map(|c| c as f32), *report, self.nan[lane]));
+    }
+}
