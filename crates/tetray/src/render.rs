@@ -412,7 +412,12 @@ impl<'a> RayShader<'a> {
                 lanes.done
             }
             AnyIntegrator::Bunyk(i) => run(self, i, pixels),
-            AnyIntegrator::Mip(i) => run(self, i, pixels),
+            AnyIntegrator::Mip(i) => {
+                let mut lanes = crate::integrate::lanes::MipLanes::new(i, self.stop_at, pixels.len());
+                crate::walk::lanes::walk_pixels(self.frame, self.scalars, pixels, &mut lanes);
+                lanes.done.sort_unstable_by_key(|d| d.0);
+                lanes.done
+            }
         }
     }
 

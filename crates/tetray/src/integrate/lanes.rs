@@ -9,7 +9,7 @@
 //! bit. (The one difference in state: the vector path keeps no [`super::EndSample`], so the next segment
 //! evaluates its start afresh, which gives the same values.)
 
-use super::{Exact, Integrator, PixelLight};
+use super::{Exact, Integrator, Mip, PixelLight};
 use crate::walk::lanes::{Batch, LaneConsumer, RAYS};
 use crate::walk::{Flow, RayReport, Segment};
 use std::arch::x86_64::*;
@@ -73,7 +73,8 @@ impl Tables {
 pub(crate) struct ExactLanes<'e> {
     exact: &'e Exact<'e>,
     stop_at: f64,
-    tables: Option<Tables>,
+    /// Boxed: taken out and put back around each vector call, which then moves a pointer only.
+    tables: Option<Box<Tables>>,
     color: [[f64; RAYS]; 3],
     opacity: [f64; RAYS],
     hint: [u64; RAYS],
@@ -88,7 +89,7 @@ impl<'e> ExactLanes<'e> {
         ExactLanes {
             exact,
             stop_at,
-            tables: Tables::new(exact),
+            tables: Tables::new(exact).map(Box::new),
             color: [[0.0; RAYS]; 3],
             opacity: [0.0; RAYS],
             hint: [0; RAYS],
@@ -264,5 +265,85 @@ impl LaneConsumer for ExactLanes<'_> {
     fn end(&mut self, lane: usize, pixel: usize, report: &RayReport) {
         let light = [self.color[0][lane], self.color[1][lane], self.color[2][lane], self.opacity[lane]];
         self.done.push((pixel as u32, light.map(|c| c as f32), *report, self.nan[lane]));
+    }
+}
+
+/// Maximum intensity projection for [`RAYS`] rays, fed by the lanes: each ray's largest scalar, eight
+/// segments at a time (the same `max` as [`Mip`], so the same pixels).
+pub(crate) struct MipLanes<'m> {
+    mip: &'m Mip<'m>,
+    stop_at: f64,
+    max_scalar: [f64; RAYS],
+    nan: [u64; RAYS],
+    /// Finished rays, as [`ExactLanes::done`].
+    pub done: Vec<(u32, [f32; 4], RayReport, u64)>,
+}
+
+impl<'m> MipLanes<'m> {
+    pub fn new(mip: &'m Mip<'m>, stop_at: f64, capacity: usize) -> Self {
+        MipLanes {
+            mip,
+            stop_at,
+            max_scalar: [f64::NEG_INFINITY; RAYS],
+            nan: [0; RAYS],
+            done: Vec::with_capacity(capacity),
+        }
+    }
+
+    /// # Safety
+    /// The CPU must have AVX-512 F.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn segments_avx512(&mut self, first: usize, mask: u8, batch: &Batch) -> u8 {
+        let (s_in, s_out) = (_mm512_loadu_pd(batch.s_in.as_ptr()), _mm512_loadu_pd(batch.s_out.as_ptr()));
+        let nan =
+            mask & (_mm512_cmp_pd_mask::<_CMP_UNORD_Q>(s_in, s_in) | _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(s_out, s_out));
+        let take = mask & !nan;
+        let max = _mm512_loadu_pd(self.max_scalar[first..].as_ptr());
+        let max = _mm512_max_pd(_mm512_max_pd(max, s_in), s_out);
+        _mm512_mask_storeu_pd(self.max_scalar[first..].as_mut_ptr(), take, max);
+        let mut odd = nan;
+        while odd != 0 {
+            let l = odd.trailing_zeros() as usize;
+            odd &= odd - 1;
+            self.nan[first + l] += 1;
+        }
+        // A projection stays transparent until it is finished: it stops only at a threshold of 0 or less.
+        if 0.0 >= self.stop_at {
+            take
+        } else {
+            0
+        }
+    }
+}
+
+impl LaneConsumer for MipLanes<'_> {
+    fn begin(&mut self, lane: usize, _pixel: usize) {
+        self.max_scalar[lane] = f64::NEG_INFINITY;
+        self.nan[lane] = 0;
+    }
+
+    fn segment(&mut self, lane: usize, seg: &Segment) -> Flow {
+        if seg.s_in.is_nan() || seg.s_out.is_nan() {
+            self.nan[lane] += 1;
+            return Flow::Continue;
+        }
+        self.max_scalar[lane] = self.max_scalar[lane].max(seg.s_in).max(seg.s_out);
+        if 0.0 >= self.stop_at {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+
+    #[inline]
+    fn segments(&mut self, first: usize, mask: u8, batch: &Batch) -> u8 {
+        // SAFETY: the lanes run only where the CPU has AVX-512 F.
+        unsafe { self.segments_avx512(first, mask, batch) }
+    }
+
+    fn end(&mut self, lane: usize, pixel: usize, report: &RayReport) {
+        let light = PixelLight { max_scalar: self.max_scalar[lane], ..PixelLight::default() };
+        let rgba = self.mip.finish(&light);
+        self.done.push((pixel as u32, rgba.map(|c| c as f32), *report, self.nan[lane]));
     }
 }

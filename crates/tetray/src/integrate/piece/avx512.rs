@@ -54,29 +54,45 @@ fn rule<const V: usize>(
     let zero = _mm512_setzero_pd();
     let (mut s00, mut s01, mut s11) = ([zero; 4], [zero; 4], [zero; 4]);
     let mut transmittance = None;
-    for v in 0..V {
-        for k in 0..4 {
-            let (w00, w01, w11) = (lanes.w00[v][k], lanes.w01[v][k], lanes.w11[v][k]);
-            let is_t = lanes.transmittance_lane == Some(v * 4 + k);
-            // A lane past the rule's nodes adds exactly nothing (+0 to sums that are never -0).
-            if !is_t && w00 == 0.0 && w01 == 0.0 && w11 == 0.0 {
-                continue;
+    // Node by node, unrolled by hand (a loop kept the sums in memory): every test below is on the
+    // constant rule and folds away.
+    macro_rules! node {
+        ($i:expr) => {
+            if $i < 4 * V {
+                let (v, k) = ($i / 4, $i % 4);
+                let (w00, w01, w11) = (lanes.w00[v][k], lanes.w01[v][k], lanes.w11[v][k]);
+                let is_t = lanes.transmittance_lane == Some($i);
+                // A lane past the rule's nodes adds exactly nothing (+0 to sums that are never -0).
+                if is_t || w00 != 0.0 || w01 != 0.0 || w11 != 0.0 {
+                    let phi = _mm512_fmadd_pd(
+                        b0,
+                        _mm512_set1_pd(lanes.phi0[v][k]),
+                        _mm512_mul_pd(b1, _mm512_set1_pd(lanes.phi1[v][k])),
+                    );
+                    let e = exp_neg(phi);
+                    if is_t {
+                        transmittance = Some(e);
+                    } else {
+                        s00[k] = _mm512_fmadd_pd(_mm512_set1_pd(w00), e, s00[k]);
+                        s01[k] = _mm512_fmadd_pd(_mm512_set1_pd(w01), e, s01[k]);
+                        s11[k] = _mm512_fmadd_pd(_mm512_set1_pd(w11), e, s11[k]);
+                    }
+                }
             }
-            let phi = _mm512_fmadd_pd(
-                b0,
-                _mm512_set1_pd(lanes.phi0[v][k]),
-                _mm512_mul_pd(b1, _mm512_set1_pd(lanes.phi1[v][k])),
-            );
-            let e = exp_neg(phi);
-            if is_t {
-                transmittance = Some(e);
-                continue;
-            }
-            s00[k] = _mm512_fmadd_pd(_mm512_set1_pd(w00), e, s00[k]);
-            s01[k] = _mm512_fmadd_pd(_mm512_set1_pd(w01), e, s01[k]);
-            s11[k] = _mm512_fmadd_pd(_mm512_set1_pd(w11), e, s11[k]);
-        }
+        };
     }
+    node!(0);
+    node!(1);
+    node!(2);
+    node!(3);
+    node!(4);
+    node!(5);
+    node!(6);
+    node!(7);
+    node!(8);
+    node!(9);
+    node!(10);
+    node!(11);
     // The AVX2 kernel's `sum`: (lane 0 + lane 2) + (lane 1 + lane 3).
     let sum = |s: [__m512d; 4]| _mm512_add_pd(_mm512_add_pd(s[0], s[2]), _mm512_add_pd(s[1], s[3]));
     let (s00, s01, s11) = (sum(s00), sum(s01), sum(s11));
