@@ -16,6 +16,18 @@
 #[cfg(target_arch = "x86_64")]
 pub mod lanes;
 
+/// Whether this machine walks rays eight at a time ([`lanes`]: x86-64 with AVX-512 F and DQ).
+pub fn lanes_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        lanes::available()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 use crate::camera::{cross, dot, sub};
 use crate::frame::{crossing, edge_side, face_vertices, triangle_sides, AnyRay, Frame};
 use crate::mesh::{Association, CellId};

@@ -425,6 +425,9 @@ fn run_view_against(scene: &Scene, view: &View, unit: f64, field: &str, chord_bo
     let tau = 1.0 / unit;
     let mut failures = Vec::new();
     let rendered = scene.render(&s, Default::default()).expect("render");
+    if let Some(why) = reference::differs_from_one_ray(scene, &s, &rendered) {
+        failures.push(format!("{label}: {why}"));
+    }
     let stats = rendered.stats.rays;
     if stats.failed_rays != 0 {
         failures.push(format!("{label}: {} failed rays", stats.failed_rays));

@@ -206,3 +206,205 @@ fn collect(out: &mut Vec<Segment>, stop_after: usize) -> impl FnMut(&Segment) ->
         }
     }
 }
+
+/// The perspective views of the eight-ray tests: generic orbits of several meshes, a view whose pixel
+/// centres run down vertex columns (ties), and an eye inside the mesh.
+fn lane_cases() -> Vec<(&'static str, Mesh, Camera)> {
+    let orbit = |mesh: &Mesh, azimuth_deg: f64| {
+        Camera::orbit(&mesh.bounds(), &Orbit { azimuth_deg, ..Orbit::default() }).unwrap()
+    };
+    let perspective = Projection::Perspective { view_angle_deg: 30.0 };
+    let mut cases: Vec<(&'static str, Mesh, Camera)> = vec![];
+    for (name, mesh, azimuth) in [
+        ("convex box", meshes::convex_box(), 30.0),
+        ("notched box", meshes::notched_box(), 75.0),
+        ("L shape", meshes::l_shape(), 200.0),
+        ("disconnected boxes", meshes::disconnected_boxes(), 10.0),
+        ("ball", meshes::ball(9, 0.5), 45.0),
+    ] {
+        // Every case carries the reference fields `f` (point) and `c` (cell).
+        let mesh = meshes::with_fields(mesh.points().to_vec(), mesh.tets().to_vec());
+        let camera = orbit(&mesh, azimuth);
+        cases.push((name, mesh, camera));
+    }
+    let grid = meshes::exact_grid(4, 0.25, 0.3);
+    cases.push((
+        "vertex columns",
+        grid,
+        Camera::look_at([0.5, 0.5, 3.0], [0.5, 0.5, 0.0], [0.0, 1.0, 0.0], perspective).unwrap(),
+    ));
+    let inside = meshes::convex_box();
+    let c = inside.bounds().center();
+    let eye = Camera::look_at(
+        c,
+        [c[0] + 1.0, c[1] + 0.3, c[2] + 0.2],
+        [0.0, 0.0, 1.0],
+        Projection::Perspective { view_angle_deg: 70.0 },
+    );
+    cases.push(("eye inside", inside, eye.unwrap()));
+    cases
+}
+
+/// Records each lane's segments and stops a ray after `stop_after(pixel)` of them.
+#[cfg(target_arch = "x86_64")]
+struct Recorder {
+    current: Vec<Option<(usize, Vec<Segment>)>>,
+    stop_after: fn(usize) -> usize,
+    finished: std::collections::BTreeMap<usize, (Vec<Segment>, tetray::walk::RayReport)>,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl tetray::walk::lanes::LaneConsumer for Recorder {
+    fn begin(&mut self, lane: usize, pixel: usize) {
+        assert!(self.current[lane].is_none(), "lane {lane} began pixel {pixel} before its ray ended");
+        self.current[lane] = Some((pixel, Vec::new()));
+    }
+    fn segment(&mut self, lane: usize, segment: &Segment) -> Flow {
+        let (pixel, segments) = self.current[lane].as_mut().expect("a segment of a lane with a ray");
+        segments.push(*segment);
+        if segments.len() >= (self.stop_after)(*pixel) {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+    fn end(&mut self, lane: usize, pixel: usize, report: &tetray::walk::RayReport) {
+        let (began, segments) = self.current[lane].take().expect("a ray ends after it began");
+        assert_eq!(began, pixel, "lane {lane}");
+        assert!(self.finished.insert(pixel, (segments, *report)).is_none(), "pixel {pixel} walked twice");
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn eight_rays_at_once_give_each_pixel_the_segments_of_its_one_ray_walk() {
+    if !tetray::walk::lanes::available() {
+        println!("skipped: this CPU lacks AVX-512, so the lanes never run here");
+        return;
+    }
+    let size = ImageSize { width: 37, height: 29 };
+    let n = (size.width * size.height) as usize;
+    // Every ray to its end, and rays stopped after a few segments (the lanes must stop exactly there).
+    let rules: [fn(usize) -> usize; 2] = [|_| usize::MAX, |p| if p % 3 == 0 { usize::MAX } else { p % 7 + 1 }];
+    let (mut compared, mut segments_compared, mut ties) = (0, 0, 0);
+    for (name, mesh, camera) in lane_cases() {
+        // A field with NaN at some points, and the cell field: the lanes hand on what the walk gives.
+        let f = &mesh.field("f").unwrap().values;
+        let holes: Vec<f64> = f.iter().enumerate().map(|(i, &v)| if i % 11 == 5 { f64::NAN } else { v }).collect();
+        let mesh = mesh.with_field(Field::point("holes", holes)).unwrap();
+        let scene = Scene::new(mesh).unwrap();
+        let frame = Frame::new(&scene.mesh, &scene.topology, &camera, size);
+        for field in ["f", "holes", "c"] {
+            let scalars = Scalars::from_field(scene.mesh.field(field).unwrap());
+            for stop_after in rules {
+                // The pixels in a scrambled order: lanes finish in any order.
+                let pixels: Vec<u32> = (0..n).map(|i| ((i * 389) % n) as u32).collect();
+                let mut recorder = Recorder {
+                    current: vec![None; tetray::walk::lanes::RAYS],
+                    stop_after,
+                    finished: Default::default(),
+                };
+                tetray::walk::lanes::walk_pixels(&frame, scalars, &pixels, &mut recorder);
+                assert_eq!(recorder.finished.len(), n, "{name}: every pixel walked once");
+                for (pixel, (got, report)) in &recorder.finished {
+                    let mut expected = Vec::new();
+                    let one_ray = tetray::walk::walk_pixel(&frame, scalars, *pixel, |s| {
+                        expected.push(*s);
+                        if expected.len() >= stop_after(*pixel) {
+                            Flow::Stop
+                        } else {
+                            Flow::Continue
+                        }
+                    });
+                    let bits = |s: &Segment| {
+                        [s.t_in.to_bits(), s.t_out.to_bits(), s.s_in.to_bits(), s.s_out.to_bits(), s.cell as u64]
+                    };
+                    assert_eq!(
+                        got.iter().map(bits).collect::<Vec<_>>(),
+                        expected.iter().map(bits).collect::<Vec<_>>(),
+                        "{name}, field {field}, pixel {pixel}: segments"
+                    );
+                    assert_eq!(report, &one_ray, "{name}, field {field}, pixel {pixel}: report");
+                    assert!(!report.failed, "{name}: pixel {pixel} failed");
+                    segments_compared += got.len();
+                    ties += (report.predicates.ties > 0) as usize;
+                }
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared == 7 * 3 * 2 && segments_compared > 100_000, "{compared} cases, {segments_compared} segments");
+    assert!(ties > 0, "the vertex-column view exercised the tie rule");
+}
+
+/// A transfer function of `n` colour and opacity nodes spread over [0, 1] (`n - 1` intervals and more,
+/// past what the lanes' integral looks up in one permute).
+fn many_nodes(n: usize) -> tetray::transfer::TransferFunction {
+    use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
+    let u = |i: usize| i as f64 / (n - 1) as f64;
+    TransferFunction::new(
+        (0..n).map(|i| ColorNode { u: u(i), rgb: [u(i), 1.0 - u(i), (3.0 * u(i)).fract()] }).collect(),
+        (0..n)
+            .map(|i| OpacityNode { u: (u(i) + 0.03).min(1.0), opacity: if i % 4 == 1 { 0.0 } else { 0.5 + u(i) } })
+            .collect(),
+    )
+    .unwrap()
+}
+
+/// Three colour and two opacity nodes: few enough intervals for the lanes' integral to look them up in
+/// registers (the many-node functions take its general path).
+fn few_nodes() -> tetray::transfer::TransferFunction {
+    use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
+    TransferFunction::new(
+        vec![
+            ColorNode { u: 0.0, rgb: [0.1, 0.2, 0.9] },
+            ColorNode { u: 0.45, rgb: [0.9, 0.8, 0.1] },
+            ColorNode { u: 1.0, rgb: [1.0, 0.1, 0.1] },
+        ],
+        vec![OpacityNode { u: 0.3, opacity: 0.4 }, OpacityNode { u: 0.8, opacity: 3.0 }],
+    )
+    .unwrap()
+}
+
+#[test]
+fn eight_ray_images_are_the_one_ray_images_bit_for_bit() {
+    use tetray::integrate::IntegratorKind;
+    if !tetray::walk::lanes_available() {
+        println!("note: this CPU lacks AVX-512, so both renders walk one ray at a time");
+    }
+    let size = ImageSize { width: 45, height: 33 };
+    let mut failures = Vec::new();
+    let mut renders = 0;
+    for (name, mesh, camera) in lane_cases() {
+        let scene = Scene::new(mesh).unwrap();
+        for (integrator, early_termination, field, transfer, progressive) in [
+            (IntegratorKind::Exact, None, "f", None, false),
+            (IntegratorKind::Exact, Some(0.5), "f", None, true),
+            (IntegratorKind::Exact, None, "f", Some(many_nodes(12)), false),
+            (IntegratorKind::Exact, None, "f", Some(few_nodes()), false),
+            (IntegratorKind::Exact, Some(0.9), "f", Some(few_nodes()), true),
+            (IntegratorKind::Exact, Some(0.99), "f", Some(many_nodes(5)), false),
+            (IntegratorKind::Exact, None, "c", None, false),
+            (IntegratorKind::Mip, None, "f", None, false),
+            (IntegratorKind::Bunyk, None, "f", None, false),
+        ] {
+            let mut settings = RenderSettings::new(camera, size);
+            settings.field = Some(field.into());
+            if let Some(t) = transfer {
+                settings.transfer = t;
+            }
+            // Dense enough that many pieces are past the fast quadrature's depth.
+            settings.unit_distance = Some(scene.mesh.bounds().diagonal() / 40.0);
+            settings.options.integrator = integrator;
+            settings.options.early_termination = early_termination;
+            settings.options.progressive = progressive;
+            let rendered = scene.render(&settings, Default::default()).unwrap();
+            assert!(rendered.stats.rays.active_pixels > 100, "{name}: the mesh is in view");
+            if let Some(why) = reference::differs_from_one_ray(&scene, &settings, &rendered) {
+                failures.push(format!("{name}, {integrator:?}, ET {early_termination:?}, field {field}: {why}"));
+            }
+            renders += 1;
+        }
+    }
+    assert!(failures.is_empty(), "{} of {renders} renders:\n{}", failures.len(), failures.join("\n"));
+}

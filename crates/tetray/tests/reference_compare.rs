@@ -78,6 +78,9 @@ fn check(scene: &Scene, settings: &RenderSettings, label: &str, failures: &mut V
     let reference = Reference::new(&scene.mesh, settings);
     let expected = reference.render(&settings.camera, settings.size.width, settings.size.height);
     let d = compare(&rendered.image, &expected);
+    if let Some(why) = reference::differs_from_one_ray(scene, settings, &rendered) {
+        failures.push(format!("{label}: {why}"));
+    }
     let light = engine_light(scene, settings);
     let mut e64 = 0.0f64;
     for (l, r) in light.iter().zip(&expected) {

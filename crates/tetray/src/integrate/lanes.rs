@@ -75,6 +75,8 @@ pub(crate) struct ExactLanes<'e> {
     stop_at: f64,
     /// Boxed: taken out and put back around each vector call, which then moves a pointer only.
     tables: Option<Box<Tables>>,
+    /// The scalar mapping has a width (else every segment goes to [`Exact`]).
+    mapped: bool,
     color: [[f64; RAYS]; 3],
     opacity: [f64; RAYS],
     hint: [u64; RAYS],
@@ -90,6 +92,7 @@ impl<'e> ExactLanes<'e> {
             exact,
             stop_at,
             tables: Tables::new(exact).map(Box::new),
+            mapped: exact.shading.mapping.hi - exact.shading.mapping.lo > 0.0,
             color: [[0.0; RAYS]; 3],
             opacity: [0.0; RAYS],
             hint: [0; RAYS],
@@ -218,6 +221,90 @@ impl<'e> ExactLanes<'e> {
     }
 }
 
+impl ExactLanes<'_> {
+    /// [`LaneConsumer::segments`] for a transfer function of any size: each segment's ends are looked up
+    /// lane by lane exactly as [`Exact`]'s one-piece path does (the interval the previous segment ended
+    /// in, when the segment lies strictly inside it), and the pieces' weights and compositing run in the
+    /// vector lanes.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F and DQ.
+    #[target_feature(enable = "avx512f,avx512dq")]
+    unsafe fn segments_any_transfer(&mut self, first: usize, mask: u8, batch: &Batch) -> u8 {
+        let exact = self.exact;
+        let (transfer, mapping) = (exact.shading.transfer, exact.shading.mapping);
+        let (bps, intervals) = (transfer.breakpoints(), transfer.intervals());
+        let mut b = [[0.0f64; 8]; 3];
+        let mut ends = [[[0.0f64; 8]; 3]; 2];
+        let (mut integrate, mut careful, mut nan) = (0u8, 0u8, 0u8);
+        let mut bits = mask;
+        while bits != 0 {
+            let l = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let bit = 1 << l;
+            let seg = batch.segment(l);
+            if seg.s_in.is_nan() || seg.s_out.is_nan() {
+                nan |= bit;
+                continue;
+            }
+            let length = seg.t_out - seg.t_in;
+            if !(length > 0.0) {
+                continue;
+            }
+            let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
+            let (lo, hi) = if u0 <= u1 { (u0, u1) } else { (u1, u0) };
+            let h = self.hint[first + l] as usize;
+            if !(h <= bps.len() && (h == 0 || bps[h - 1] < lo) && (h == bps.len() || hi < bps[h])) {
+                careful |= bit;
+                continue;
+            }
+            let interval = &intervals[h];
+            let ((ca, oa), (cb, ob)) = (interval.at(u0), interval.at(u1));
+            if !(oa > 0.0 || ob > 0.0) {
+                continue;
+            }
+            let piece = super::piece::thicknesses(length, oa * exact.inv_unit, ob * exact.inv_unit);
+            if !(piece[2] <= 1.0) {
+                careful |= bit;
+                continue;
+            }
+            for k in 0..3 {
+                b[k][l] = piece[k];
+                ends[0][k][l] = ca[k];
+                ends[1][k][l] = cb[k];
+            }
+            integrate |= bit;
+        }
+        if integrate != 0 {
+            let ld = |a: &[f64]| _mm512_loadu_pd(a.as_ptr());
+            let [w0, w1, transmittance] = super::piece::avx512::weights(ld(&b[0]), ld(&b[1]), ld(&b[2]), integrate);
+            let one = _mm512_set1_pd(1.0);
+            let remaining = _mm512_sub_pd(one, ld(&self.opacity[first..]));
+            for c in 0..3 {
+                let piece = _mm512_add_pd(_mm512_mul_pd(ld(&ends[0][c]), w0), _mm512_mul_pd(ld(&ends[1][c]), w1));
+                let color = _mm512_add_pd(ld(&self.color[c][first..]), _mm512_mul_pd(remaining, piece));
+                _mm512_mask_storeu_pd(self.color[c][first..].as_mut_ptr(), integrate, color);
+            }
+            let opacity = _mm512_sub_pd(one, _mm512_mul_pd(remaining, transmittance));
+            _mm512_mask_storeu_pd(self.opacity[first..].as_mut_ptr(), integrate, opacity);
+        }
+        let mut odd = nan | careful;
+        while odd != 0 {
+            let l = odd.trailing_zeros() as usize;
+            odd &= odd - 1;
+            self.add_one(first + l, &batch.segment(l));
+        }
+        let mut stop = 0;
+        let mut bits = mask & !nan;
+        while bits != 0 {
+            let l = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            stop |= ((self.opacity[first + l] >= self.stop_at) as u8) << l;
+        }
+        stop
+    }
+}
+
 impl LaneConsumer for ExactLanes<'_> {
     fn begin(&mut self, lane: usize, _pixel: usize) {
         for c in 0..3 {
@@ -247,6 +334,8 @@ impl LaneConsumer for ExactLanes<'_> {
                 self.tables = Some(t);
                 stop
             }
+            // SAFETY: as above.
+            None if self.mapped => unsafe { self.segments_any_transfer(first, mask, batch) },
             None => {
                 let mut stop = 0;
                 let mut bits = mask;

@@ -387,6 +387,17 @@ fn optical_thickness(length: f64, tau: f64) -> f64 {
     }
 }
 
+/// `[b0, b1, D]` of a piece as [`emission_absorption`] computes them: the optical thicknesses of its two
+/// ends and the depth `b0/2 + b1/2` that chooses the weights' rule (for code that computes the weights
+/// elsewhere, bit for bit the same).
+#[inline]
+pub(crate) fn thicknesses(length: f64, tau0: f64, tau1: f64) -> [f64; 3] {
+    let length = non_negative(length);
+    let b0 = optical_thickness(length, non_negative(tau0));
+    let b1 = optical_thickness(length, non_negative(tau1));
+    [b0, b1, 0.5 * b0 + 0.5 * b1]
+}
+
 /// `(W0, W1, T)` for optical thicknesses `b0 = τ0 L`, `b1 = τ1 L` (both in
 /// `[0, f64::MAX]`), so that `C = c0 W0 + c1 W1`.
 #[inline]

@@ -905,3 +905,26 @@ pub fn engine_light(scene: &tetray::Scene, s: &RenderSettings) -> Vec<tetray::in
         })
         .collect()
 }
+
+/// Renders `settings` again with the one-ray walk ([`tetray::render::WalkMode::OneRay`]) and says how
+/// `rendered` (a render with the default walk, eight rays at a time where the CPU has AVX-512) differs
+/// from it: the two must agree bit for bit in every pixel and in every ray statistic. `None` if they do.
+#[allow(dead_code)]
+pub fn differs_from_one_ray(
+    scene: &tetray::Scene,
+    settings: &tetray::RenderSettings,
+    rendered: &tetray::Rendered,
+) -> Option<String> {
+    let mut one_ray = settings.clone();
+    one_ray.options.walk = tetray::render::WalkMode::OneRay;
+    let expected = scene.render(&one_ray, Default::default()).expect("one-ray render");
+    let bits = |p: &[f32; 4]| p.map(f32::to_bits);
+    let differing =
+        rendered.image.pixels.iter().zip(&expected.image.pixels).filter(|(a, b)| bits(a) != bits(b)).count();
+    if differing > 0 {
+        return Some(format!("{differing} pixels differ from the one-ray walk's"));
+    }
+    (rendered.stats.rays != expected.stats.rays).then(|| {
+        format!("ray statistics {:?} against the one-ray walk's {:?}", rendered.stats.rays, expected.stats.rays)
+    })
+}

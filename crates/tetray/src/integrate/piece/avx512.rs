@@ -179,9 +179,9 @@ mod tests {
             // Depths over all three rules, their edges and tiny values; b0 and b1 apart or equal.
             let pair = |u: f64, v: f64, round: usize| -> (f64, f64) {
                 let top = [2e-2, 2e-1, 1.0][round % 3] * 1.0000001;
-                let scale = if round % 7 == 0 { 10f64.powf(-30.0 * u) } else { 1.0 };
+                let scale = if round.is_multiple_of(7) { 10f64.powf(-30.0 * u) } else { 1.0 };
                 let b0 = 2.0 * top * u * scale;
-                let b1 = if round % 5 == 0 { b0 } else { (2.0 * top - b0).max(0.0) * v };
+                let b1 = if round.is_multiple_of(5) { b0 } else { (2.0 * top - b0).max(0.0) * v };
                 (b0, b1)
             };
             let mut b0 = [0.0; 8];
