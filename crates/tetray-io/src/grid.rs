@@ -1,13 +1,34 @@
 //! An unstructured grid as VTK files store it (points, cells of any VTK type, named arrays), and its
 //! conversion to a tetrahedral [`Mesh`] by [`tetray::cells::mesh_from_cells`], the engine's one
 //! conversion (which cell types become tetrahedra, how arrays become fields) that every reader of
-//! unstructured cells (legacy VTK, VTU, Gmsh, TetGen) and the Python bindings share. This module adds
-//! the file's name and the place in it to errors.
+//! unstructured cells (legacy VTK, VTU, Gmsh, TetGen), the structured VTK datasets (as hexahedra) and the
+//! Python bindings share. This module adds the file's name and the place in it to errors, and two things
+//! only files have:
+//!
+//! ## Ghost cells and blanking
+//! A 1-component `vtkGhostType` array (VTK's ghost and blanking bits) is not a field: a cell whose cell
+//! value has `DUPLICATECELL` (1) or `HIDDENCELL` (32) set is dropped, and so is every cell that uses a
+//! point whose point value has `HIDDENPOINT` (2) set. The cells are split first and their tetrahedra
+//! dropped after, so the kept cells are split exactly as without the dropped ones, and errors number the
+//! cells as the file does.
+//!
+//! ## Polyhedra
+//! VTK polyhedra (type 42) come with their faces ([`PolyhedronFaces`]). Each is split conformingly with
+//! added points: every face of more than 3 vertices gets a point at its vertex mean, one per distinct face
+//! (faces are identified by their sorted vertex set, so the two cells sharing a face share the point), and
+//! is cut into the triangles (face point, v_i, v_i+1); a triangular face is used as it is (the rule
+//! depends on the face alone, so its neighbour does the same). Each cell gets a point at the mean of its
+//! distinct vertices, and every face triangle joined to it is a tetrahedron, oriented positively by its
+//! coordinates (tets of exactly zero volume are dropped with a warning). This is exact for cells that are
+//! star-shaped with respect to their vertex mean, which convex cells always are. Point data at an added
+//! point is the mean of the same vertices' values, so a field linear in x, y, z is interpolated exactly;
+//! cell data is copied to every tetrahedron of the cell.
 
 use crate::error::{Location, ReadError};
 use crate::ReadReport;
-use tetray::cells::{mesh_from_cells, VtkCells};
-use tetray::Mesh;
+use std::collections::HashMap;
+use tetray::cells::{mesh_from_cells, vtk, CellError, CellMeshError, VtkCells};
+use tetray::{Field, Mesh, MeshError};
 
 pub(crate) use tetray::cells::count_name;
 pub use tetray::cells::{unique_name, DataArray};
@@ -27,7 +48,49 @@ pub struct UnstructuredGrid {
     pub cell_types: Vec<u8>,
     pub point_data: Vec<DataArray>,
     pub cell_data: Vec<DataArray>,
+    /// The faces of the polyhedra (VTK type 42) among the cells.
+    pub polyhedra: PolyhedronFaces,
 }
+
+/// The faces of a grid's polyhedra: polyhedron `p` is cell `cells[p]`, and its faces are faces
+/// `cell_faces[p]..cell_faces[p + 1]`; face `f` has the vertices `vertices[face_offsets[f]..face_offsets[f +
+/// 1]]`. Both offset lists have one more entry than they delimit, starting at 0 (the default, empty, has
+/// none). The readers check that every vertex is a point of the grid and that every face has 3 or more.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PolyhedronFaces {
+    pub cells: Vec<usize>,
+    pub cell_faces: Vec<usize>,
+    pub face_offsets: Vec<usize>,
+    pub vertices: Vec<u32>,
+}
+
+impl PolyhedronFaces {
+    /// Appends the faces of polyhedron `cell` (cells must come in ascending order).
+    pub fn push<'f>(&mut self, cell: usize, faces: impl IntoIterator<Item = &'f [u32]>) {
+        if self.cell_faces.is_empty() {
+            self.cell_faces.push(0);
+            self.face_offsets.push(0);
+        }
+        self.cells.push(cell);
+        for face in faces {
+            self.vertices.extend_from_slice(face);
+            self.face_offsets.push(self.vertices.len());
+        }
+        self.cell_faces.push(self.face_offsets.len() - 1);
+    }
+
+    /// The faces of polyhedron `p` (the `p`-th polyhedron, not cell `p`).
+    pub fn faces(&self, p: usize) -> impl Iterator<Item = &[u32]> {
+        (self.cell_faces[p]..self.cell_faces[p + 1])
+            .map(move |f| &self.vertices[self.face_offsets[f]..self.face_offsets[f + 1]])
+    }
+}
+
+/// VTK's ghost bits (`vtkDataSetAttributes`): a duplicated or hidden cell, a hidden point.
+const DUPLICATECELL: u8 = 1;
+const HIDDENCELL: u8 = 32;
+const HIDDENPOINT: u8 = 2;
+const GHOST_ARRAY: &str = "vtkGhostType";
 
 /// VTK's name of a cell type and its dimension, or `None` for a number VTK does not define (the table is
 /// [`tetray::cells::cell_type_info`]'s).
@@ -70,26 +133,232 @@ impl UnstructuredGrid {
     /// As [`Self::into_mesh`], with `locate(i)` saying where in the file cell `i` is. Warnings go to
     /// `report`, and so do the cell counts unless the reader gave its own (in its format's names).
     pub(crate) fn into_mesh_located(
-        self,
+        mut self,
         file: &str,
         locate: &dyn Fn(usize) -> Option<Location>,
         report: &mut ReadReport,
     ) -> Result<Mesh, ReadError> {
         crate::cancel::check(file)?;
-        let cells = VtkCells { types: &self.cell_types, offsets: &self.cell_offsets, connectivity: &self.connectivity };
-        let built = mesh_from_cells(self.points, cells, self.point_data, self.cell_data)
-            .map_err(|e| ReadError::new(file, e.cell().and_then(locate), e.to_string()))?;
         if report.cell_counts.is_empty() {
-            report.cell_counts = built
-                .cell_counts
-                .iter()
-                .map(|&(t, n)| (cell_type_info(t).map_or("?", |(name, _)| name).to_string(), n))
+            let mut counts = [0usize; 256];
+            self.cell_types.iter().for_each(|&t| counts[t as usize] += 1);
+            report.cell_counts = (0..256)
+                .filter(|&t| counts[t] > 0)
+                .map(|t| (cell_type_info(t as u8).map_or("?", |(name, _)| name).to_string(), counts[t]))
                 .collect();
         }
+        let dropped = self.ghost_cells();
+        let n_cells = self.num_cells();
+        // Polyhedra become tetrahedra here (with added points); `origin[c]` is the file's cell of cell c.
+        let origin = if self.cell_types.contains(&vtk::POLYHEDRON) {
+            let (origin, flat) = self.split_polyhedra().map_err(|(cell, message)| {
+                ReadError::new(file, locate(cell), format!("cell {cell} is a polyhedron (VTK type 42): {message}"))
+            })?;
+            if flat > 0 {
+                report.warn(format!("{flat} tetrahedra of zero volume dropped from polyhedra"));
+            }
+            origin
+        } else {
+            Vec::new()
+        };
+        let cells = VtkCells { types: &self.cell_types, offsets: &self.cell_offsets, connectivity: &self.connectivity };
+        let built = mesh_from_cells(self.points, cells, self.point_data, self.cell_data).map_err(|e| {
+            let e = renumber(e, &origin);
+            ReadError::new(file, e.cell().and_then(locate), e.to_string())
+        })?;
         crate::cancel::check(file)?;
         report.warnings.extend(built.warnings);
-        Ok(built.mesh)
+        let Some(dropped) = dropped else { return Ok(built.mesh) };
+        // Drop the ghosts' tetrahedra after the split, so that the other cells are split as they would be.
+        let keep: Vec<bool> = built
+            .cell_of_tet
+            .iter()
+            .map(|&c| !dropped[origin.get(c as usize).map_or(c as usize, |&o| o as usize)])
+            .collect();
+        let n_dropped = dropped.iter().filter(|&&d| d).count();
+        if keep.iter().all(|&k| !k) {
+            return Err(ReadError::new(
+                file,
+                locate(0),
+                format!("all {n_cells} cells are ghost or hidden cells ({GHOST_ARRAY}): nothing is left to render"),
+            ));
+        }
+        report.warn(format!(
+            "{n_dropped} of {n_cells} cells dropped as ghost or hidden cells ({GHOST_ARRAY} flags them, or a point of theirs)"
+        ));
+        let mesh = built.mesh;
+        let tets = mesh.tets().iter().zip(&keep).filter(|(_, &k)| k).map(|(t, _)| *t).collect();
+        let mut kept = Mesh::new(mesh.points().to_vec(), tets).map_err(|e| ReadError::new(file, None, e.to_string()))?;
+        for field in mesh.fields() {
+            let values = match field.association {
+                tetray::Association::Point => field.values.clone(),
+                tetray::Association::Cell => {
+                    field.values.iter().zip(&keep).filter(|(_, &k)| k).map(|(v, _)| *v).collect()
+                }
+            };
+            kept.add_field(Field { name: field.name.clone(), association: field.association, values })
+                .map_err(|e| ReadError::new(file, None, e.to_string()))?;
+        }
+        Ok(kept)
     }
+
+    /// Takes the `vtkGhostType` arrays out of the data and returns which cells they drop, if any.
+    fn ghost_cells(&mut self) -> Option<Vec<bool>> {
+        let take = |arrays: &mut Vec<DataArray>| {
+            let i = arrays.iter().position(|a| a.name == GHOST_ARRAY && a.components == 1)?;
+            Some(arrays.remove(i).values)
+        };
+        let (cell_ghosts, point_ghosts) = (take(&mut self.cell_data), take(&mut self.point_data));
+        if cell_ghosts.is_none() && point_ghosts.is_none() {
+            return None;
+        }
+        let bits = |v: f64| if (0.0..=255.0).contains(&v) { v as u8 } else { 0 };
+        let hidden_point = |p: u32| point_ghosts.as_ref().is_some_and(|g| g.get(p as usize).is_some_and(|&v| bits(v) & HIDDENPOINT != 0));
+        let dropped = (0..self.num_cells())
+            .map(|c| {
+                let flagged = cell_ghosts
+                    .as_ref()
+                    .is_some_and(|g| g.get(c).is_some_and(|&v| bits(v) & (DUPLICATECELL | HIDDENCELL) != 0));
+                flagged || self.cell(c).1.iter().any(|&p| hidden_point(p))
+            })
+            .collect();
+        Some(dropped)
+    }
+
+    /// Replaces every polyhedron by its tetrahedra (VTK type 10 cells), adding the face and cell points and
+    /// their point data, and repeating the cell data; returns the file's cell of each new cell and the
+    /// number of flat tets dropped, or the polyhedron at fault and why.
+    fn split_polyhedra(&mut self) -> Result<(Vec<u32>, usize), (usize, String)> {
+        let n_points = self.points.len();
+        let faces = std::mem::take(&mut self.polyhedra);
+        let mut polyhedron_of_cell = HashMap::new();
+        for (p, &c) in faces.cells.iter().enumerate() {
+            polyhedron_of_cell.insert(c, p);
+        }
+        // Each added point is the mean of these original points (positions and point data alike).
+        let mut recipes: Vec<Vec<u32>> = Vec::new();
+        let mut face_points: HashMap<Vec<u32>, u32> = HashMap::new();
+        let (mut types, mut offsets, mut connectivity, mut origin) = (Vec::new(), vec![0], Vec::new(), Vec::new());
+        let mut flat = 0;
+        for c in 0..self.num_cells() {
+            let (t, nodes) = self.cell(c);
+            if t != vtk::POLYHEDRON {
+                types.push(t);
+                connectivity.extend_from_slice(nodes);
+                offsets.push(connectivity.len());
+                origin.push(c as u32);
+                continue;
+            }
+            let p = *polyhedron_of_cell.get(&c).ok_or((c, "the file gives no faces for it".to_string()))?;
+            let mut vertices: Vec<u32> = faces.faces(p).flatten().copied().collect();
+            vertices.sort_unstable();
+            vertices.dedup();
+            if faces.faces(p).count() < 4 || vertices.len() < 4 {
+                return Err((c, format!("{} faces on {} vertices do not enclose a volume", faces.faces(p).count(), vertices.len())));
+            }
+            let centre = (n_points + recipes.len()) as u32;
+            recipes.push(vertices);
+            let centre_at = centroid(&self.points, &recipes[recipes.len() - 1]);
+            for face in faces.faces(p) {
+                let mut triangles = Vec::with_capacity(face.len());
+                if face.len() == 3 {
+                    triangles.push([face[0], face[1], face[2]]);
+                } else {
+                    let mut key = face.to_vec();
+                    key.sort_unstable();
+                    let next = (n_points + recipes.len()) as u32;
+                    let point = *face_points.entry(key).or_insert(next);
+                    if point == next {
+                        recipes.push(face.to_vec());
+                    }
+                    for i in 0..face.len() {
+                        triangles.push([point, face[i], face[(i + 1) % face.len()]]);
+                    }
+                }
+                for [a, b, d] in triangles {
+                    let at = |v: u32| {
+                        if (v as usize) < n_points {
+                            self.points[v as usize]
+                        } else {
+                            centroid(&self.points, &recipes[v as usize - n_points])
+                        }
+                    };
+                    let volume6 = orient(at(a), at(b), at(d), centre_at);
+                    let tet = if volume6 > 0.0 {
+                        [a, b, d, centre]
+                    } else if volume6 < 0.0 {
+                        [a, d, b, centre]
+                    } else {
+                        flat += 1;
+                        continue;
+                    };
+                    types.push(vtk::TETRA);
+                    connectivity.extend_from_slice(&tet);
+                    offsets.push(connectivity.len());
+                    origin.push(c as u32);
+                }
+            }
+        }
+        for recipe in &recipes {
+            self.points.push(centroid(&self.points[..n_points], recipe));
+        }
+        for array in &mut self.point_data {
+            let k = array.components;
+            if array.values.len() != n_points * k {
+                continue; // a wrong length is the mesh's error to report
+            }
+            for recipe in &recipes {
+                for j in 0..k {
+                    let sum: f64 = recipe.iter().map(|&v| array.values[v as usize * k + j]).sum();
+                    array.values.push(sum / recipe.len() as f64);
+                }
+            }
+        }
+        for array in &mut self.cell_data {
+            let k = array.components;
+            if array.values.len() == self.cell_types.len() * k {
+                array.values = origin.iter().flat_map(|&c| array.values[c as usize * k..(c as usize + 1) * k].to_vec()).collect();
+            }
+        }
+        (self.cell_types, self.cell_offsets, self.connectivity) = (types, offsets, connectivity);
+        Ok((origin, flat))
+    }
+}
+
+/// The mean of some points.
+fn centroid(points: &[[f64; 3]], of: &[u32]) -> [f64; 3] {
+    let mut sum = [0.0; 3];
+    for &v in of {
+        (0..3).for_each(|a| sum[a] += points[v as usize][a]);
+    }
+    sum.map(|s| s / of.len() as f64)
+}
+
+/// Six times the signed volume of the tet (a, b, c, d), as [`Mesh::signed_volume6`] computes it.
+fn orient(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> f64 {
+    let sub = |p: [f64; 3], q: [f64; 3]| [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+    let (u, v, w) = (sub(b, a), sub(c, a), sub(d, a));
+    u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0]) + u[2] * (v[0] * w[1] - v[1] * w[0])
+}
+
+/// An error of the split cells, with the cell numbered as in the file (`origin` maps split cells to the
+/// file's; empty when nothing was split before).
+fn renumber(mut e: CellMeshError, origin: &[u32]) -> CellMeshError {
+    let cell = match &mut e {
+        CellMeshError::Cells(
+            CellError::BadOffsets { cell, .. }
+            | CellError::UnknownType { cell, .. }
+            | CellError::Unsupported { cell, .. }
+            | CellError::NodeCount { cell, .. }
+            | CellError::RepeatedVertex { cell, .. },
+        ) => cell,
+        CellMeshError::Mesh(MeshError::IndexOutOfRange { cell, .. } | MeshError::RepeatedVertex { cell, .. }) => cell,
+        _ => return e,
+    };
+    if let Some(&o) = origin.get(*cell) {
+        *cell = o as usize;
+    }
+    e
 }
 
 #[cfg(test)]
@@ -104,6 +373,7 @@ mod tests {
             cell_types: vec![VTK_TETRA, 5, VTK_TETRA],
             point_data: vec![DataArray { name: "v".into(), components: 3, values: (0..15).map(f64::from).collect() }],
             cell_data: vec![DataArray { name: "v".into(), components: 1, values: vec![10.0, 20.0, 30.0] }],
+            ..Default::default()
         }
     }
 
@@ -177,6 +447,7 @@ mod tests {
             cell_types: vec![12, 13, 12, 5],
             point_data: vec![],
             cell_data: vec![DataArray { name: "c".into(), components: 1, values: vec![1.0, 2.0, 3.0, 4.0] }],
+            ..Default::default()
         };
         let (mesh, report) = grid.into_mesh_with_report("t").unwrap();
         let counts: Vec<(&str, usize)> = report.cell_counts.iter().map(|(n, c)| (n.as_str(), *c)).collect();

@@ -56,9 +56,10 @@ pub mod tetgen;
 mod text;
 pub mod vtk_legacy;
 pub mod vtu;
+mod vtk_xml;
 
 pub use error::{Location, ReadError};
-pub use grid::{DataArray, UnstructuredGrid};
+pub use grid::{DataArray, PolyhedronFaces, UnstructuredGrid};
 pub use plot3d::read_plot3d;
 
 use std::path::{Path, PathBuf};

@@ -528,6 +528,7 @@ fn parse(bytes: &[u8], name: &str, report: &mut ReadReport) -> Result<(Unstructu
         cell_types: elements.cell_types,
         point_data,
         cell_data,
+        ..Default::default()
     };
     Ok((grid, elements.positions, m.binary))
 }

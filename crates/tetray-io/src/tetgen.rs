@@ -101,6 +101,7 @@ pub fn read_bytes_with_report(
         cell_types: vec![cell_type; n_tets],
         point_data,
         cell_data,
+        ..Default::default()
     };
     let mut report = ReadReport::default();
     let locate = |t: usize| starts.get(t).map(|&pos| crate::Location::Line(line_of(ele, pos)));

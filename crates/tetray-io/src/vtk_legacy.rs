@@ -447,7 +447,7 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
         cells.ok_or_else(|| p.err(end, "expected a CELLS section, found the end of the file"))?;
     let (cell_types, types_start) =
         cell_types.ok_or_else(|| p.err(end, "expected a CELL_TYPES section, found the end of the file"))?;
-    let grid = UnstructuredGrid { points, cell_offsets, connectivity, cell_types, point_data, cell_data };
+    let grid = UnstructuredGrid { points, cell_offsets, connectivity, cell_types, point_data, cell_data, ..Default::default() };
     Ok(Parsed { grid, binary: p.c.binary, types_start })
 }
 

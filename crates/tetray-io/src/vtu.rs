@@ -8,22 +8,26 @@
 //! Float32, Float64; several `<Piece>`s (concatenated). `PointData`/`CellData` arrays become fields (see
 //! [`crate::grid`]).
 //!
-//! Raw appended data is not XML, so it is never given to the XML parser: the document is cut at the
-//! `<AppendedData>` start tag, closed by hand and parsed; the data is then read from the file's bytes
-//! after the `_`. Offsets in errors are byte offsets in the file (for data) or lines (for the XML).
+//! The header and the arrays are decoded by [`crate::vtk_xml`], which the structured datasets share.
 //!
-//! Not supported: the LZMA compressor, `String` arrays (skipped with a warning), polyhedron faces,
-//! other dataset types (`PolyData`, `ImageData`, the parallel `P*` files).
+//! **Polyhedra** (VTK type 42) take their faces from the `<Cells>` section, in either layout VTK writes:
+//! `faces` and `faceoffsets` (up to VTK 9.3: per polyhedron, its face count and then each face as its
+//! vertex count and vertices; `faceoffsets` is the end of each cell's stream, -1 for other cells), or VTK
+//! 9.4's `face_connectivity`, `face_offsets`, `polyhedron_to_faces` and `polyhedron_offsets` (also
+//! spelled `FaceConnectivity`, ...). They are split as [`crate::grid`] describes.
+//!
+//! Not supported: the LZMA compressor, `String` arrays (skipped with a warning), other dataset types
+//! (`PolyData` is refused: it has no volume cells; `ImageData`, `RectilinearGrid` and `StructuredGrid` are
+//! [`crate::structured`]'s; the parallel `P*` files are not read).
 
 use crate::error::{Location, ReadError};
-use crate::grid::{print_warnings, DataArray, UnstructuredGrid};
-use crate::numeric::{decode, decode_base64, parse_ascii, parse_count, vertex_index, ByteOrder, ScalarType};
-use crate::text::{line_of, show};
+use crate::grid::{print_warnings, DataArray, PolyhedronFaces, UnstructuredGrid};
+use crate::numeric::vertex_index;
+use crate::text::line_of;
+use crate::vtk_xml::{child, data_arrays, read_point_and_cell_arrays, with_document, PieceArrays, XmlFile};
 use crate::ReadReport;
-use flate2::read::ZlibDecoder;
-use roxmltree::{Document, Node};
-use std::borrow::Cow;
-use std::io::Read;
+use roxmltree::Node;
+use tetray::cells::vtk;
 use tetray::Mesh;
 
 /// Reads a VTU file's bytes; `name` names it in errors and in the warnings printed on stderr.
@@ -49,170 +53,45 @@ pub fn read_grid(bytes: &[u8], name: &str) -> Result<UnstructuredGrid, ReadError
     Ok(parse(bytes, name, &mut ReadReport::default())?.0)
 }
 
-/// The most a zlib stream can expand (deflate's limit is about 1032:1), used to refuse a size claim the
-/// compressed bytes cannot possibly hold before allocating for it.
-const MAX_ZLIB_RATIO: u64 = 1100;
-/// The most an LZ4 block can expand: each extra byte of a match length adds 255.
-const MAX_LZ4_RATIO: u64 = 256;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Compressor {
-    None,
-    Zlib,
-    Lz4,
-}
-
-impl Compressor {
-    fn name(self) -> &'static str {
-        match self {
-            Compressor::None => "none",
-            Compressor::Zlib => "zlib",
-            Compressor::Lz4 => "LZ4",
-        }
-    }
-}
-
-enum Appended {
-    None,
-    /// File offset of the first byte after the `_`.
-    Raw {
-        start: usize,
-    },
-    /// File offsets of the base64 text after the `_`.
-    Base64 {
-        start: usize,
-        end: usize,
-    },
-}
-
-struct Vtu<'a> {
-    name: &'a str,
-    file: &'a [u8],
-    xml: &'a str,
-    order: ByteOrder,
-    header: usize,
-    compressor: Compressor,
-    appended: Appended,
-    /// Sorted offsets of all appended arrays, to find where a base64 array ends.
-    appended_offsets: Vec<u64>,
-}
-
-fn find(haystack: &[u8], needle: &[u8]) -> Option<usize> {
-    haystack.windows(needle.len()).position(|w| w == needle)
-}
-
-/// Splits the file into the XML to parse and where the appended data lies.
-fn split_appended<'a>(bytes: &'a [u8], name: &str) -> Result<(Cow<'a, str>, Option<usize>), ReadError> {
-    let utf8 = |b: &'a [u8]| {
-        std::str::from_utf8(b).map_err(|e| {
-            ReadError::at_byte(
-                name,
-                e.valid_up_to() as u64,
-                "expected UTF-8 XML text, found a byte that is not (raw binary outside <AppendedData>?)",
-            )
-        })
-    };
-    let Some(tag) = find(bytes, b"<AppendedData") else {
-        return Ok((Cow::Borrowed(utf8(bytes)?), None));
-    };
-    let Some(gt) = bytes[tag..].iter().position(|&b| b == b'>').map(|i| tag + i) else {
-        return Err(ReadError::at_byte(
-            name,
-            tag as u64,
-            "expected `>` to close the <AppendedData> tag, found the end of the file",
-        ));
-    };
-    let head = utf8(&bytes[..=gt])?;
-    if bytes[gt - 1] == b'/' {
-        return Ok((Cow::Owned(format!("{head}</VTKFile>")), None));
-    }
-    let mut i = gt + 1;
-    while i < bytes.len() && bytes[i].is_ascii_whitespace() {
-        i += 1;
-    }
-    if bytes.get(i) != Some(&b'_') {
-        let found = bytes.get(i).map_or("the end of the file".to_string(), |b| show(&[*b]));
-        return Err(ReadError::at_byte(
-            name,
-            i as u64,
-            format!("expected `_` to start the appended data, found {found}"),
-        ));
-    }
-    Ok((Cow::Owned(format!("{head}</AppendedData></VTKFile>")), Some(i + 1)))
-}
-
-fn child<'a, 'i>(node: Node<'a, 'i>, tag: &str) -> Option<Node<'a, 'i>> {
-    node.children().find(|n| n.has_tag_name(tag))
-}
-
-fn data_arrays<'a, 'i>(node: Node<'a, 'i>) -> impl Iterator<Item = Node<'a, 'i>> {
-    node.children().filter(|n| n.has_tag_name("DataArray"))
-}
-
 fn parse(
     bytes: &[u8],
     name: &str,
     report: &mut ReadReport,
 ) -> Result<(UnstructuredGrid, Vec<(usize, usize)>), ReadError> {
-    let (xml, data_start) = split_appended(bytes, name)?;
-    let options = roxmltree::ParsingOptions { allow_dtd: false, ..Default::default() };
-    let doc = Document::parse_with_options(&xml, options)
-        .map_err(|e| ReadError::at_line(name, e.pos().row as usize, format!("invalid XML: {e}")))?;
-    let root = doc.root_element();
-    let line = |n: Node| line_of(bytes, n.range().start);
-    let err = |n: Node, message: String| ReadError::at_line(name, line(n), message);
-    if !root.has_tag_name("VTKFile") {
-        return Err(err(root, format!("expected a <VTKFile> root element, found <{}>", root.tag_name().name())));
-    }
-    match root.attribute("type") {
-        Some("UnstructuredGrid") => {}
-        Some(other) => {
-            return Err(err(
-                root,
-                format!("expected type=\"UnstructuredGrid\", found \"{other}\": only unstructured grids are supported"),
-            ))
+    with_document(bytes, name, |x, root| {
+        match root.attribute("type") {
+            Some("UnstructuredGrid") => {}
+            Some(other) => return Err(x.line_error(root, wrong_dataset(other))),
+            None => return Err(x.line_error(root, "expected a type=\"UnstructuredGrid\" attribute on <VTKFile>")),
         }
-        None => return Err(err(root, "expected a type=\"UnstructuredGrid\" attribute on <VTKFile>".into())),
-    }
-    let order = match root.attribute("byte_order").unwrap_or("LittleEndian") {
-        "LittleEndian" => ByteOrder::Little,
-        "BigEndian" => ByteOrder::Big,
-        other => return Err(err(root, format!("expected byte_order LittleEndian or BigEndian, found {other:?}"))),
-    };
-    let header = match root.attribute("header_type").unwrap_or("UInt32") {
-        "UInt32" => 4,
-        "UInt64" => 8,
-        other => return Err(err(root, format!("expected header_type UInt32 or UInt64, found {other:?}"))),
-    };
-    let compressor = match root.attribute("compressor").unwrap_or("") {
-        "" => Compressor::None,
-        "vtkZLibDataCompressor" => Compressor::Zlib,
-        "vtkLZ4DataCompressor" => Compressor::Lz4,
-        other => {
-            let supported = "expected vtkZLibDataCompressor, vtkLZ4DataCompressor or none";
-            return Err(err(root, format!("compressor {other:?} is not supported: {supported}")));
-        }
-    };
-    let appended = match (data_start, child(root, "AppendedData")) {
-        (Some(start), Some(node)) => match node.attribute("encoding").unwrap_or("raw") {
-            "raw" => Appended::Raw { start },
-            "base64" => {
-                let end = bytes[start..].iter().position(|&b| b == b'<').map_or(bytes.len(), |i| start + i);
-                Appended::Base64 { start, end }
-            }
-            other => return Err(err(node, format!("expected AppendedData encoding raw or base64, found {other:?}"))),
-        },
-        _ => Appended::None,
-    };
-    let mut appended_offsets: Vec<u64> = root
-        .descendants()
-        .filter(|n| n.has_tag_name("DataArray") && n.attribute("format") == Some("appended"))
-        .filter_map(|n| n.attribute("offset").and_then(|o| parse_count(o.trim().as_bytes())))
-        .collect();
-    appended_offsets.sort_unstable();
-    appended_offsets.dedup();
-    let vtu = Vtu { name, file: bytes, xml: &xml, order, header, compressor, appended, appended_offsets };
+        parse_grid(x, root, report)
+    })
+}
 
+/// Why a VTK XML file of another dataset type is not read as an unstructured grid.
+pub(crate) fn wrong_dataset(found: &str) -> String {
+    match found {
+        "PolyData" => "expected a volume dataset, found type=\"PolyData\": polygonal data has no volume cells to \
+                       render (unstructured, structured and rectilinear grids and image data are supported)"
+            .to_string(),
+        "ImageData" | "RectilinearGrid" | "StructuredGrid" => format!(
+            "expected type=\"UnstructuredGrid\", found \"{found}\": read this file with tetray_io::read or \
+             tetray_io::structured"
+        ),
+        other => format!(
+            "expected type=\"UnstructuredGrid\", \"StructuredGrid\", \"RectilinearGrid\" or \"ImageData\", found \
+             \"{other}\": only these datasets are supported"
+        ),
+    }
+}
+
+fn parse_grid(
+    x: &XmlFile,
+    root: Node,
+    report: &mut ReadReport,
+) -> Result<(UnstructuredGrid, Vec<(usize, usize)>), ReadError> {
+    let line = |n: Node| line_of(x.file, n.range().start);
+    let err = |n: Node, message: String| x.line_error(n, message);
     let grid_node =
         child(root, "UnstructuredGrid").ok_or_else(|| err(root, "expected an <UnstructuredGrid> element".into()))?;
     let mut grid = UnstructuredGrid { cell_offsets: vec![0], ..Default::default() };
@@ -220,7 +99,7 @@ fn parse(
     let mut piece_arrays: Vec<PieceArrays> = Vec::new();
     for piece in grid_node.children().filter(|n| n.has_tag_name("Piece")) {
         piece_types.push((grid.num_cells(), line(piece)));
-        piece_arrays.push(vtu.piece(piece, &mut grid, &mut piece_types, report)?);
+        piece_arrays.push(read_piece(x, piece, &mut grid, &mut piece_types, report)?);
     }
     if piece_arrays.is_empty() {
         return Err(err(grid_node, "expected a <Piece> element in <UnstructuredGrid>".into()));
@@ -228,9 +107,6 @@ fn parse(
     (grid.point_data, grid.cell_data) = merge_piece_arrays(piece_arrays, report);
     Ok((grid, piece_types))
 }
-
-/// A piece's point and cell arrays.
-type PieceArrays = (Vec<DataArray>, Vec<DataArray>);
 
 /// One piece's arrays as the mesh's; with several pieces, only arrays every piece has are kept.
 fn merge_piece_arrays(mut pieces: Vec<PieceArrays>, report: &mut ReadReport) -> PieceArrays {
@@ -256,368 +132,221 @@ fn merge_piece_arrays(mut pieces: Vec<PieceArrays>, report: &mut ReadReport) -> 
     (merge(&|p| &p.0), merge(&|p| &p.1))
 }
 
-impl<'a> Vtu<'a> {
-    fn line_error(&self, node: Node, message: impl Into<String>) -> ReadError {
-        ReadError::at_line(self.name, line_of(self.file, node.range().start), message)
-    }
-
-    fn count_attribute(&self, node: Node, attribute: &str) -> Result<u64, ReadError> {
-        let value = node.attribute(attribute).ok_or_else(|| {
-            self.line_error(node, format!("expected a {attribute} attribute on <{}>", node.tag_name().name()))
+fn read_piece(
+    x: &XmlFile,
+    piece: Node,
+    grid: &mut UnstructuredGrid,
+    piece_types: &mut [(usize, usize)],
+    report: &mut ReadReport,
+) -> Result<PieceArrays, ReadError> {
+    let n_points = x.count_attribute(piece, "NumberOfPoints")?;
+    let n_cells = x.count_attribute(piece, "NumberOfCells")?;
+    let base = grid.points.len();
+    if n_points > 0 {
+        let points = child(piece, "Points").and_then(|p| data_arrays(p).next()).ok_or_else(|| {
+            x.line_error(piece, format!("expected a <Points> DataArray for {n_points} points"))
         })?;
-        parse_count(value.trim().as_bytes()).ok_or_else(|| {
-            self.line_error(node, format!("expected {attribute} to be a count, found {}", show(value.as_bytes())))
-        })
-    }
-
-    fn components(&self, node: Node) -> Result<u64, ReadError> {
-        if node.attribute("NumberOfComponents").is_none() {
-            return Ok(1);
+        if x.components(points)? != 3 {
+            return Err(x.line_error(points, "expected the points DataArray to have NumberOfComponents=\"3\""));
         }
-        match self.count_attribute(node, "NumberOfComponents")? {
-            0 => Err(self.line_error(node, "expected NumberOfComponents of at least 1, found 0")),
-            n => Ok(n),
+        let count = n_points.checked_mul(3).ok_or_else(|| x.line_error(piece, "too many points"))?;
+        let (values, at) = x.array(points, count)?;
+        if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
+            return Err(ReadError::new(
+                x.name,
+                Some(at),
+                format!("point {} has a non-finite coordinate {}", bad / 3, values[bad]),
+            ));
         }
+        grid.points.extend(values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
     }
-
-    /// Reads one piece's points and cells into `grid` and returns its point and cell arrays.
-    fn piece(
-        &self,
-        piece: Node,
-        grid: &mut UnstructuredGrid,
-        piece_types: &mut [(usize, usize)],
-        report: &mut ReadReport,
-    ) -> Result<PieceArrays, ReadError> {
-        let n_points = self.count_attribute(piece, "NumberOfPoints")?;
-        let n_cells = self.count_attribute(piece, "NumberOfCells")?;
-        let base = grid.points.len();
-        if n_points > 0 {
-            let points = child(piece, "Points").and_then(|p| data_arrays(p).next()).ok_or_else(|| {
-                self.line_error(piece, format!("expected a <Points> DataArray for {n_points} points"))
-            })?;
-            if self.components(points)? != 3 {
-                return Err(self.line_error(points, "expected the points DataArray to have NumberOfComponents=\"3\""));
-            }
-            let count = n_points.checked_mul(3).ok_or_else(|| self.line_error(piece, "too many points"))?;
-            let (values, at) = self.array(points, count)?;
-            if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
+    let total_points = grid.points.len();
+    if n_cells > 0 {
+        let cells = child(piece, "Cells")
+            .ok_or_else(|| x.line_error(piece, format!("expected <Cells> for {n_cells} cells")))?;
+        let named = |wanted: &str| {
+            data_arrays(cells).find(|n| n.attribute("Name") == Some(wanted)).ok_or_else(|| {
+                x.line_error(cells, format!("expected a DataArray named \"{wanted}\" in <Cells>"))
+            })
+        };
+        let (offsets_node, connectivity_node, types_node) =
+            (named("offsets")?, named("connectivity")?, named("types")?);
+        if let Some(entry) = piece_types.last_mut() {
+            entry.1 = line_of(x.file, types_node.range().start);
+        }
+        let (raw_offsets, at) = x.array(offsets_node, n_cells)?;
+        let start = grid.connectivity.len();
+        let mut previous = 0.0;
+        let mut offsets = Vec::with_capacity(raw_offsets.len());
+        for (i, &o) in raw_offsets.iter().enumerate() {
+            if o.fract() != 0.0 || o < previous || !o.is_finite() {
                 return Err(ReadError::new(
-                    self.name,
+                    x.name,
                     Some(at),
-                    format!("point {} has a non-finite coordinate {}", bad / 3, values[bad]),
+                    format!("offset {i}: expected an integer of at least {previous} (offsets never decrease), found {o}"),
                 ));
             }
-            grid.points.extend(values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+            previous = o;
+            offsets.push(o as u64);
         }
-        let total_points = grid.points.len();
-        if n_cells > 0 {
-            let cells = child(piece, "Cells")
-                .ok_or_else(|| self.line_error(piece, format!("expected <Cells> for {n_cells} cells")))?;
-            let named = |wanted: &str| {
-                data_arrays(cells).find(|n| n.attribute("Name") == Some(wanted)).ok_or_else(|| {
-                    self.line_error(cells, format!("expected a DataArray named \"{wanted}\" in <Cells>"))
+        let n_connectivity = offsets.last().copied().unwrap_or(0);
+        let (raw_connectivity, at) = x.array(connectivity_node, n_connectivity)?;
+        grid.connectivity.reserve(raw_connectivity.len());
+        for (j, &v) in raw_connectivity.iter().enumerate() {
+            let index = vertex_index(v, total_points - base).map_err(|e| {
+                ReadError::new(x.name, Some(at), format!("connectivity entry {j}: {e} in this piece"))
+            })?;
+            grid.connectivity.push(index + base as u32);
+        }
+        grid.cell_offsets.extend(offsets.iter().map(|&o| start + o as usize));
+        let (raw_types, at) = x.array(types_node, n_cells)?;
+        for (i, &t) in raw_types.iter().enumerate() {
+            if !(0.0..=255.0).contains(&t) || t.fract() != 0.0 {
+                return Err(ReadError::new(
+                    x.name,
+                    Some(at),
+                    format!("cell {i} has cell type {t}, which is not a VTK cell type"),
+                ));
+            }
+            grid.cell_types.push(t as u8);
+        }
+        let first_cell = grid.num_cells() - raw_types.len();
+        let piece_points = total_points - base;
+        read_polyhedra(x, cells, &raw_types, (first_cell, base, piece_points), &mut grid.polyhedra)?;
+    }
+    read_point_and_cell_arrays(x, piece, n_points, n_cells, report)
+}
+
+/// A whole number at least 0 from an integer array, or `None`.
+fn whole(v: f64) -> Option<usize> {
+    (v >= 0.0 && v.fract() == 0.0 && v < usize::MAX as f64).then_some(v as usize)
+}
+
+/// Reads the faces of a piece's polyhedra (cells of `types` that are 42) from either layout (see the
+/// module documentation) into `faces`. `first_cell`, `base` and `n_points` place the piece in the grid.
+fn read_polyhedra(
+    x: &XmlFile,
+    cells: Node,
+    types: &[f64],
+    (first_cell, base, n_points): (usize, usize, usize),
+    faces: &mut PolyhedronFaces,
+) -> Result<(), ReadError> {
+    let polyhedron = |i: usize| types[i] == f64::from(vtk::POLYHEDRON);
+    let Some(first) = (0..types.len()).find(|&i| polyhedron(i)) else { return Ok(()) };
+    let named = |names: &[&str]| data_arrays(cells).find(|n| n.attribute("Name").is_some_and(|a| names.contains(&a)));
+    let at = |location: Location, cell: usize, message: String| {
+        ReadError::new(x.name, Some(location), format!("cell {} (a polyhedron): {message}", first_cell + cell))
+    };
+    let vertex = |v: f64, location: Location, cell: usize| {
+        vertex_index(v, n_points).map(|i| i + base as u32).map_err(|e| at(location, cell, format!("{e} in this piece")))
+    };
+    let mut face_vertices: Vec<Vec<u32>> = Vec::new();
+    if let (Some(stream_node), Some(ends_node)) = (named(&["faces"]), named(&["faceoffsets"])) {
+        let (ends, ends_at) = x.array(ends_node, types.len() as u64)?;
+        let (stream, stream_at) = x.array_any(stream_node)?;
+        let mut start = 0;
+        for (i, &end) in ends.iter().enumerate() {
+            if end < 0.0 {
+                if polyhedron(i) {
+                    return Err(at(ends_at, i, "its faceoffsets entry is negative: it has no faces".into()));
+                }
+                continue;
+            }
+            let end = whole(end).filter(|&e| e >= start && e <= stream.len()).ok_or_else(|| {
+                let message = format!(
+                    "expected a faceoffsets entry from {start} to {} (the faces array's length), found {end}",
+                    stream.len()
+                );
+                at(ends_at, i, message)
+            })?;
+            if !polyhedron(i) {
+                start = end;
+                continue;
+            }
+            // The cell's stream: its face count, then each face as its vertex count and vertices.
+            let cell = &stream[start..end];
+            let count = |k: usize, what: &str| {
+                cell.get(k).copied().and_then(whole).ok_or_else(|| {
+                    let found = cell.get(k).map_or("the end of its faces".to_string(), |v| v.to_string());
+                    at(stream_at, i, format!("expected {what} at entry {} of the faces array, found {found}", start + k))
                 })
             };
-            let (offsets_node, connectivity_node, types_node) =
-                (named("offsets")?, named("connectivity")?, named("types")?);
-            if let Some(entry) = piece_types.last_mut() {
-                entry.1 = line_of(self.file, types_node.range().start);
-            }
-            let (raw_offsets, at) = self.array(offsets_node, n_cells)?;
-            let start = grid.connectivity.len();
-            let mut previous = 0.0;
-            let mut offsets = Vec::with_capacity(raw_offsets.len());
-            for (i, &o) in raw_offsets.iter().enumerate() {
-                if o.fract() != 0.0 || o < previous || !o.is_finite() {
-                    return Err(ReadError::new(
-                        self.name,
-                        Some(at),
-                        format!("offset {i}: expected an integer of at least {previous} (offsets never decrease), found {o}"),
-                    ));
+            let n_faces = count(0, "the number of faces")?;
+            let mut k = 1;
+            face_vertices.clear();
+            for f in 0..n_faces {
+                let n = count(k, "a face's number of vertices")?;
+                if n < 3 {
+                    return Err(at(stream_at, i, format!("face {f} has {n} vertices; a face needs at least 3")));
                 }
-                previous = o;
-                offsets.push(o as u64);
-            }
-            let n_connectivity = offsets.last().copied().unwrap_or(0);
-            let (raw_connectivity, at) = self.array(connectivity_node, n_connectivity)?;
-            grid.connectivity.reserve(raw_connectivity.len());
-            for (j, &v) in raw_connectivity.iter().enumerate() {
-                let index = vertex_index(v, total_points - base).map_err(|e| {
-                    ReadError::new(self.name, Some(at), format!("connectivity entry {j}: {e} in this piece"))
+                let ids = cell.get(k + 1..k + 1 + n).ok_or_else(|| {
+                    at(stream_at, i, format!("face {f} has {n} vertices, but its faces end after {} numbers", cell.len()))
                 })?;
-                grid.connectivity.push(index + base as u32);
+                face_vertices.push(ids.iter().map(|&v| vertex(v, stream_at, i)).collect::<Result<_, _>>()?);
+                k += 1 + n;
             }
-            grid.cell_offsets.extend(offsets.iter().map(|&o| start + o as usize));
-            let (raw_types, at) = self.array(types_node, n_cells)?;
-            for (i, &t) in raw_types.iter().enumerate() {
-                if !(0.0..=255.0).contains(&t) || t.fract() != 0.0 {
-                    return Err(ReadError::new(
-                        self.name,
-                        Some(at),
-                        format!("cell {i} has cell type {t}, which is not a VTK cell type"),
-                    ));
-                }
-                grid.cell_types.push(t as u8);
-            }
-        }
-        let mut arrays = (Vec::new(), Vec::new());
-        for (tag, n, out) in [("PointData", n_points, &mut arrays.0), ("CellData", n_cells, &mut arrays.1)] {
-            let Some(section) = child(piece, tag) else { continue };
-            for (k, node) in data_arrays(section).enumerate() {
-                let name = node.attribute("Name").map_or_else(|| format!("{tag}{k}"), str::to_string);
-                if node.attribute("type") == Some("String") {
-                    report.warn(format!("string array '{name}' skipped"));
-                    continue;
-                }
-                let components = self.components(node)?;
-                let count = n.checked_mul(components).ok_or_else(|| self.line_error(node, "too many values"))?;
-                let (values, _) = self.array(node, count)?;
-                out.push(DataArray { name, components: components as usize, values });
-            }
-        }
-        Ok(arrays)
-    }
-
-    /// Decodes a DataArray that must hold `count` values; also returns where its data is, for errors.
-    fn array(&self, node: Node, count: u64) -> Result<(Vec<f64>, Location), ReadError> {
-        let label = match (node.attribute("Name"), node.parent_element()) {
-            (Some(name), _) => format!("DataArray '{name}'"),
-            (None, Some(parent)) => format!("the DataArray in <{}>", parent.tag_name().name()),
-            (None, None) => "DataArray".to_string(),
-        };
-        let type_name =
-            node.attribute("type").ok_or_else(|| self.line_error(node, format!("{label} has no type attribute")))?;
-        let ty = ScalarType::from_vtk_xml(type_name).ok_or_else(|| {
-            self.line_error(
-                node,
-                format!("{label}: expected a type Int8 .. UInt64, Float32 or Float64, found {type_name:?}"),
-            )
-        })?;
-        let expected = count
-            .checked_mul(ty.size() as u64)
-            .filter(|&b| usize::try_from(b).is_ok())
-            .ok_or_else(|| self.line_error(node, format!("{label}: {count} values is too many")))?;
-        let text = || {
-            let children: Vec<_> = node.children().filter(|n| n.is_text()).map(|n| n.range()).collect();
-            let start = children.first().map_or(node.range().start, |r| r.start);
-            (children, start)
-        };
-        let (raw, at): (Cow<[u8]>, usize) = match node.attribute("format") {
-            Some("ascii") => {
-                let (children, start) = text();
-                return Ok((
-                    self.ascii(node, &label, &children, count, ty)?,
-                    Location::Line(line_of(self.file, start)),
+            if k != cell.len() {
+                return Err(at(
+                    ends_at,
+                    i,
+                    format!("faceoffsets gives its faces {} numbers, but its {n_faces} faces take {k}", cell.len()),
                 ));
             }
-            Some("binary") => {
-                let (children, start) = text();
-                let encoded: Vec<u8> =
-                    children.iter().flat_map(|r| self.xml.as_bytes()[r.clone()].iter().copied()).collect();
-                let decoded = decode_base64(&encoded)
-                    .map_err(|e| ReadError::at_byte(self.name, start as u64, format!("{label}: {e}")))?;
-                (Cow::Owned(self.unpack(&decoded, expected, &label, start)?.into_owned()), start)
-            }
-            Some("appended") => {
-                let offset =
-                    node.attribute("offset").and_then(|o| parse_count(o.trim().as_bytes())).ok_or_else(|| {
-                        self.line_error(node, format!("{label}: expected an offset attribute with a count"))
-                    })?;
-                match self.appended {
-                    Appended::None => {
-                        return Err(
-                            self.line_error(node, format!("{label} is appended, but the file has no <AppendedData>"))
-                        )
-                    }
-                    Appended::Raw { start } => {
-                        let at = (start as u64).saturating_add(offset);
-                        if at > self.file.len() as u64 {
-                            return Err(
-                                self.line_error(node, format!("{label}: offset {offset} is past the end of the file"))
-                            );
-                        }
-                        let at = at as usize;
-                        (self.unpack(&self.file[at..], expected, &label, at)?, at)
-                    }
-                    Appended::Base64 { start, end } => {
-                        let at = (start as u64).saturating_add(offset);
-                        if at > end as u64 {
-                            return Err(self.line_error(
-                                node,
-                                format!("{label}: offset {offset} is past the end of the appended data"),
-                            ));
-                        }
-                        let next = self
-                            .appended_offsets
-                            .iter()
-                            .find(|&&o| o > offset)
-                            .map_or(end as u64, |&o| (start as u64 + o).min(end as u64));
-                        let decoded = decode_base64(&self.file[at as usize..next as usize])
-                            .map_err(|e| ReadError::at_byte(self.name, at, format!("{label}: {e}")))?;
-                        (Cow::Owned(self.unpack(&decoded, expected, &label, at as usize)?.into_owned()), at as usize)
-                    }
-                }
-            }
-            other => {
-                return Err(self
-                    .line_error(node, format!("{label}: expected format ascii, binary or appended, found {other:?}")))
-            }
-        };
-        Ok((decode(&raw, ty, self.order), Location::Byte(at as u64)))
+            faces.push(first_cell + i, face_vertices.iter().map(Vec::as_slice));
+            start = end;
+        }
+        return Ok(());
     }
-
-    fn ascii(
-        &self,
-        node: Node,
-        label: &str,
-        children: &[std::ops::Range<usize>],
-        count: u64,
-        ty: ScalarType,
-    ) -> Result<Vec<f64>, ReadError> {
-        let xml = self.xml.as_bytes();
-        let total: usize = children.iter().map(|r| r.len()).sum();
-        let mut values = Vec::with_capacity((count as usize).min(total / 2 + 1));
-        for range in children {
-            let mut i = range.start;
-            while i < range.end {
-                if xml[i].is_ascii_whitespace() {
-                    i += 1;
-                    continue;
-                }
-                let start = i;
-                while i < range.end && !xml[i].is_ascii_whitespace() {
-                    i += 1;
-                }
-                let token = &xml[start..i];
-                let at = || line_of(self.file, start);
-                if values.len() as u64 == count {
-                    return Err(ReadError::at_line(
-                        self.name,
-                        at(),
-                        format!("{label}: expected {count} values, found more"),
-                    ));
-                }
-                let value = parse_ascii(token, ty).ok_or_else(|| {
-                    ReadError::at_line(
-                        self.name,
-                        at(),
-                        format!("{label}: expected a {} value, found {}", ty.vtk_name(), show(token)),
-                    )
-                })?;
-                values.push(value);
+    let layout = [
+        named(&["face_connectivity", "FaceConnectivity"]),
+        named(&["face_offsets", "FaceOffsets"]),
+        named(&["polyhedron_to_faces", "PolyhedronToFaces"]),
+        named(&["polyhedron_offsets", "PolyhedronOffsets"]),
+    ];
+    let [Some(connectivity_node), Some(face_ends_node), Some(to_faces_node), Some(cell_ends_node)] = layout else {
+        return Err(x.line_error(
+            cells,
+            format!(
+                "cell {} is a polyhedron (VTK type 42), but <Cells> has no faces: expected `faces` and `faceoffsets` \
+                 or `face_connectivity`, `face_offsets`, `polyhedron_to_faces` and `polyhedron_offsets` arrays",
+                first_cell + first
+            ),
+        ));
+    };
+    let (face_connectivity, connectivity_at) = x.array_any(connectivity_node)?;
+    let (face_ends, face_ends_at) = x.array_any(face_ends_node)?;
+    let (to_faces, to_faces_at) = x.array_any(to_faces_node)?;
+    let (cell_ends, cell_ends_at) = x.array(cell_ends_node, types.len() as u64)?;
+    let ends = |values: &[f64], length: usize, location: Location, what: &str| -> Result<Vec<usize>, ReadError> {
+        let mut out = vec![0];
+        for (i, &v) in values.iter().enumerate() {
+            let previous = out[out.len() - 1];
+            out.push(whole(v).filter(|&e| e >= previous && e <= length).ok_or_else(|| {
+                ReadError::new(
+                    x.name,
+                    Some(location),
+                    format!("{what} {i}: expected an offset from {previous} to {length} (offsets never decrease), found {v}"),
+                )
+            })?);
+        }
+        Ok(out)
+    };
+    let face_ends = ends(&face_ends, face_connectivity.len(), face_ends_at, "face_offsets entry")?;
+    let cell_ends = ends(&cell_ends, to_faces.len(), cell_ends_at, "polyhedron_offsets entry")?;
+    let n_faces = face_ends.len() - 1;
+    for i in (0..types.len()).filter(|&i| polyhedron(i)) {
+        face_vertices.clear();
+        for &face in &to_faces[cell_ends[i]..cell_ends[i + 1]] {
+            let f = whole(face).filter(|&f| f < n_faces).ok_or_else(|| {
+                at(to_faces_at, i, format!("face {face} is not one of the {n_faces} faces of face_offsets"))
+            })?;
+            let ids = &face_connectivity[face_ends[f]..face_ends[f + 1]];
+            if ids.len() < 3 {
+                return Err(at(face_ends_at, i, format!("face {f} has {} vertices; a face needs at least 3", ids.len())));
             }
+            face_vertices.push(ids.iter().map(|&v| vertex(v, connectivity_at, i)).collect::<Result<_, _>>()?);
         }
-        if (values.len() as u64) < count {
-            return Err(self.line_error(node, format!("{label}: expected {count} values, found {}", values.len())));
-        }
-        Ok(values)
+        faces.push(first_cell + i, face_vertices.iter().map(Vec::as_slice));
     }
-
-    fn header_word(&self, data: &[u8], i: usize) -> Option<u64> {
-        let bytes = data.get(i * self.header..(i + 1) * self.header)?;
-        let ty = if self.header == 4 { ScalarType::U32 } else { ScalarType::U64 };
-        Some(decode(bytes, ty, self.order)[0] as u64)
-    }
-
-    /// The `expected` bytes of an array's data from its binary form (size header, then the data or its
-    /// zlib blocks). `at` is the file offset of the data, for errors.
-    fn unpack<'d>(&self, data: &'d [u8], expected: u64, label: &str, at: usize) -> Result<Cow<'d, [u8]>, ReadError> {
-        let err = |message: String| ReadError::at_byte(self.name, at as u64, format!("{label}: {message}"));
-        let h = self.header;
-        if self.compressor == Compressor::None {
-            let size = self
-                .header_word(data, 0)
-                .ok_or_else(|| err(format!("expected a {h}-byte size header, found {} bytes", data.len())))?;
-            if size != expected {
-                return Err(err(format!("expected {expected} bytes of data, the header says {size}")));
-            }
-            let body = &data[h..];
-            if (body.len() as u64) < size {
-                return Err(err(format!("expected {size} bytes of data, found only {}", body.len())));
-            }
-            return Ok(Cow::Borrowed(&body[..size as usize]));
-        }
-        let word =
-            |i: usize| self.header_word(data, i).ok_or_else(|| err("the compression header is truncated".into()));
-        let (blocks, block_size, last_size) = (word(0)?, word(1)?, word(2)?);
-        if blocks > (data.len() / h) as u64 {
-            return Err(err(format!(
-                "the compression header claims {blocks} blocks, more than the {} bytes left could describe",
-                data.len()
-            )));
-        }
-        let blocks = blocks as usize;
-        let header_len = (3 + blocks) * h;
-        if data.len() < header_len {
-            return Err(err(format!(
-                "the compression header of {blocks} blocks needs {header_len} bytes, found {}",
-                data.len()
-            )));
-        }
-        let last = if last_size == 0 { block_size } else { last_size };
-        let total = match blocks {
-            0 => Some(0),
-            n => block_size.checked_mul(n as u64 - 1).and_then(|t| t.checked_add(last)),
-        };
-        if total != Some(expected) {
-            return Err(err(format!(
-                "expected {expected} bytes of data, the compression header says {blocks} blocks of {block_size} (last {last})"
-            )));
-        }
-        // Check every block's claims before allocating anything for the whole array: the blocks must lie
-        // in the data, and none may claim more than its codec can expand its bytes to.
-        let (ratio, codec) = match self.compressor {
-            Compressor::Lz4 => (MAX_LZ4_RATIO, self.compressor.name()),
-            _ => (MAX_ZLIB_RATIO, self.compressor.name()),
-        };
-        let mut spans = Vec::with_capacity(blocks);
-        let mut position = header_len;
-        for b in 0..blocks {
-            let compressed = word(3 + b)?;
-            let size = if b + 1 == blocks { last } else { block_size };
-            let end =
-                (position as u64).checked_add(compressed).filter(|&e| e <= data.len() as u64).ok_or_else(|| {
-                    err(format!(
-                        "block {b} claims {compressed} compressed bytes, but only {} remain",
-                        data.len() - position
-                    ))
-                })? as usize;
-            if size > compressed.saturating_mul(ratio).saturating_add(64) {
-                return Err(err(format!(
-                    "block {b} claims {size} bytes from {compressed} compressed bytes, more than {codec} can expand to"
-                )));
-            }
-            spans.push((position, end, size));
-            position = end;
-        }
-        let mut out = Vec::with_capacity(expected as usize);
-        for (b, &(position, end, size)) in spans.iter().enumerate() {
-            let before = out.len();
-            let at_block = (at + position) as u64;
-            let block = &data[position..end];
-            let produced = match self.compressor {
-                Compressor::Lz4 => {
-                    out.resize(before + size as usize, 0);
-                    lz4_flex::block::decompress_into(block, &mut out[before..]).map_err(|e| {
-                        ReadError::at_byte(self.name, at_block, format!("{label}: corrupt LZ4 data in block {b}: {e}"))
-                    })?
-                }
-                _ => {
-                    ZlibDecoder::new(block).take(size + 1).read_to_end(&mut out).map_err(|e| {
-                        ReadError::at_byte(self.name, at_block, format!("{label}: corrupt zlib data in block {b}: {e}"))
-                    })?;
-                    out.len() - before
-                }
-            };
-            if produced as u64 != size {
-                return Err(ReadError::at_byte(
-                    self.name,
-                    at_block,
-                    format!("{label}: block {b} expands to {produced} bytes, expected {size}"),
-                ));
-            }
-            out.truncate(before + produced);
-        }
-        Ok(Cow::Owned(out))
-    }
+    Ok(())
 }

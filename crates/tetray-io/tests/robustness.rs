@@ -153,7 +153,7 @@ const EXPECTED: &[(&str, &str)] = &[
     ("vtu_nan_point.vtu", "point 2 has a non-finite coordinate NaN"),
     ("vtu_negative_index.vtu", "connectivity entry 7: point index -1 is negative"),
     ("vtu_non_utf8.vtu", "expected UTF-8 XML text"),
-    ("vtu_polydata.vtu", "only unstructured grids are supported"),
+    ("vtu_polydata.vtu", "polygonal data has no volume cells to render"),
     ("vtu_random.vtu", "expected UTF-8 XML text"),
     ("vtu_size_header_lies.vtu", "expected 60 bytes of data, the header says 1000000000"),
     ("vtu_too_few_values.vtu", "expected 15 values, found 14"),

@@ -1,0 +1,502 @@
+//! What every VTK XML file shares, whatever its dataset: the `<VTKFile>` header (byte order, size header
+//! type, compressor), raw or base64 `<AppendedData>`, and the decoding of one `DataArray` in any of its
+//! encodings. The unstructured reader ([`crate::vtu`]) and the structured one ([`crate::structured`]) both
+//! read their arrays through [`XmlFile::array`], so every encoding one supports the other does too.
+//!
+//! Raw appended data is not XML, so it is never given to the XML parser: the document is cut at the
+//! `<AppendedData>` start tag, closed by hand and parsed; the data is then read from the file's bytes
+//! after the `_`. Offsets in errors are byte offsets in the file (for data) or lines (for the XML).
+
+use crate::error::{Location, ReadError};
+use crate::grid::DataArray;
+use crate::ReadReport;
+use crate::numeric::{decode, decode_base64, parse_ascii, parse_count, ByteOrder, ScalarType};
+use crate::text::{line_of, show};
+use flate2::read::ZlibDecoder;
+use roxmltree::{Document, Node};
+use std::borrow::Cow;
+use std::io::Read;
+
+/// A piece's point and cell arrays.
+pub(crate) type PieceArrays = (Vec<DataArray>, Vec<DataArray>);
+
+/// The `<PointData>` and `<CellData>` arrays of a piece of `n_points` points and `n_cells` cells.
+pub(crate) fn read_point_and_cell_arrays(
+    x: &XmlFile,
+    piece: Node,
+    n_points: u64,
+    n_cells: u64,
+    report: &mut ReadReport,
+) -> Result<PieceArrays, ReadError> {
+    let mut arrays = (Vec::new(), Vec::new());
+    for (tag, n, out) in [("PointData", n_points, &mut arrays.0), ("CellData", n_cells, &mut arrays.1)] {
+        let Some(section) = child(piece, tag) else { continue };
+        for (k, node) in data_arrays(section).enumerate() {
+            let name = node.attribute("Name").map_or_else(|| format!("{tag}{k}"), str::to_string);
+            if node.attribute("type") == Some("String") {
+                report.warn(format!("string array '{name}' skipped"));
+                continue;
+            }
+            let components = x.components(node)?;
+            let count = n.checked_mul(components).ok_or_else(|| x.line_error(node, "too many values"))?;
+            let (values, _) = x.array(node, count)?;
+            out.push(DataArray { name, components: components as usize, values });
+        }
+    }
+    Ok(arrays)
+}
+
+/// Parses a VTK XML file's document and header and hands them to `read`, which reads its dataset (the
+/// document borrows the text that `split_appended` may have had to rebuild, hence the closure).
+pub(crate) fn with_document<R>(
+    bytes: &[u8],
+    name: &str,
+    read: impl FnOnce(&XmlFile, Node) -> Result<R, ReadError>,
+) -> Result<R, ReadError> {
+    let (xml, data_start) = split_appended(bytes, name)?;
+    let options = roxmltree::ParsingOptions { allow_dtd: false, ..Default::default() };
+    let doc = Document::parse_with_options(&xml, options)
+        .map_err(|e| ReadError::at_line(name, e.pos().row as usize, format!("invalid XML: {e}")))?;
+    let root = doc.root_element();
+    let err = |n: Node, message: String| ReadError::at_line(name, line_of(bytes, n.range().start), message);
+    if !root.has_tag_name("VTKFile") {
+        return Err(err(root, format!("expected a <VTKFile> root element, found <{}>", root.tag_name().name())));
+    }
+    let order = match root.attribute("byte_order").unwrap_or("LittleEndian") {
+        "LittleEndian" => ByteOrder::Little,
+        "BigEndian" => ByteOrder::Big,
+        other => return Err(err(root, format!("expected byte_order LittleEndian or BigEndian, found {other:?}"))),
+    };
+    let header = match root.attribute("header_type").unwrap_or("UInt32") {
+        "UInt32" => 4,
+        "UInt64" => 8,
+        other => return Err(err(root, format!("expected header_type UInt32 or UInt64, found {other:?}"))),
+    };
+    let compressor = match root.attribute("compressor").unwrap_or("") {
+        "" => Compressor::None,
+        "vtkZLibDataCompressor" => Compressor::Zlib,
+        "vtkLZ4DataCompressor" => Compressor::Lz4,
+        other => {
+            let supported = "expected vtkZLibDataCompressor, vtkLZ4DataCompressor or none";
+            return Err(err(root, format!("compressor {other:?} is not supported: {supported}")));
+        }
+    };
+    let appended = match (data_start, child(root, "AppendedData")) {
+        (Some(start), Some(node)) => match node.attribute("encoding").unwrap_or("raw") {
+            "raw" => Appended::Raw { start },
+            "base64" => {
+                let end = bytes[start..].iter().position(|&b| b == b'<').map_or(bytes.len(), |i| start + i);
+                Appended::Base64 { start, end }
+            }
+            other => return Err(err(node, format!("expected AppendedData encoding raw or base64, found {other:?}"))),
+        },
+        _ => Appended::None,
+    };
+    let mut appended_offsets: Vec<u64> = root
+        .descendants()
+        .filter(|n| n.has_tag_name("DataArray") && n.attribute("format") == Some("appended"))
+        .filter_map(|n| n.attribute("offset").and_then(|o| parse_count(o.trim().as_bytes())))
+        .collect();
+    appended_offsets.sort_unstable();
+    appended_offsets.dedup();
+    let file = XmlFile { name, file: bytes, xml: &xml, order, header, compressor, appended, appended_offsets };
+    read(&file, root)
+}
+
+/// The most a zlib stream can expand (deflate's limit is about 1032:1), used to refuse a size claim the
+/// compressed bytes cannot possibly hold before allocating for it.
+const MAX_ZLIB_RATIO: u64 = 1100;
+/// The most an LZ4 block can expand: each extra byte of a match length adds 255.
+const MAX_LZ4_RATIO: u64 = 256;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Compressor {
+    None,
+    Zlib,
+    Lz4,
+}
+
+impl Compressor {
+    fn name(self) -> &'static str {
+        match self {
+            Compressor::None => "none",
+            Compressor::Zlib => "zlib",
+            Compressor::Lz4 => "LZ4",
+        }
+    }
+}
+
+enum Appended {
+    None,
+    /// File offset of the first byte after the `_`.
+    Raw {
+        start: usize,
+    },
+    /// File offsets of the base64 text after the `_`.
+    Base64 {
+        start: usize,
+        end: usize,
+    },
+}
+
+pub(crate) struct XmlFile<'a> {
+    pub(crate) name: &'a str,
+    pub(crate) file: &'a [u8],
+    xml: &'a str,
+    order: ByteOrder,
+    header: usize,
+    compressor: Compressor,
+    appended: Appended,
+    /// Sorted offsets of all appended arrays, to find where a base64 array ends.
+    appended_offsets: Vec<u64>,
+}
+
+fn find(haystack: &[u8], needle: &[u8]) -> Option<usize> {
+    haystack.windows(needle.len()).position(|w| w == needle)
+}
+
+/// Splits the file into the XML to parse and where the appended data lies.
+fn split_appended<'a>(bytes: &'a [u8], name: &str) -> Result<(Cow<'a, str>, Option<usize>), ReadError> {
+    let utf8 = |b: &'a [u8]| {
+        std::str::from_utf8(b).map_err(|e| {
+            ReadError::at_byte(
+                name,
+                e.valid_up_to() as u64,
+                "expected UTF-8 XML text, found a byte that is not (raw binary outside <AppendedData>?)",
+            )
+        })
+    };
+    let Some(tag) = find(bytes, b"<AppendedData") else {
+        return Ok((Cow::Borrowed(utf8(bytes)?), None));
+    };
+    let Some(gt) = bytes[tag..].iter().position(|&b| b == b'>').map(|i| tag + i) else {
+        return Err(ReadError::at_byte(
+            name,
+            tag as u64,
+            "expected `>` to close the <AppendedData> tag, found the end of the file",
+        ));
+    };
+    let head = utf8(&bytes[..=gt])?;
+    if bytes[gt - 1] == b'/' {
+        return Ok((Cow::Owned(format!("{head}</VTKFile>")), None));
+    }
+    let mut i = gt + 1;
+    while i < bytes.len() && bytes[i].is_ascii_whitespace() {
+        i += 1;
+    }
+    if bytes.get(i) != Some(&b'_') {
+        let found = bytes.get(i).map_or("the end of the file".to_string(), |b| show(&[*b]));
+        return Err(ReadError::at_byte(
+            name,
+            i as u64,
+            format!("expected `_` to start the appended data, found {found}"),
+        ));
+    }
+    Ok((Cow::Owned(format!("{head}</AppendedData></VTKFile>")), Some(i + 1)))
+}
+
+pub(crate) fn child<'a, 'i>(node: Node<'a, 'i>, tag: &str) -> Option<Node<'a, 'i>> {
+    node.children().find(|n| n.has_tag_name(tag))
+}
+
+pub(crate) fn data_arrays<'a, 'i>(node: Node<'a, 'i>) -> impl Iterator<Item = Node<'a, 'i>> {
+    node.children().filter(|n| n.has_tag_name("DataArray"))
+}
+
+impl XmlFile<'_> {
+    pub(crate) fn line_error(&self, node: Node, message: impl Into<String>) -> ReadError {
+        ReadError::at_line(self.name, line_of(self.file, node.range().start), message)
+    }
+
+    pub(crate) fn count_attribute(&self, node: Node, attribute: &str) -> Result<u64, ReadError> {
+        let value = node.attribute(attribute).ok_or_else(|| {
+            self.line_error(node, format!("expected a {attribute} attribute on <{}>", node.tag_name().name()))
+        })?;
+        parse_count(value.trim().as_bytes()).ok_or_else(|| {
+            self.line_error(node, format!("expected {attribute} to be a count, found {}", show(value.as_bytes())))
+        })
+    }
+
+    pub(crate) fn components(&self, node: Node) -> Result<u64, ReadError> {
+        if node.attribute("NumberOfComponents").is_none() {
+            return Ok(1);
+        }
+        match self.count_attribute(node, "NumberOfComponents")? {
+            0 => Err(self.line_error(node, "expected NumberOfComponents of at least 1, found 0")),
+            n => Ok(n),
+        }
+    }
+
+    /// Reads one piece's points and cells into `grid` and returns its point and cell arrays.
+    /// Decodes a DataArray that must hold `count` values; also returns where its data is, for errors.
+    pub(crate) fn array(&self, node: Node, count: u64) -> Result<(Vec<f64>, Location), ReadError> {
+        self.array_of(node, Some(count))
+    }
+
+    /// Decodes a DataArray whose length nothing else gives (a polyhedron face stream): as many values as
+    /// its text holds, or as its size or compression header says (checked against the bytes, as always).
+    pub(crate) fn array_any(&self, node: Node) -> Result<(Vec<f64>, Location), ReadError> {
+        self.array_of(node, None)
+    }
+
+    fn array_of(&self, node: Node, count: Option<u64>) -> Result<(Vec<f64>, Location), ReadError> {
+        let label = match (node.attribute("Name"), node.parent_element()) {
+            (Some(name), _) => format!("DataArray '{name}'"),
+            (None, Some(parent)) => format!("the DataArray in <{}>", parent.tag_name().name()),
+            (None, None) => "DataArray".to_string(),
+        };
+        let type_name =
+            node.attribute("type").ok_or_else(|| self.line_error(node, format!("{label} has no type attribute")))?;
+        let ty = ScalarType::from_vtk_xml(type_name).ok_or_else(|| {
+            self.line_error(
+                node,
+                format!("{label}: expected a type Int8 .. UInt64, Float32 or Float64, found {type_name:?}"),
+            )
+        })?;
+        let expected = match count {
+            Some(count) => Some(
+                count
+                    .checked_mul(ty.size() as u64)
+                    .filter(|&b| usize::try_from(b).is_ok())
+                    .ok_or_else(|| self.line_error(node, format!("{label}: {count} values is too many")))?,
+            ),
+            None => None,
+        };
+        let text = || {
+            let children: Vec<_> = node.children().filter(|n| n.is_text()).map(|n| n.range()).collect();
+            let start = children.first().map_or(node.range().start, |r| r.start);
+            (children, start)
+        };
+        let (raw, at): (Cow<[u8]>, usize) = match node.attribute("format") {
+            Some("ascii") => {
+                let (children, start) = text();
+                return Ok((
+                    self.ascii(node, &label, &children, count, ty)?,
+                    Location::Line(line_of(self.file, start)),
+                ));
+            }
+            Some("binary") => {
+                let (children, start) = text();
+                let encoded: Vec<u8> =
+                    children.iter().flat_map(|r| self.xml.as_bytes()[r.clone()].iter().copied()).collect();
+                let decoded = decode_base64(&encoded)
+                    .map_err(|e| ReadError::at_byte(self.name, start as u64, format!("{label}: {e}")))?;
+                (Cow::Owned(self.unpack(&decoded, expected, &label, start)?.into_owned()), start)
+            }
+            Some("appended") => {
+                let offset =
+                    node.attribute("offset").and_then(|o| parse_count(o.trim().as_bytes())).ok_or_else(|| {
+                        self.line_error(node, format!("{label}: expected an offset attribute with a count"))
+                    })?;
+                match self.appended {
+                    Appended::None => {
+                        return Err(
+                            self.line_error(node, format!("{label} is appended, but the file has no <AppendedData>"))
+                        )
+                    }
+                    Appended::Raw { start } => {
+                        let at = (start as u64).saturating_add(offset);
+                        if at > self.file.len() as u64 {
+                            return Err(
+                                self.line_error(node, format!("{label}: offset {offset} is past the end of the file"))
+                            );
+                        }
+                        let at = at as usize;
+                        (self.unpack(&self.file[at..], expected, &label, at)?, at)
+                    }
+                    Appended::Base64 { start, end } => {
+                        let at = (start as u64).saturating_add(offset);
+                        if at > end as u64 {
+                            return Err(self.line_error(
+                                node,
+                                format!("{label}: offset {offset} is past the end of the appended data"),
+                            ));
+                        }
+                        let next = self
+                            .appended_offsets
+                            .iter()
+                            .find(|&&o| o > offset)
+                            .map_or(end as u64, |&o| (start as u64 + o).min(end as u64));
+                        let decoded = decode_base64(&self.file[at as usize..next as usize])
+                            .map_err(|e| ReadError::at_byte(self.name, at, format!("{label}: {e}")))?;
+                        (Cow::Owned(self.unpack(&decoded, expected, &label, at as usize)?.into_owned()), at as usize)
+                    }
+                }
+            }
+            other => {
+                return Err(self
+                    .line_error(node, format!("{label}: expected format ascii, binary or appended, found {other:?}")))
+            }
+        };
+        if raw.len() % ty.size() != 0 {
+            let message = format!("{label}: {} bytes of data is not a whole number of {} values", raw.len(), ty.vtk_name());
+            return Err(ReadError::at_byte(self.name, at as u64, message));
+        }
+        Ok((decode(&raw, ty, self.order), Location::Byte(at as u64)))
+    }
+
+    fn ascii(
+        &self,
+        node: Node,
+        label: &str,
+        children: &[std::ops::Range<usize>],
+        count: Option<u64>,
+        ty: ScalarType,
+    ) -> Result<Vec<f64>, ReadError> {
+        let xml = self.xml.as_bytes();
+        let total: usize = children.iter().map(|r| r.len()).sum();
+        let mut values = Vec::with_capacity((count.unwrap_or(u64::MAX) as usize).min(total / 2 + 1));
+        for range in children {
+            let mut i = range.start;
+            while i < range.end {
+                if xml[i].is_ascii_whitespace() {
+                    i += 1;
+                    continue;
+                }
+                let start = i;
+                while i < range.end && !xml[i].is_ascii_whitespace() {
+                    i += 1;
+                }
+                let token = &xml[start..i];
+                let at = || line_of(self.file, start);
+                if let Some(count) = count.filter(|&c| values.len() as u64 == c) {
+                    return Err(ReadError::at_line(
+                        self.name,
+                        at(),
+                        format!("{label}: expected {count} values, found more"),
+                    ));
+                }
+                let value = parse_ascii(token, ty).ok_or_else(|| {
+                    ReadError::at_line(
+                        self.name,
+                        at(),
+                        format!("{label}: expected a {} value, found {}", ty.vtk_name(), show(token)),
+                    )
+                })?;
+                values.push(value);
+            }
+        }
+        if let Some(count) = count.filter(|&c| (values.len() as u64) < c) {
+            return Err(self.line_error(node, format!("{label}: expected {count} values, found {}", values.len())));
+        }
+        Ok(values)
+    }
+
+    fn header_word(&self, data: &[u8], i: usize) -> Option<u64> {
+        let bytes = data.get(i * self.header..(i + 1) * self.header)?;
+        let ty = if self.header == 4 { ScalarType::U32 } else { ScalarType::U64 };
+        Some(decode(bytes, ty, self.order)[0] as u64)
+    }
+
+    /// The `expected` bytes of an array's data from its binary form (size header, then the data or its
+    /// zlib blocks). `at` is the file offset of the data, for errors.
+    /// `expected` is `None` when the array's length is whatever its header says.
+    fn unpack<'d>(
+        &self,
+        data: &'d [u8],
+        expected: Option<u64>,
+        label: &str,
+        at: usize,
+    ) -> Result<Cow<'d, [u8]>, ReadError> {
+        let err = |message: String| ReadError::at_byte(self.name, at as u64, format!("{label}: {message}"));
+        let h = self.header;
+        if self.compressor == Compressor::None {
+            let size = self
+                .header_word(data, 0)
+                .ok_or_else(|| err(format!("expected a {h}-byte size header, found {} bytes", data.len())))?;
+            if let Some(expected) = expected.filter(|&e| e != size) {
+                return Err(err(format!("expected {expected} bytes of data, the header says {size}")));
+            }
+            let body = &data[h..];
+            if (body.len() as u64) < size {
+                return Err(err(format!("expected {size} bytes of data, found only {}", body.len())));
+            }
+            return Ok(Cow::Borrowed(&body[..size as usize]));
+        }
+        let word =
+            |i: usize| self.header_word(data, i).ok_or_else(|| err("the compression header is truncated".into()));
+        let (blocks, block_size, last_size) = (word(0)?, word(1)?, word(2)?);
+        if blocks > (data.len() / h) as u64 {
+            return Err(err(format!(
+                "the compression header claims {blocks} blocks, more than the {} bytes left could describe",
+                data.len()
+            )));
+        }
+        let blocks = blocks as usize;
+        let header_len = (3 + blocks) * h;
+        if data.len() < header_len {
+            return Err(err(format!(
+                "the compression header of {blocks} blocks needs {header_len} bytes, found {}",
+                data.len()
+            )));
+        }
+        let last = if last_size == 0 { block_size } else { last_size };
+        let total = match blocks {
+            0 => Some(0),
+            n => block_size.checked_mul(n as u64 - 1).and_then(|t| t.checked_add(last)),
+        };
+        if total.is_none() || expected.is_some_and(|e| total != Some(e)) {
+            let expected = expected.map_or("a size that fits".to_string(), |e| e.to_string());
+            return Err(err(format!(
+                "expected {expected} bytes of data, the compression header says {blocks} blocks of {block_size} (last {last})"
+            )));
+        }
+        // Check every block's claims before allocating anything for the whole array: the blocks must lie
+        // in the data, and none may claim more than its codec can expand its bytes to.
+        let (ratio, codec) = match self.compressor {
+            Compressor::Lz4 => (MAX_LZ4_RATIO, self.compressor.name()),
+            _ => (MAX_ZLIB_RATIO, self.compressor.name()),
+        };
+        let mut spans = Vec::with_capacity(blocks);
+        let mut position = header_len;
+        for b in 0..blocks {
+            let compressed = word(3 + b)?;
+            let size = if b + 1 == blocks { last } else { block_size };
+            let end =
+                (position as u64).checked_add(compressed).filter(|&e| e <= data.len() as u64).ok_or_else(|| {
+                    err(format!(
+                        "block {b} claims {compressed} compressed bytes, but only {} remain",
+                        data.len() - position
+                    ))
+                })? as usize;
+            if size > compressed.saturating_mul(ratio).saturating_add(64) {
+                return Err(err(format!(
+                    "block {b} claims {size} bytes from {compressed} compressed bytes, more than {codec} can expand to"
+                )));
+            }
+            spans.push((position, end, size));
+            position = end;
+        }
+        // Every block's size was checked against what its compressed bytes can give, so this is bounded
+        // by the file's size.
+        let mut out = Vec::with_capacity(spans.iter().map(|s| s.2 as usize).sum());
+        for (b, &(position, end, size)) in spans.iter().enumerate() {
+            let before = out.len();
+            let at_block = (at + position) as u64;
+            let block = &data[position..end];
+            let produced = match self.compressor {
+                Compressor::Lz4 => {
+                    out.resize(before + size as usize, 0);
+                    lz4_flex::block::decompress_into(block, &mut out[before..]).map_err(|e| {
+                        ReadError::at_byte(self.name, at_block, format!("{label}: corrupt LZ4 data in block {b}: {e}"))
+                    })?
+                }
+                _ => {
+                    ZlibDecoder::new(block).take(size + 1).read_to_end(&mut out).map_err(|e| {
+                        ReadError::at_byte(self.name, at_block, format!("{label}: corrupt zlib data in block {b}: {e}"))
+                    })?;
+                    out.len() - before
+                }
+            };
+            if produced as u64 != size {
+                return Err(ReadError::at_byte(
+                    self.name,
+                    at_block,
+                    format!("{label}: block {b} expands to {produced} bytes, expected {size}"),
+                ));
+            }
+            out.truncate(before + produced);
+        }
+        Ok(Cow::Owned(out))
+    }
+}
