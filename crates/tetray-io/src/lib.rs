@@ -55,6 +55,7 @@ pub mod plot3d;
 pub mod tetgen;
 mod text;
 pub mod vtk_legacy;
+pub mod structured;
 pub mod vtu;
 mod vtk_xml;
 
@@ -77,6 +78,8 @@ pub struct ReadOptions {
 pub enum Format {
     VtkLegacy,
     Vtu,
+    /// VTK XML image data, rectilinear grid or structured grid (`.vti`, `.vtr`, `.vts`).
+    VtkXmlStructured,
     Plot3d,
     Off,
     Msh,
@@ -89,6 +92,7 @@ impl Format {
         match self {
             Format::VtkLegacy => "legacy VTK",
             Format::Vtu => "VTK XML unstructured grid (VTU)",
+            Format::VtkXmlStructured => "VTK XML image data, rectilinear or structured grid (VTI, VTR, VTS)",
             Format::Plot3d => "PLOT3D",
             Format::Off => "OFF tetrahedra",
             Format::Msh => "Gmsh MSH",
@@ -127,7 +131,10 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
         return Some(Format::VtkLegacy);
     }
     if head.starts_with(b"<") && head.windows(8).any(|w| w == b"<VTKFile") {
-        return Some(Format::Vtu);
+        return Some(match vtk_xml_dataset(bytes) {
+            Some("ImageData" | "RectilinearGrid" | "StructuredGrid") => Format::VtkXmlStructured,
+            _ => Format::Vtu,
+        });
     }
     if head.starts_with(b"$MeshFormat") {
         return Some(Format::Msh);
@@ -136,12 +143,24 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
     match extension.as_str() {
         "vtk" => Some(Format::VtkLegacy),
         "vtu" => Some(Format::Vtu),
+        "vti" | "vtr" | "vts" => Some(Format::VtkXmlStructured),
         "off" => Some(Format::Off),
         "msh" => Some(Format::Msh),
         "node" | "ele" => Some(Format::TetGen),
         e if PLOT3D_EXTENSIONS.contains(&e) => Some(Format::Plot3d),
         _ => None,
     }
+}
+
+/// The `type` attribute of a VTK XML file's `<VTKFile>` tag, looked up without parsing the document.
+fn vtk_xml_dataset(bytes: &[u8]) -> Option<&str> {
+    let start = bytes.windows(8).take(4096).position(|w| w == b"<VTKFile")?;
+    let tag = &bytes[start..];
+    let tag = &tag[..tag.iter().take(4096).position(|&b| b == b'>')?];
+    let at = tag.windows(6).position(|w| w == b" type=" || w == b"\ttype=" || w == b"\ntype=")? + 6;
+    let quote = *tag.get(at)?;
+    let value = &tag[at + 1..];
+    std::str::from_utf8(&value[..value.iter().position(|&b| b == quote)?]).ok()
 }
 
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
@@ -215,6 +234,7 @@ pub fn read_with_report(path: &Path, options: &ReadOptions) -> Result<(Mesh, Rea
     let (mesh, mut report) = match format {
         Some(Format::VtkLegacy) => vtk_legacy::read_bytes_with_report(&bytes, &name),
         Some(Format::Vtu) => vtu::read_bytes_with_report(&bytes, &name),
+        Some(Format::VtkXmlStructured) => structured::read_bytes_with_report(&bytes, &name),
         Some(Format::Off) => off::read_bytes_with_report(&bytes, &name),
         Some(Format::Msh) => msh::read_bytes_with_report(&bytes, &name),
         Some(Format::TetGen) => {

@@ -30,10 +30,11 @@ pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadRep
     let parsed = parse(bytes, name)?;
     let cursor = Cursor { bytes, pos: 0, name, binary: parsed.binary };
     let locate = |i: usize| -> Option<Location> {
+        let types_start = parsed.types_start?;
         Some(if parsed.binary {
-            Location::Byte((parsed.types_start + 4 * i) as u64)
+            Location::Byte((types_start + 4 * i) as u64)
         } else {
-            Location::Line(line_of(bytes, cursor.token_position(parsed.types_start, i)))
+            Location::Line(line_of(bytes, cursor.token_position(types_start, i)))
         })
     };
     let mut report = ReadReport::default();
@@ -77,7 +78,8 @@ fn value_type(token: &[u8]) -> Option<ValueType> {
 struct Parsed {
     grid: UnstructuredGrid,
     binary: bool,
-    types_start: usize,
+    /// Where CELL_TYPES starts (`None` for structured datasets, whose cells the file does not list).
+    types_start: Option<usize>,
 }
 
 /// Legacy VTK percent-encodes unusual characters in names (`%20` for a space).
@@ -267,13 +269,33 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
             format!("expected DATASET UNSTRUCTURED_GRID, found {}", show(toks.first().copied().unwrap_or(b""))),
         ));
     }
-    if !is(toks.get(1), "UNSTRUCTURED_GRID") {
-        let found = toks.get(1).map_or("nothing".to_string(), |t| show(t));
-        return Err(p.err(
-            pos,
-            format!("expected DATASET UNSTRUCTURED_GRID, found DATASET {found}: only unstructured grids are supported"),
-        ));
-    }
+    let dataset = toks.get(1).map(|t| String::from_utf8_lossy(t).to_ascii_uppercase()).unwrap_or_default();
+    let structured = match dataset.as_str() {
+        "UNSTRUCTURED_GRID" => false,
+        "STRUCTURED_POINTS" | "RECTILINEAR_GRID" | "STRUCTURED_GRID" => true,
+        "POLYDATA" => {
+            return Err(p.err(
+                pos,
+                "expected a volume dataset, found DATASET POLYDATA: polygonal data has no volume cells to render \
+                 (UNSTRUCTURED_GRID, STRUCTURED_GRID, RECTILINEAR_GRID and STRUCTURED_POINTS are supported)",
+            ))
+        }
+        _ => {
+            let found = toks.get(1).map_or("nothing".to_string(), |t| show(t));
+            return Err(p.err(
+                pos,
+                format!(
+                    "expected DATASET UNSTRUCTURED_GRID, STRUCTURED_GRID, RECTILINEAR_GRID or STRUCTURED_POINTS, found \
+                     DATASET {found}"
+                ),
+            ));
+        }
+    };
+    // Structured datasets: DIMENSIONS, and the geometry that gives the points.
+    let mut dimensions: Option<([usize; 3], usize, usize)> = None;
+    let mut origin = [0.0; 3];
+    let mut spacing = [1.0; 3];
+    let mut axes: [Option<Vec<f64>>; 3] = [None, None, None];
 
     let mut points: Option<Vec<[f64; 3]>> = None;
     let mut cells: Option<(Vec<usize>, Vec<u32>)> = None;
@@ -301,6 +323,50 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
                     return Err(p.err(at, format!("point {} has a non-finite coordinate {}", bad / 3, values[bad])));
                 }
                 points = Some(values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect());
+            }
+            "DIMENSIONS" if structured => {
+                if dimensions.is_some() {
+                    return Err(p.err(pos, "a second DIMENSIONS line"));
+                }
+                let mut dims = [0i128; 3];
+                for (a, d) in dims.iter_mut().enumerate() {
+                    let token = toks.get(a + 1).copied().unwrap_or(b"");
+                    *d = std::str::from_utf8(token).ok().and_then(|t| t.parse().ok()).ok_or_else(|| {
+                        p.err(pos, format!("expected 3 integers after DIMENSIONS, found {}", show(token)))
+                    })?;
+                }
+                let at = Some(p.c.location(pos));
+                dimensions = Some(crate::structured::check_dims(dims, name, at, &format!("DATASET {dataset}"))?);
+            }
+            "ORIGIN" | "SPACING" | "ASPECT_RATIO" if dataset == "STRUCTURED_POINTS" => {
+                let mut v = [0.0; 3];
+                for (a, x) in v.iter_mut().enumerate() {
+                    let token = toks.get(a + 1).copied().unwrap_or(b"");
+                    *x = parse_ascii(token, ScalarType::F64).filter(|x| x.is_finite()).ok_or_else(|| {
+                        p.err(pos, format!("expected 3 finite numbers after {keyword}, found {}", show(token)))
+                    })?;
+                }
+                if keyword == "ORIGIN" { origin = v } else { spacing = v }
+            }
+            "X_COORDINATES" | "Y_COORDINATES" | "Z_COORDINATES" if dataset == "RECTILINEAR_GRID" => {
+                let Some((dims, ..)) = dimensions else {
+                    return Err(p.err(pos, format!("expected DIMENSIONS before {keyword}")));
+                };
+                let a = (keyword.as_bytes()[0] - b'X') as usize;
+                let n = p.count(&toks, 1, pos, "the number of coordinates")?;
+                if n != dims[a] as u64 {
+                    return Err(p.err(pos, format!("{keyword} has {n} values, but DIMENSIONS gives {} points", dims[a])));
+                }
+                let ty = p.value_type(&toks, 2, pos)?;
+                let ty = p.integer_type(ty, pos, &keyword)?;
+                let (values, start) = p.values(n, ty, &keyword, pos)?;
+                if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
+                    return Err(p.err(p.value_position(start, bad, ty), format!("{keyword} value {bad} is not finite")));
+                }
+                axes[a] = Some(values);
+            }
+            "CELLS" | "CELL_TYPES" if structured => {
+                return Err(p.err(pos, format!("{keyword} in DATASET {dataset}, whose cells are given by DIMENSIONS")));
             }
             "CELLS" => {
                 let Some(n_points) = points.as_ref().map(Vec::len) else {
@@ -343,10 +409,11 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
             "POINT_DATA" | "CELL_DATA" => {
                 let n = p.count(&toks, 1, pos, "the number of tuples")?;
                 let is_point = keyword == "POINT_DATA";
-                let expected = if is_point {
-                    points.as_ref().map(|v| v.len())
-                } else {
-                    cells.as_ref().map(|(offsets, _)| offsets.len() - 1)
+                let expected = match (structured, is_point) {
+                    (true, true) => dimensions.map(|d| d.1),
+                    (true, false) => dimensions.map(|d| d.2),
+                    (false, true) => points.as_ref().map(|v| v.len()),
+                    (false, false) => cells.as_ref().map(|(offsets, _)| offsets.len() - 1),
                 };
                 let thing = if is_point { "points" } else { "cells" };
                 match expected {
@@ -442,13 +509,52 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
     }
 
     let end = bytes.len();
+    if structured {
+        let (dims, n_points, _) =
+            dimensions.ok_or_else(|| p.err(end, "expected a DIMENSIONS line, found the end of the file"))?;
+        let points = match dataset.as_str() {
+            "STRUCTURED_POINTS" => {
+                let mut out = Vec::with_capacity(n_points);
+                for k in 0..dims[2] {
+                    for j in 0..dims[1] {
+                        for i in 0..dims[0] {
+                            let ijk = [i, j, k];
+                            out.push([0, 1, 2].map(|a| origin[a] + ijk[a] as f64 * spacing[a]));
+                        }
+                    }
+                }
+                out
+            }
+            "RECTILINEAR_GRID" => {
+                let [Some(xs), Some(ys), Some(zs)] = axes else {
+                    return Err(p.err(end, "expected X_COORDINATES, Y_COORDINATES and Z_COORDINATES, found the end of the file"));
+                };
+                let mut out = Vec::with_capacity(n_points);
+                for &z in &zs {
+                    for &y in &ys {
+                        out.extend(xs.iter().map(|&x| [x, y, z]));
+                    }
+                }
+                out
+            }
+            _ => {
+                let points = points.ok_or_else(|| p.err(end, "expected a POINTS section, found the end of the file"))?;
+                if points.len() != n_points {
+                    return Err(p.err(end, format!("POINTS has {} points, but DIMENSIONS gives {n_points}", points.len())));
+                }
+                points
+            }
+        };
+        let grid = crate::structured::StructuredGrid { dims, points, point_data, cell_data }.into_unstructured();
+        return Ok(Parsed { grid, binary: p.c.binary, types_start: None });
+    }
     let points = points.ok_or_else(|| p.err(end, "expected a POINTS section, found the end of the file"))?;
     let (cell_offsets, connectivity) =
         cells.ok_or_else(|| p.err(end, "expected a CELLS section, found the end of the file"))?;
     let (cell_types, types_start) =
         cell_types.ok_or_else(|| p.err(end, "expected a CELL_TYPES section, found the end of the file"))?;
     let grid = UnstructuredGrid { points, cell_offsets, connectivity, cell_types, point_data, cell_data, ..Default::default() };
-    Ok(Parsed { grid, binary: p.c.binary, types_start })
+    Ok(Parsed { grid, binary: p.c.binary, types_start: Some(types_start) })
 }
 
 /// `CELLS n size` followed by `k i0 .. ik-1` for each cell (binary: int32).

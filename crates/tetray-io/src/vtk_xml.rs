@@ -204,6 +204,11 @@ pub(crate) fn data_arrays<'a, 'i>(node: Node<'a, 'i>) -> impl Iterator<Item = No
 }
 
 impl XmlFile<'_> {
+    /// The line a node starts on.
+    pub(crate) fn location_of(&self, node: Node) -> Location {
+        Location::Line(line_of(self.file, node.range().start))
+    }
+
     pub(crate) fn line_error(&self, node: Node, message: impl Into<String>) -> ReadError {
         ReadError::at_line(self.name, line_of(self.file, node.range().start), message)
     }
