@@ -188,7 +188,8 @@ impl UnstructuredGrid {
         ));
         let mesh = built.mesh;
         let tets = mesh.tets().iter().zip(&keep).filter(|(_, &k)| k).map(|(t, _)| *t).collect();
-        let mut kept = Mesh::new(mesh.points().to_vec(), tets).map_err(|e| ReadError::new(file, None, e.to_string()))?;
+        let mut kept =
+            Mesh::new(mesh.points().to_vec(), tets).map_err(|e| ReadError::new(file, None, e.to_string()))?;
         for field in mesh.fields() {
             let values = match field.association {
                 tetray::Association::Point => field.values.clone(),
@@ -213,7 +214,9 @@ impl UnstructuredGrid {
             return None;
         }
         let bits = |v: f64| if (0.0..=255.0).contains(&v) { v as u8 } else { 0 };
-        let hidden_point = |p: u32| point_ghosts.as_ref().is_some_and(|g| g.get(p as usize).is_some_and(|&v| bits(v) & HIDDENPOINT != 0));
+        let hidden_point = |p: u32| {
+            point_ghosts.as_ref().is_some_and(|g| g.get(p as usize).is_some_and(|&v| bits(v) & HIDDENPOINT != 0))
+        };
         let dropped = (0..self.num_cells())
             .map(|c| {
                 let flagged = cell_ghosts
@@ -254,7 +257,10 @@ impl UnstructuredGrid {
             vertices.sort_unstable();
             vertices.dedup();
             if faces.faces(p).count() < 4 || vertices.len() < 4 {
-                return Err((c, format!("{} faces on {} vertices do not enclose a volume", faces.faces(p).count(), vertices.len())));
+                return Err((
+                    c,
+                    format!("{} faces on {} vertices do not enclose a volume", faces.faces(p).count(), vertices.len()),
+                ));
             }
             let centre = (n_points + recipes.len()) as u32;
             recipes.push(vertices);
@@ -317,7 +323,8 @@ impl UnstructuredGrid {
         for array in &mut self.cell_data {
             let k = array.components;
             if array.values.len() == self.cell_types.len() * k {
-                array.values = origin.iter().flat_map(|&c| array.values[c as usize * k..(c as usize + 1) * k].to_vec()).collect();
+                array.values =
+                    origin.iter().flat_map(|&c| array.values[c as usize * k..(c as usize + 1) * k].to_vec()).collect();
             }
         }
         (self.cell_types, self.cell_offsets, self.connectivity) = (types, offsets, connectivity);

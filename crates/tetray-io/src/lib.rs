@@ -8,8 +8,9 @@
 //!
 //! | format | module | files |
 //! |---|---|---|
-//! | legacy VTK, ASCII and BINARY | [`vtk_legacy`] | `.vtk` |
+//! | legacy VTK, ASCII and BINARY (unstructured, structured and rectilinear grids, structured points) | [`vtk_legacy`] | `.vtk` |
 //! | VTK XML unstructured grid (ascii, base64, appended, zlib, LZ4) | [`vtu`] | `.vtu` |
+//! | VTK XML image data, rectilinear and structured grids (the same encodings) | [`structured`] | `.vti`, `.vtr`, `.vts` |
 //! | Gmsh MSH 2.2 and 4.1, ASCII and binary | [`msh`] | `.msh` |
 //! | TetGen node and element files | [`tetgen`] | `.node` + `.ele` |
 //! | PLOT3D binary grid and solution | [`plot3d`] | `.x`, `.xyz`, `.bin`, ... and `.q` |
@@ -26,10 +27,17 @@
 //! and pentagonal and hexagonal prisms are split by [`tetray::cells`] into conforming tetrahedra
 //! (Dompierre et al.'s rule: every quad face is cut through its smallest global vertex id, so neighbours
 //! agree); quadratic, Lagrange and Bezier cells through their corner nodes (one warning says how many);
-//! 0D, 1D and 2D cells beside them are skipped (one warning says how many of which); polyhedra and the
-//! other 3D types are an error naming the cell and its type. Cells that repeat a point (collapsed
-//! hexahedra) are split and their flat tets dropped, with a warning. PLOT3D's structured grids are split
-//! into 5 tetrahedra per hexahedron. Cell data is copied to every tetrahedron of its cell.
+//! 0D, 1D and 2D cells beside them are skipped (one warning says how many of which); the other 3D types
+//! (convex point sets, parametric cells) are an error naming the cell and its type. Cells that repeat a
+//! point (collapsed hexahedra) are split and their flat tets dropped, with a warning. Polyhedra (VTK type
+//! 42, with their faces from a `.vtu`) are split with a point added at each face of more than 3 vertices
+//! (shared by both cells of the face) and one at each cell's vertex mean; point data there is the mean of
+//! the same vertices' values, so linear fields stay exact (see [`grid`]). VTK's structured datasets
+//! (image data, rectilinear and structured grids, XML or legacy) are read as their hexahedra and split
+//! like an unstructured file's; 2D and 1D ones are refused; PolyData is refused (no volume cells).
+//! PLOT3D's structured grids are split into 5 tetrahedra per hexahedron. Cell data is copied to every
+//! tetrahedron of its cell. A `vtkGhostType` array drops duplicate and hidden cells, and cells on hidden
+//! points, in every VTK reader (see [`grid`]).
 //!
 //! ## Fields
 //! A one-component array becomes a field of its name; a three-component one (a vector) becomes its
@@ -52,12 +60,12 @@ pub mod msh;
 mod numeric;
 pub mod off;
 pub mod plot3d;
+pub mod structured;
 pub mod tetgen;
 mod text;
 pub mod vtk_legacy;
-pub mod structured;
-pub mod vtu;
 mod vtk_xml;
+pub mod vtu;
 
 pub use error::{Location, ReadError};
 pub use grid::{DataArray, PolyhedronFaces, UnstructuredGrid};

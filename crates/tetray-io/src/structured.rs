@@ -156,7 +156,10 @@ fn read_grid_reported(bytes: &[u8], name: &str, report: &mut ReadReport) -> Resu
             [_, second, ..] => {
                 return Err(x.line_error(
                     *second,
-                    format!("{} pieces: only files of one piece (covering the WholeExtent) are supported", pieces.len()),
+                    format!(
+                        "{} pieces: only files of one piece (covering the WholeExtent) are supported",
+                        pieces.len()
+                    ),
                 ))
             }
         };
@@ -168,7 +171,8 @@ fn read_grid_reported(bytes: &[u8], name: &str, report: &mut ReadReport) -> Resu
         }
         let counts = [0, 1, 2].map(|a| i128::from(whole[2 * a + 1]) - i128::from(whole[2 * a]) + 1);
         let at = Some(x.location_of(grid_node));
-        let (dims, n_points, n_cells) = check_dims(counts, name, at, &format!("the WholeExtent {}", show_extent(&whole)))?;
+        let (dims, n_points, n_cells) =
+            check_dims(counts, name, at, &format!("the WholeExtent {}", show_extent(&whole)))?;
         let points = match dataset {
             "ImageData" => image_points(x, grid_node, &whole, dims)?,
             "RectilinearGrid" => rectilinear_points(x, piece, dims)?,

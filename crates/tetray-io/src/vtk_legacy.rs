@@ -1,4 +1,7 @@
-//! Legacy VTK files (`.vtk`), `DATASET UNSTRUCTURED_GRID`, ASCII or BINARY (big-endian).
+//! Legacy VTK files (`.vtk`), `DATASET UNSTRUCTURED_GRID`, `STRUCTURED_GRID` (`DIMENSIONS`, `POINTS`),
+//! `RECTILINEAR_GRID` (`DIMENSIONS`, `X_COORDINATES`, `Y_COORDINATES`, `Z_COORDINATES`) or
+//! `STRUCTURED_POINTS` (`DIMENSIONS`, `ORIGIN`, `SPACING` or `ASPECT_RATIO`), ASCII or BINARY
+//! (big-endian). Structured datasets become hexahedra as [`crate::structured`] describes.
 //!
 //! Supported: `POINTS` of any numeric type; `CELLS` in the classic layout (`CELLS n size`, then `k i0 ..
 //! ik-1` per cell) and the 5.x layout (`CELLS noffsets nconnectivity` with `OFFSETS` and `CONNECTIVITY`
@@ -8,7 +11,8 @@
 //! `PEDIGREE_IDS`, `METADATA` blocks and dataset-level `FIELD` data are read past. Binary data starts right
 //! after the newline that ends its keyword line.
 //!
-//! Not supported: other datasets (`POLYDATA`, `STRUCTURED_GRID`, ...), string arrays in BINARY files
+//! Not supported: `POLYDATA` (refused: no volume cells), polyhedra (VTK type 42: the legacy face stream
+//! in `CELLS` is not read, and such a cell is refused as having no faces), string arrays in BINARY files
 //! (skipped in ASCII ones), and `long` is taken as 8 bytes (what VTK writes on 64-bit Linux and macOS).
 
 use crate::error::{Location, ReadError};
@@ -527,7 +531,10 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
             }
             "RECTILINEAR_GRID" => {
                 let [Some(xs), Some(ys), Some(zs)] = axes else {
-                    return Err(p.err(end, "expected X_COORDINATES, Y_COORDINATES and Z_COORDINATES, found the end of the file"));
+                    return Err(p.err(
+                        end,
+                        "expected X_COORDINATES, Y_COORDINATES and Z_COORDINATES, found the end of the file",
+                    ));
                 };
                 let mut out = Vec::with_capacity(n_points);
                 for &z in &zs {
@@ -538,9 +545,12 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
                 out
             }
             _ => {
-                let points = points.ok_or_else(|| p.err(end, "expected a POINTS section, found the end of the file"))?;
+                let points =
+                    points.ok_or_else(|| p.err(end, "expected a POINTS section, found the end of the file"))?;
                 if points.len() != n_points {
-                    return Err(p.err(end, format!("POINTS has {} points, but DIMENSIONS gives {n_points}", points.len())));
+                    return Err(
+                        p.err(end, format!("POINTS has {} points, but DIMENSIONS gives {n_points}", points.len()))
+                    );
                 }
                 points
             }
@@ -553,7 +563,15 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
         cells.ok_or_else(|| p.err(end, "expected a CELLS section, found the end of the file"))?;
     let (cell_types, types_start) =
         cell_types.ok_or_else(|| p.err(end, "expected a CELL_TYPES section, found the end of the file"))?;
-    let grid = UnstructuredGrid { points, cell_offsets, connectivity, cell_types, point_data, cell_data, ..Default::default() };
+    let grid = UnstructuredGrid {
+        points,
+        cell_offsets,
+        connectivity,
+        cell_types,
+        point_data,
+        cell_data,
+        ..Default::default()
+    };
     Ok(Parsed { grid, binary: p.c.binary, types_start: Some(types_start) })
 }
 

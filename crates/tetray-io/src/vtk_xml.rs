@@ -9,9 +9,9 @@
 
 use crate::error::{Location, ReadError};
 use crate::grid::DataArray;
-use crate::ReadReport;
 use crate::numeric::{decode, decode_base64, parse_ascii, parse_count, ByteOrder, ScalarType};
 use crate::text::{line_of, show};
+use crate::ReadReport;
 use flate2::read::ZlibDecoder;
 use roxmltree::{Document, Node};
 use std::borrow::Cow;
@@ -334,7 +334,8 @@ impl XmlFile<'_> {
             }
         };
         if raw.len() % ty.size() != 0 {
-            let message = format!("{label}: {} bytes of data is not a whole number of {} values", raw.len(), ty.vtk_name());
+            let message =
+                format!("{label}: {} bytes of data is not a whole number of {} values", raw.len(), ty.vtk_name());
             return Err(ReadError::at_byte(self.name, at as u64, message));
         }
         Ok((decode(&raw, ty, self.order), Location::Byte(at as u64)))

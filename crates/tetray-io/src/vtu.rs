@@ -143,9 +143,9 @@ fn read_piece(
     let n_cells = x.count_attribute(piece, "NumberOfCells")?;
     let base = grid.points.len();
     if n_points > 0 {
-        let points = child(piece, "Points").and_then(|p| data_arrays(p).next()).ok_or_else(|| {
-            x.line_error(piece, format!("expected a <Points> DataArray for {n_points} points"))
-        })?;
+        let points = child(piece, "Points")
+            .and_then(|p| data_arrays(p).next())
+            .ok_or_else(|| x.line_error(piece, format!("expected a <Points> DataArray for {n_points} points")))?;
         if x.components(points)? != 3 {
             return Err(x.line_error(points, "expected the points DataArray to have NumberOfComponents=\"3\""));
         }
@@ -165,9 +165,9 @@ fn read_piece(
         let cells = child(piece, "Cells")
             .ok_or_else(|| x.line_error(piece, format!("expected <Cells> for {n_cells} cells")))?;
         let named = |wanted: &str| {
-            data_arrays(cells).find(|n| n.attribute("Name") == Some(wanted)).ok_or_else(|| {
-                x.line_error(cells, format!("expected a DataArray named \"{wanted}\" in <Cells>"))
-            })
+            data_arrays(cells)
+                .find(|n| n.attribute("Name") == Some(wanted))
+                .ok_or_else(|| x.line_error(cells, format!("expected a DataArray named \"{wanted}\" in <Cells>")))
         };
         let (offsets_node, connectivity_node, types_node) =
             (named("offsets")?, named("connectivity")?, named("types")?);
@@ -183,7 +183,9 @@ fn read_piece(
                 return Err(ReadError::new(
                     x.name,
                     Some(at),
-                    format!("offset {i}: expected an integer of at least {previous} (offsets never decrease), found {o}"),
+                    format!(
+                        "offset {i}: expected an integer of at least {previous} (offsets never decrease), found {o}"
+                    ),
                 ));
             }
             previous = o;
@@ -193,9 +195,8 @@ fn read_piece(
         let (raw_connectivity, at) = x.array(connectivity_node, n_connectivity)?;
         grid.connectivity.reserve(raw_connectivity.len());
         for (j, &v) in raw_connectivity.iter().enumerate() {
-            let index = vertex_index(v, total_points - base).map_err(|e| {
-                ReadError::new(x.name, Some(at), format!("connectivity entry {j}: {e} in this piece"))
-            })?;
+            let index = vertex_index(v, total_points - base)
+                .map_err(|e| ReadError::new(x.name, Some(at), format!("connectivity entry {j}: {e} in this piece")))?;
             grid.connectivity.push(index + base as u32);
         }
         grid.cell_offsets.extend(offsets.iter().map(|&o| start + o as usize));
@@ -268,7 +269,11 @@ fn read_polyhedra(
             let count = |k: usize, what: &str| {
                 cell.get(k).copied().and_then(whole).ok_or_else(|| {
                     let found = cell.get(k).map_or("the end of its faces".to_string(), |v| v.to_string());
-                    at(stream_at, i, format!("expected {what} at entry {} of the faces array, found {found}", start + k))
+                    at(
+                        stream_at,
+                        i,
+                        format!("expected {what} at entry {} of the faces array, found {found}", start + k),
+                    )
                 })
             };
             let n_faces = count(0, "the number of faces")?;
@@ -280,7 +285,11 @@ fn read_polyhedra(
                     return Err(at(stream_at, i, format!("face {f} has {n} vertices; a face needs at least 3")));
                 }
                 let ids = cell.get(k + 1..k + 1 + n).ok_or_else(|| {
-                    at(stream_at, i, format!("face {f} has {n} vertices, but its faces end after {} numbers", cell.len()))
+                    at(
+                        stream_at,
+                        i,
+                        format!("face {f} has {n} vertices, but its faces end after {} numbers", cell.len()),
+                    )
                 })?;
                 face_vertices.push(ids.iter().map(|&v| vertex(v, stream_at, i)).collect::<Result<_, _>>()?);
                 k += 1 + n;
@@ -342,7 +351,11 @@ fn read_polyhedra(
             })?;
             let ids = &face_connectivity[face_ends[f]..face_ends[f + 1]];
             if ids.len() < 3 {
-                return Err(at(face_ends_at, i, format!("face {f} has {} vertices; a face needs at least 3", ids.len())));
+                return Err(at(
+                    face_ends_at,
+                    i,
+                    format!("face {f} has {} vertices; a face needs at least 3", ids.len()),
+                ));
             }
             face_vertices.push(ids.iter().map(|&v| vertex(v, connectivity_at, i)).collect::<Result<_, _>>()?);
         }

@@ -13,12 +13,18 @@ fn ints(values: &[usize]) -> String {
 
 /// A `.vtu` of polyhedra or other cells. `faces[c]` is cell c's faces (empty for a non-polyhedron);
 /// `new_layout` picks VTK 9.4's arrays instead of `faces`/`faceoffsets`.
-fn vtu_file(points: &[[f64; 3]], cells: &[(u8, Vec<usize>, Vec<Vec<usize>>)], s: &[f64], new_layout: bool) -> String {
+/// A cell: its VTK type, its points and (for a polyhedron) its faces.
+type Cell = (u8, Vec<usize>, Vec<Vec<usize>>);
+
+fn vtu_file(points: &[[f64; 3]], cells: &[Cell], s: &[f64], new_layout: bool) -> String {
     let connectivity: Vec<usize> = cells.iter().flat_map(|c| c.1.clone()).collect();
-    let offsets: Vec<usize> = cells.iter().scan(0, |o, c| {
-        *o += c.1.len();
-        Some(*o)
-    }).collect();
+    let offsets: Vec<usize> = cells
+        .iter()
+        .scan(0, |o, c| {
+            *o += c.1.len();
+            Some(*o)
+        })
+        .collect();
     let types: Vec<usize> = cells.iter().map(|c| c.0 as usize).collect();
     let mut face_arrays = String::new();
     if cells.iter().any(|c| c.0 == 42) {
@@ -38,7 +44,8 @@ fn vtu_file(points: &[[f64; 3]], cells: &[(u8, Vec<usize>, Vec<Vec<usize>>)], s:
                 ("polyhedron_to_faces", to_faces),
                 ("polyhedron_offsets", cell_ends),
             ] {
-                face_arrays += &format!("<DataArray type=\"Int64\" Name=\"{name}\" format=\"ascii\">{}</DataArray>\n", ints(&v));
+                face_arrays +=
+                    &format!("<DataArray type=\"Int64\" Name=\"{name}\" format=\"ascii\">{}</DataArray>\n", ints(&v));
             }
         } else {
             let (mut stream, mut ends) = (vec![], vec![]);
@@ -54,7 +61,8 @@ fn vtu_file(points: &[[f64; 3]], cells: &[(u8, Vec<usize>, Vec<Vec<usize>>)], s:
                 }
                 ends.push(stream.len().to_string());
             }
-            face_arrays += &format!("<DataArray type=\"Int64\" Name=\"faces\" format=\"ascii\">{}</DataArray>\n", ints(&stream));
+            face_arrays +=
+                &format!("<DataArray type=\"Int64\" Name=\"faces\" format=\"ascii\">{}</DataArray>\n", ints(&stream));
             face_arrays += &format!(
                 "<DataArray type=\"Int64\" Name=\"faceoffsets\" format=\"ascii\">{}</DataArray>\n",
                 ends.join(" ")
@@ -177,10 +185,13 @@ fn pentagonal_tower(new_layout: bool) -> (String, f64) {
     let pentagon = [[0.0, 0.0], [2.0, 0.0], [3.0, 1.5], [1.0, 3.0], [-1.0, 1.5]];
     let points: Vec<[f64; 3]> =
         (0..3).flat_map(|z| pentagon.iter().map(move |p| [p[0], p[1], z as f64 * 1.5])).collect();
-    let area = 0.5 * (0..5).map(|i| {
-        let (a, b) = (pentagon[i], pentagon[(i + 1) % 5]);
-        a[0] * b[1] - b[0] * a[1]
-    }).sum::<f64>();
+    let area = 0.5
+        * (0..5)
+            .map(|i| {
+                let (a, b) = (pentagon[i], pentagon[(i + 1) % 5]);
+                a[0] * b[1] - b[0] * a[1]
+            })
+            .sum::<f64>();
     let mut cells = Vec::new();
     for level in 0..2 {
         let bottom: Vec<usize> = (0..5).map(|i| 5 * level + i).collect();
@@ -217,7 +228,8 @@ fn a_polyhedral_mesh_is_watertight_and_keeps_its_volume() {
 #[test]
 fn broken_polyhedra_name_the_file_and_the_cell() {
     let (good, _) = pentagonal_tower(false);
-    let faces = |s: &str| s.split("Name=\"faces\" format=\"ascii\">").nth(1).unwrap().split('<').next().unwrap().to_string();
+    let faces =
+        |s: &str| s.split("Name=\"faces\" format=\"ascii\">").nth(1).unwrap().split('<').next().unwrap().to_string();
     let stream = faces(&good);
     let mut out_of_range: Vec<&str> = stream.split(' ').collect();
     let last = out_of_range.len() - 1;
@@ -227,11 +239,20 @@ fn broken_polyhedra_name_the_file_and_the_cell() {
     let cases = [
         (good.replace(&stream, &out_of_range.join(" ")), "cell 1 (a polyhedron): point index 99 is out of range"),
         (good.replace(&stream, &short), "cell 0 (a polyhedron): face 0 has 2 vertices; a face needs at least 3"),
-        (good.replace(">38 76<", ">39 76<"), "cell 0 (a polyhedron): faceoffsets gives its faces 39 numbers, but its 7 faces take 38"),
+        (
+            good.replace(">38 76<", ">39 76<"),
+            "cell 0 (a polyhedron): faceoffsets gives its faces 39 numbers, but its 7 faces take 38",
+        ),
         (good.replace(">38 76<", ">38 90<"), "cell 1 (a polyhedron): expected a faceoffsets entry from 38 to 76"),
         (good.replace(">38 76<", ">-1 76<"), "cell 0 (a polyhedron): its faceoffsets entry is negative"),
-        (new.replace(">0 1 2 3 4 5 6 7 8 9 10 11 12 13<", ">0 1 2 3 4 5 6 7 8 9 10 11 12 14<"), "cell 1 (a polyhedron): face 14 is not one of the 14 faces"),
-        (new.replace("Name=\"face_offsets\"", "Name=\"unused\""), "cell 0 is a polyhedron (VTK type 42), but <Cells> has no faces"),
+        (
+            new.replace(">0 1 2 3 4 5 6 7 8 9 10 11 12 13<", ">0 1 2 3 4 5 6 7 8 9 10 11 12 14<"),
+            "cell 1 (a polyhedron): face 14 is not one of the 14 faces",
+        ),
+        (
+            new.replace("Name=\"face_offsets\"", "Name=\"unused\""),
+            "cell 0 is a polyhedron (VTK type 42), but <Cells> has no faces",
+        ),
     ];
     for (file, expected) in cases {
         let e = std::panic::catch_unwind(|| vtu::read_bytes(file.as_bytes(), "bad.vtu"))

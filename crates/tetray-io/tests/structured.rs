@@ -90,7 +90,9 @@ fn array(name: &str, ty: &str, components: usize, values: &[f64], binary: bool) 
     let mut data = (raw.len() as u32).to_le_bytes().to_vec();
     data.extend(raw);
     let encoded = base64::engine::general_purpose::STANDARD.encode(data);
-    format!("<DataArray type=\"{ty}\"{name} NumberOfComponents=\"{components}\" format=\"binary\">{encoded}</DataArray>\n")
+    format!(
+        "<DataArray type=\"{ty}\"{name} NumberOfComponents=\"{components}\" format=\"binary\">{encoded}</DataArray>\n"
+    )
 }
 
 fn data_xml(g: &Grid, binary: bool) -> String {
@@ -143,7 +145,7 @@ fn xml_structured(g: &Grid, binary: bool) -> String {
 
 fn legacy_structured(g: &Grid) -> String {
     let [ni, nj, nk] = DIMS;
-    let mut t = format!("# vtk DataFile Version 3.0\ngrid\nASCII\n");
+    let mut t = "# vtk DataFile Version 3.0\ngrid\nASCII\n".to_string();
     match g.kind {
         Kind::Image => {
             t += &format!("DATASET STRUCTURED_POINTS\nDIMENSIONS {ni} {nj} {nk}\n");
@@ -207,7 +209,11 @@ fn vtu(g: &Grid, keep: impl Fn(usize) -> bool, with_ghosts: bool) -> String {
         v: g.v.clone(),
         c: hexes.iter().map(|&(c, _)| g.c[c]).collect(),
         point_ghost: if with_ghosts { g.point_ghost.clone() } else { None },
-        cell_ghost: if with_ghosts { g.cell_ghost.as_ref().map(|gh| hexes.iter().map(|&(c, _)| gh[c]).collect()) } else { None },
+        cell_ghost: if with_ghosts {
+            g.cell_ghost.as_ref().map(|gh| hexes.iter().map(|&(c, _)| gh[c]).collect())
+        } else {
+            None
+        },
     };
     let p: Vec<f64> = g.points.iter().flatten().copied().collect();
     format!(
@@ -262,7 +268,7 @@ fn structured_files_read_as_the_same_hexahedra_as_a_vtu() {
     for (kind, extension) in [(Kind::Image, "vti"), (Kind::Rectilinear, "vtr"), (Kind::Curvilinear, "vts")] {
         let g = grid(kind);
         let reference = read(&write(dir.path(), "hexahedra.vtu", &vtu(&g, |_| true, false)), &options).unwrap();
-        assert_eq!(reference.tets().len() >= 5 * g.c.len(), true);
+        assert!(reference.tets().len() >= 5 * g.c.len());
         let images = (render(&reference, "s"), render(&reference, "c"));
         let files = [
             (format!("ascii.{extension}"), xml_structured(&g, false)),
@@ -344,20 +350,41 @@ fn broken_structured_files_are_refused_with_the_file_and_place() {
         ("flat.vts", good.replace(&e, "0 3 0 2 0 0"), "the dataset is 2D"),
         ("line.vti", xml_structured(&grid(Kind::Image), false).replace(&e, "0 3 0 0 0 0"), "the dataset is 1D"),
         ("negative.vts", good.replace(&e, "0 3 0 -2 0 2"), "negative dimension"),
-        ("huge.vti", xml_structured(&grid(Kind::Image), false).replace(&e, "0 99999999 0 99999999 0 99999999"), "2^32 - 1 points"),
-        ("overflow.vti", xml_structured(&grid(Kind::Image), false).replace(&e, "0 1e300 0 2 0 2"), "expected WholeExtent to be 6 integers"),
+        (
+            "huge.vti",
+            xml_structured(&grid(Kind::Image), false).replace(&e, "0 99999999 0 99999999 0 99999999"),
+            "2^32 - 1 points",
+        ),
+        (
+            "overflow.vti",
+            xml_structured(&grid(Kind::Image), false).replace(&e, "0 1e300 0 2 0 2"),
+            "expected WholeExtent to be 6 integers",
+        ),
         ("mismatch.vts", good.replace(&e, "0 4 0 2 0 2"), "expected 135 values, found 108"),
-        ("piece.vts", good.replacen(&format!("Piece Extent=\"{e}\""), "Piece Extent=\"0 1 0 2 0 2\"", 1), "not the WholeExtent"),
+        (
+            "piece.vts",
+            good.replacen(&format!("Piece Extent=\"{e}\""), "Piece Extent=\"0 1 0 2 0 2\"", 1),
+            "not the WholeExtent",
+        ),
         ("truncated.vts", good[..good.len() / 2].to_string(), "invalid XML"),
         ("polydata.vtp", good.replace("StructuredGrid", "PolyData"), "polygonal data has no volume cells"),
         ("legacy_flat.vtk", legacy_structured(&g).replace("DIMENSIONS 4 3 3", "DIMENSIONS 4 3 1"), "the dataset is 2D"),
-        ("legacy_negative.vtk", legacy_structured(&g).replace("DIMENSIONS 4 3 3", "DIMENSIONS 4 -3 3"), "at least 1 point"),
+        (
+            "legacy_negative.vtk",
+            legacy_structured(&g).replace("DIMENSIONS 4 3 3", "DIMENSIONS 4 -3 3"),
+            "at least 1 point",
+        ),
         (
             "legacy_overflow.vtk",
-            legacy_structured(&g).replace("DIMENSIONS 4 3 3", "DIMENSIONS 4 3 99999999999999999999999999999999999999999"),
+            legacy_structured(&g)
+                .replace("DIMENSIONS 4 3 3", "DIMENSIONS 4 3 99999999999999999999999999999999999999999"),
             "expected 3 integers after DIMENSIONS",
         ),
-        ("legacy_mismatch.vtk", legacy_structured(&g).replace("DIMENSIONS 4 3 3", "DIMENSIONS 4 3 4"), "CELL_DATA has 12 tuples, but the file has 18 cells"),
+        (
+            "legacy_mismatch.vtk",
+            legacy_structured(&g).replace("DIMENSIONS 4 3 3", "DIMENSIONS 4 3 4"),
+            "CELL_DATA has 12 tuples, but the file has 18 cells",
+        ),
         (
             "legacy_truncated.vtk",
             legacy_structured(&grid(Kind::Rectilinear)).split("Z_COORDINATES").next().unwrap().to_string(),
