@@ -8,8 +8,9 @@
 //!
 //! | format | module | files |
 //! |---|---|---|
-//! | legacy VTK, ASCII and BINARY | [`vtk_legacy`] | `.vtk` |
+//! | legacy VTK, ASCII and BINARY (unstructured, structured and rectilinear grids, structured points) | [`vtk_legacy`] | `.vtk` |
 //! | VTK XML unstructured grid (ascii, base64, appended, zlib, LZ4) | [`vtu`] | `.vtu` |
+//! | VTK XML image data, rectilinear and structured grids (the same encodings) | [`structured`] | `.vti`, `.vtr`, `.vts` |
 //! | Gmsh MSH 2.2 and 4.1, ASCII and binary | [`msh`] | `.msh` |
 //! | TetGen node and element files | [`tetgen`] | `.node` + `.ele` |
 //! | PLOT3D binary grid and solution | [`plot3d`] | `.x`, `.xyz`, `.bin`, ... and `.q` |
@@ -26,10 +27,17 @@
 //! and pentagonal and hexagonal prisms are split by [`tetray::cells`] into conforming tetrahedra
 //! (Dompierre et al.'s rule: every quad face is cut through its smallest global vertex id, so neighbours
 //! agree); quadratic, Lagrange and Bezier cells through their corner nodes (one warning says how many);
-//! 0D, 1D and 2D cells beside them are skipped (one warning says how many of which); polyhedra and the
-//! other 3D types are an error naming the cell and its type. Cells that repeat a point (collapsed
-//! hexahedra) are split and their flat tets dropped, with a warning. PLOT3D's structured grids are split
-//! into 5 tetrahedra per hexahedron. Cell data is copied to every tetrahedron of its cell.
+//! 0D, 1D and 2D cells beside them are skipped (one warning says how many of which); the other 3D types
+//! (convex point sets, parametric cells) are an error naming the cell and its type. Cells that repeat a
+//! point (collapsed hexahedra) are split and their flat tets dropped, with a warning. Polyhedra (VTK type
+//! 42, with their faces from a `.vtu`) are split with a point added at each face of more than 3 vertices
+//! (shared by both cells of the face) and one at each cell's vertex mean; point data there is the mean of
+//! the same vertices' values, so linear fields stay exact (see [`grid`]). VTK's structured datasets
+//! (image data, rectilinear and structured grids, XML or legacy) are read as their hexahedra and split
+//! like an unstructured file's; 2D and 1D ones are refused; PolyData is refused (no volume cells).
+//! PLOT3D's structured grids are split into 5 tetrahedra per hexahedron. Cell data is copied to every
+//! tetrahedron of its cell. A `vtkGhostType` array drops duplicate and hidden cells, and cells on hidden
+//! points, in every VTK reader (see [`grid`]).
 //!
 //! ## Fields
 //! A one-component array becomes a field of its name; a three-component one (a vector) becomes its
@@ -52,13 +60,15 @@ pub mod msh;
 mod numeric;
 pub mod off;
 pub mod plot3d;
+pub mod structured;
 pub mod tetgen;
 mod text;
 pub mod vtk_legacy;
+mod vtk_xml;
 pub mod vtu;
 
 pub use error::{Location, ReadError};
-pub use grid::{DataArray, UnstructuredGrid};
+pub use grid::{DataArray, PolyhedronFaces, UnstructuredGrid};
 pub use plot3d::read_plot3d;
 
 use std::path::{Path, PathBuf};
@@ -76,6 +86,8 @@ pub struct ReadOptions {
 pub enum Format {
     VtkLegacy,
     Vtu,
+    /// VTK XML image data, rectilinear grid or structured grid (`.vti`, `.vtr`, `.vts`).
+    VtkXmlStructured,
     Plot3d,
     Off,
     Msh,
@@ -88,6 +100,7 @@ impl Format {
         match self {
             Format::VtkLegacy => "legacy VTK",
             Format::Vtu => "VTK XML unstructured grid (VTU)",
+            Format::VtkXmlStructured => "VTK XML image data, rectilinear or structured grid (VTI, VTR, VTS)",
             Format::Plot3d => "PLOT3D",
             Format::Off => "OFF tetrahedra",
             Format::Msh => "Gmsh MSH",
@@ -126,7 +139,10 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
         return Some(Format::VtkLegacy);
     }
     if head.starts_with(b"<") && head.windows(8).any(|w| w == b"<VTKFile") {
-        return Some(Format::Vtu);
+        return Some(match vtk_xml_dataset(bytes) {
+            Some("ImageData" | "RectilinearGrid" | "StructuredGrid") => Format::VtkXmlStructured,
+            _ => Format::Vtu,
+        });
     }
     if head.starts_with(b"$MeshFormat") {
         return Some(Format::Msh);
@@ -135,12 +151,24 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
     match extension.as_str() {
         "vtk" => Some(Format::VtkLegacy),
         "vtu" => Some(Format::Vtu),
+        "vti" | "vtr" | "vts" => Some(Format::VtkXmlStructured),
         "off" => Some(Format::Off),
         "msh" => Some(Format::Msh),
         "node" | "ele" => Some(Format::TetGen),
         e if PLOT3D_EXTENSIONS.contains(&e) => Some(Format::Plot3d),
         _ => None,
     }
+}
+
+/// The `type` attribute of a VTK XML file's `<VTKFile>` tag, looked up without parsing the document.
+fn vtk_xml_dataset(bytes: &[u8]) -> Option<&str> {
+    let start = bytes.windows(8).take(4096).position(|w| w == b"<VTKFile")?;
+    let tag = &bytes[start..];
+    let tag = &tag[..tag.iter().take(4096).position(|&b| b == b'>')?];
+    let at = tag.windows(6).position(|w| w == b" type=" || w == b"\ttype=" || w == b"\ntype=")? + 6;
+    let quote = *tag.get(at)?;
+    let value = &tag[at + 1..];
+    std::str::from_utf8(&value[..value.iter().position(|&b| b == quote)?]).ok()
 }
 
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
@@ -214,6 +242,7 @@ pub fn read_with_report(path: &Path, options: &ReadOptions) -> Result<(Mesh, Rea
     let (mesh, mut report) = match format {
         Some(Format::VtkLegacy) => vtk_legacy::read_bytes_with_report(&bytes, &name),
         Some(Format::Vtu) => vtu::read_bytes_with_report(&bytes, &name),
+        Some(Format::VtkXmlStructured) => structured::read_bytes_with_report(&bytes, &name),
         Some(Format::Off) => off::read_bytes_with_report(&bytes, &name),
         Some(Format::Msh) => msh::read_bytes_with_report(&bytes, &name),
         Some(Format::TetGen) => {
