@@ -74,11 +74,26 @@ TRANSFER_FUNCTION = [
     (255.0, 1.00, 0.15, 0.05, 1.00),
 ]
 
-RENDERERS = ["tetray-exact", "tetray-exact-et", "tetray-bunyk", "vtk-raycast", "vtk-pt", "vtk-zsweep"]
+RENDERERS = [
+    "tetray-exact",
+    "tetray-exact-et",
+    "tetray-bunyk",
+    "tetray-mip",
+    "tetray-exact-1ray",
+    "tetray-mip-1ray",
+    "vtk-raycast",
+    "vtk-pt",
+    "vtk-zsweep",
+]
 LABELS = {
     "tetray-exact": "tetray exact",
     "tetray-exact-et": "tetray ex ET",
     "tetray-bunyk": "tetray bunyk",
+    "tetray-mip": "tetray MIP",
+    # The walk one ray at a time (`--walk one-ray`): the renderer as it was before the eight-ray lanes,
+    # the same arithmetic and image, for the lanes' speed-up in the same run.
+    "tetray-exact-1ray": "exact, 1 ray",
+    "tetray-mip-1ray": "MIP, 1 ray",
     "vtk-raycast": "VTK ray cast",
     "vtk-pt": "VTK PT",
     "vtk-zsweep": "VTK ZSweep",
@@ -440,9 +455,9 @@ def fmt_float(x):
     return repr(float(x))
 
 
-def run_tetray(args, ds, meta, case, integrator, early_termination, outdir, timeout):
+def run_tetray(args, ds, meta, case, integrator, early_termination, outdir, timeout, walk="auto"):
     cam = case["camera"]
-    stem = outdir / ("tetray-" + integrator + ("-et" if early_termination else ""))
+    stem = outdir / ("tetray-" + integrator + ("-et" if early_termination else "") + ("-1ray" if walk != "auto" else ""))
     frames = args.frames + 1
     cmd = [
         str(args.tetray), "render", str(ds["xyz_path"]), "--q", str(ds["q_path"]),
@@ -457,6 +472,7 @@ def run_tetray(args, ds, meta, case, integrator, early_termination, outdir, time
         "--range", fmt_float(meta["range"][0]), fmt_float(meta["range"][1]),
         "--unit-distance", fmt_float(case["unit_distance"]),
         "--integrator", integrator,
+        "--walk", walk,
         "--background", "0,0,0",
         "--stats-json", f"{stem}.json",
         "--float-output", f"{stem}.npy",
@@ -605,8 +621,8 @@ def print_case(title, tets, size, frames, rows):
             dtxt = f"{d['mean_abs']:.2f} ({','.join(f'{x:.1f}' for x in d['mean_abs_rgb'])})"
             ftxt = f"{100 * d['fraction_gt10']:.1f}%"
             flag = "FLAG" if d["flagged"] else "ok"
-            if name == "tetray-bunyk":
-                flag = "model"  # another optical model (additive opacity): not expected to match
+            if name in ("tetray-bunyk", "tetray-mip", "tetray-mip-1ray"):
+                flag = "model"  # another optical model (additive opacity, MIP): not expected to match
         steps = f"{r['steps_per_second_per_core'] / 1e6:.2f}" if "steps_per_second_per_core" in r else ""
         print(
             f"{LABELS[name]:<14} {f:>8.3f} {r['first_s']:>8.3f} {ratio:>9.2f} {mb(r['peak_rss']):>8.0f} "
@@ -618,7 +634,8 @@ def summary_table(results):
     print("\nSummary (medians; ratios are VTK / tetray exact)")
     head = (
         f"{'dataset':<20} {'size':>5} {'exact s':>8} {'ex ET s':>8} {'bunyk s':>8} {'VTK RC s':>9} {'RC/ex':>6} {'VTK PT s':>9} "
-        f"{'PT/ex':>6} {'RSS ex MB':>10} {'RSS RC MB':>10} {'RSS PT MB':>10} {'Δ RC':>6} {'Δ PT':>6}"
+        f"{'PT/ex':>6} {'RC/ET':>6} {'RSS ex MB':>10} {'RSS RC MB':>10} {'RSS PT MB':>10} {'Δ RC':>6} {'Δ PT':>6} "
+        f"{'Msteps/s/core ex, 1 ray, x':>27} {'MIP, 1 ray, x':>20}"
     )
     print(head)
     print("-" * len(head))
@@ -637,11 +654,20 @@ def summary_table(results):
             x = r.get(name)
             return x["diff"]["mean_abs"] if x and "diff" in x else float("nan")
 
+        def steps(name):
+            x = r.get(name)
+            return x["steps_per_second_per_core"] / 1e6 if x and "steps_per_second_per_core" in x else float("nan")
+
+        def speedup(fast, slow):
+            a, b = steps(fast), steps(slow)
+            return f"{a:.1f}, {b:.1f}, {a / b:.2f}"
+
         ex = t("tetray-exact")
         print(
             f"{case['title']:<20} {case['size']:>5} {ex:>8.3f} {t('tetray-exact-et'):>8.3f} {t('tetray-bunyk'):>8.3f} {t('vtk-raycast'):>9.3f} "
-            f"{t('vtk-raycast') / ex:>6.2f} {t('vtk-pt'):>9.3f} {t('vtk-pt') / ex:>6.2f} {rss('tetray-exact'):>10.0f} "
-            f"{rss('vtk-raycast'):>10.0f} {rss('vtk-pt'):>10.0f} {d('vtk-raycast'):>6.2f} {d('vtk-pt'):>6.2f}"
+            f"{t('vtk-raycast') / ex:>6.2f} {t('vtk-pt'):>9.3f} {t('vtk-pt') / ex:>6.2f} {t('vtk-raycast') / t('tetray-exact-et'):>6.2f} "
+            f"{rss('tetray-exact'):>10.0f} {rss('vtk-raycast'):>10.0f} {rss('vtk-pt'):>10.0f} {d('vtk-raycast'):>6.2f} {d('vtk-pt'):>6.2f} "
+            f"{speedup('tetray-exact', 'tetray-exact-1ray'):>27} {speedup('tetray-mip', 'tetray-mip-1ray'):>20}"
         )
 
 
@@ -796,7 +822,8 @@ def main():
                 if name.startswith("tetray-"):
                     integrator = name.split("-")[1]
                     et = VTK_EARLY_TERMINATION if name.endswith("-et") else None
-                    r = run_tetray(args, ds, meta, case, integrator, et, outdir, args.timeout)
+                    walk = "one-ray" if name.endswith("-1ray") else "auto"
+                    r = run_tetray(args, ds, meta, case, integrator, et, outdir, args.timeout, walk)
                 else:
                     r = run_vtk(args, ds, meta, case, name, outdir, args.timeout, env)
                 print(f" {time.perf_counter() - t:.1f} s" + (f" ({r['error']})" if "error" in r else ""))
