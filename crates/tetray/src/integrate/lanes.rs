@@ -336,18 +336,7 @@ impl LaneConsumer for ExactLanes<'_> {
             }
             // SAFETY: as above.
             None if self.mapped => unsafe { self.segments_any_transfer(first, mask, batch) },
-            None => {
-                let mut stop = 0;
-                let mut bits = mask;
-                while bits != 0 {
-                    let l = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    if self.segment(first + l, &batch.segment(l)) == Flow::Stop {
-                        stop |= 1 << l;
-                    }
-                }
-                stop
-            }
+            None => crate::walk::lanes::segments_one_by_one(self, first, mask, batch),
         }
     }
 

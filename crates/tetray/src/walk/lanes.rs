@@ -151,19 +151,26 @@ pub trait LaneConsumer {
     /// lanes that stop. By default, [`LaneConsumer::segment`] lane by lane.
     #[inline]
     fn segments(&mut self, first: usize, mask: u8, batch: &Batch) -> u8 {
-        let mut stop = 0;
-        let mut bits = mask;
-        while bits != 0 {
-            let l = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if self.segment(first + l, &batch.segment(l)) == Flow::Stop {
-                stop |= 1 << l;
-            }
-        }
-        stop
+        segments_one_by_one(self, first, mask, batch)
     }
     /// Lane `lane`'s ray of `pixel` is done.
     fn end(&mut self, lane: usize, pixel: usize, report: &RayReport);
+}
+
+/// [`LaneConsumer::segments`] by [`LaneConsumer::segment`], lane by lane (its default, and the fallback
+/// of consumers whose vector path does not apply).
+#[inline]
+pub fn segments_one_by_one<C: LaneConsumer + ?Sized>(consumer: &mut C, first: usize, mask: u8, batch: &Batch) -> u8 {
+    let mut stop = 0;
+    let mut bits = mask;
+    while bits != 0 {
+        let l = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        if consumer.segment(first + l, &batch.segment(l)) == Flow::Stop {
+            stop |= 1 << l;
+        }
+    }
+    stop
 }
 
 /// Walks the rays of `pixels` (row-major indices into a perspective `frame`), [`RAYS`] at a time, handing
