@@ -52,7 +52,7 @@ def test_directory_and_permission(tmp_path):
 def test_parse_errors_are_read_errors_naming_the_place(tmp_path):
     path = tmp_path / "bad.vtk"
     path.write_text("# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\n")
-    with pytest.raises(tetray.ReadError, match=r"^.*bad.vtk: line 4: expected DATASET UNSTRUCTURED_GRID") as e:
+    with pytest.raises(tetray.ReadError, match=r"^.*bad.vtk: line 4: expected a volume dataset, found DATASET POLYDATA") as e:
         tetray.read(path)
     assert not isinstance(e.value, FileNotFoundError)
     binary = tmp_path / "bad.vtu"
