@@ -159,6 +159,11 @@ impl<'a> Frame<'a> {
         };
         if let Projection::Perspective { .. } = camera.projection {
             frame.eye_cells = frame.locate_origin();
+            // Where pieces overlap the eye can be inside several: each piece's cells together, so that a
+            // ray leaves every one of them ([`Frame::eye_cells`]).
+            if topology.pieces_may_overlap() {
+                frame.eye_cells.sort_by_key(|&c| (topology.piece_of(c), c));
+            }
         }
         frame.build_entry_lists()?;
         Ok(frame)

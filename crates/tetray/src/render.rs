@@ -4,6 +4,11 @@
 //! or tile order. Rendering is shaped for an interactive viewer: it can be cancelled between tiles,
 //! reports each tile as it finishes, and can go coarse to fine (every 8th pixel first, then every 4th, ...)
 //! so that a viewer can show a usable picture early.
+//!
+//! Where the mesh's connected pieces may overlap in space ([`crate::topology::Topology::pieces_may_overlap`]),
+//! each ray is walked whole and its segments merged by depth before they are integrated, the media of
+//! cells sharing a stretch superposed ([`crate::integrate::superpose`]); rays whose paths do not overlap
+//! are composited path after path, exactly as in a mesh of one piece.
 
 use crate::camera::{dot, sub};
 use crate::frame::{AnyRay, Frame};
@@ -203,6 +208,8 @@ pub struct RayShader<'a> {
     plain: bool,
     /// Plain, and walked eight rays at a time ([`WalkMode::Auto`]).
     lanes: bool,
+    /// The mesh's pieces may overlap in space: rays are merged by depth ([`RayShader::shade_overlapping`]).
+    overlapping: bool,
 }
 
 /// Whether the lanes can walk this frame's rays: a perspective view with point scalars on a CPU with
@@ -289,6 +296,7 @@ impl<'a> RayShader<'a> {
             .map(|p| ClipPlane { point: to_view(sub(p.point, eye)), normal: to_view(p.normal) })
             .collect();
         let plain = clip_planes.is_empty() && options.isosurfaces.is_empty() && options.lighting.is_none();
+        let overlapping = frame.topology.pieces_may_overlap();
         RayShader {
             frame,
             scalars,
@@ -298,7 +306,8 @@ impl<'a> RayShader<'a> {
             lighting: options.lighting,
             surface_lighting: options.lighting.unwrap_or_default(),
             plain,
-            lanes: plain && options.walk == WalkMode::Auto && lanes_suit(frame, scalars),
+            lanes: plain && !overlapping && options.walk == WalkMode::Auto && lanes_suit(frame, scalars),
+            overlapping,
             clip_planes,
             point_gradients: point_gradients.map(PointGradients::as_slice),
             basis: [right, up, forward],
@@ -371,6 +380,9 @@ impl<'a> RayShader<'a> {
     }
 
     fn shade(&self, ray: AnyRay, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
+        if self.overlapping {
+            return self.shade_overlapping(ray, source);
+        }
         if self.plain {
             // The common case, one call per cell step: dispatched once per ray to a walk with the integrator
             // compiled into it.
@@ -448,77 +460,236 @@ impl<'a> RayShader<'a> {
 
     /// [`RayShader::shade`] with clipping planes, isosurfaces or lighting.
     fn shade_general(&self, ray: AnyRay, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
-        let mut light = PixelLight::default();
+        let mut out = Compositing { integrator: self.integrator, light: PixelLight::default() };
         let mut nan = 0u64;
-        let line = match ray {
-            AnyRay::Ortho(r) => RayLine { origin: [r.x, r.y, 0.0], direction: [0.0, 0.0, 1.0] },
-            AnyRay::Perspective(r) => {
-                RayLine { origin: [0.0; 3], direction: [r.x / r.length, r.y / r.length, 1.0 / r.length] }
-            }
-        };
-        let (keep_lo, keep_hi) = if self.clip_planes.is_empty() {
-            (f64::NEG_INFINITY, f64::INFINITY)
-        } else {
-            clip_interval(&self.clip_planes, line.origin, line.direction)
-        };
+        let line = RayLine::of(ray);
+        let keep = self.kept_interval(&line);
         let mut crossings = Vec::new();
         let report = self.walk(source, |seg: &Segment| {
             if seg.s_in.is_nan() || seg.s_out.is_nan() {
                 nan += 1;
                 return Flow::Continue;
             }
-            if seg.t_in >= keep_hi {
+            // Past the clipping planes' far end: later paths start further still.
+            if seg.t_in >= keep.1 {
                 return Flow::Stop;
             }
-            let seg = if seg.t_in < keep_lo || seg.t_out > keep_hi {
-                let (t0, t1) = (seg.t_in.max(keep_lo), seg.t_out.min(keep_hi));
-                if t0 >= t1 {
-                    return Flow::Continue;
-                }
-                sub_segment(seg, t0, t1)
-            } else {
-                *seg
-            };
-            iso_crossings(&seg, self.isosurfaces, &mut crossings);
-            let normals = if self.lighting.is_some() || !crossings.is_empty() {
-                self.cell_normals(seg.cell)
-            } else {
-                CellNormals::None
-            };
-            let lit = match &self.lighting {
-                Some(lighting) => self.segment_lit(lighting, &normals, &seg, &line),
-                None => SegmentLit::NONE,
-            };
-            if crossings.is_empty() {
-                self.integrator.add_lit_segment(&mut light, &seg, lit);
-            } else {
-                // The volume's lighting stays linear along the whole segment: each part takes its share.
-                let length = seg.t_out - seg.t_in;
-                let fraction = |t: f64| if length > 0.0 { (t - seg.t_in) / length } else { 0.0 };
-                let mut t = seg.t_in;
-                for &(t_iso, k) in &crossings {
-                    let part = lit.between(fraction(t), fraction(t_iso));
-                    self.integrator.add_lit_segment(&mut light, &sub_segment(&seg, t, t_iso), part);
-                    let iso = &self.isosurfaces[k];
-                    let surface_lit = self.surface_lighting.lit(self.normal_at(&normals, line.at(t_iso)));
-                    composite_surface(
-                        &mut light,
-                        iso.rgb.map(|c| surface_lit.scale * c + surface_lit.offset),
-                        iso.opacity,
-                    );
-                    t = t_iso;
-                }
-                let part = lit.between(fraction(t), 1.0);
-                self.integrator.add_lit_segment(&mut light, &sub_segment(&seg, t, seg.t_out), part);
-            }
-            if light.opacity >= self.stop_at {
+            self.shade_segment(seg, &line, keep, &mut crossings, &mut out);
+            if out.light.opacity >= self.stop_at {
                 Flow::Stop
             } else {
                 Flow::Continue
             }
         });
+        let rgba = self.integrator.finish(&out.light);
+        (rgba.map(|c| c as f32), report, nan)
+    }
+
+    /// The part of the ray on the kept side of every clipping plane.
+    fn kept_interval(&self, line: &RayLine) -> (f64, f64) {
+        if self.clip_planes.is_empty() {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        } else {
+            clip_interval(&self.clip_planes, line.origin, line.direction)
+        }
+    }
+
+    /// One segment (finite scalars) clipped to `keep`, cut at its isosurfaces and lit, into `out`.
+    fn shade_segment(
+        &self,
+        seg: &Segment,
+        line: &RayLine,
+        keep: (f64, f64),
+        crossings: &mut Vec<(f64, usize)>,
+        out: &mut impl ShadedParts,
+    ) {
+        let (keep_lo, keep_hi) = keep;
+        let seg = if seg.t_in < keep_lo || seg.t_out > keep_hi {
+            let (t0, t1) = (seg.t_in.max(keep_lo), seg.t_out.min(keep_hi));
+            if t0 >= t1 {
+                return;
+            }
+            sub_segment(seg, t0, t1)
+        } else {
+            *seg
+        };
+        iso_crossings(&seg, self.isosurfaces, crossings);
+        let normals = if self.lighting.is_some() || !crossings.is_empty() {
+            self.cell_normals(seg.cell)
+        } else {
+            CellNormals::None
+        };
+        let lit = match &self.lighting {
+            Some(lighting) => self.segment_lit(lighting, &normals, &seg, line),
+            None => SegmentLit::NONE,
+        };
+        if crossings.is_empty() {
+            out.volume(&seg, lit);
+            return;
+        }
+        // The volume's lighting stays linear along the whole segment: each part takes its share.
+        let length = seg.t_out - seg.t_in;
+        let fraction = |t: f64| if length > 0.0 { (t - seg.t_in) / length } else { 0.0 };
+        let mut t = seg.t_in;
+        for &(t_iso, k) in crossings.iter() {
+            out.volume(&sub_segment(&seg, t, t_iso), lit.between(fraction(t), fraction(t_iso)));
+            let iso = &self.isosurfaces[k];
+            let surface_lit = self.surface_lighting.lit(self.normal_at(&normals, line.at(t_iso)));
+            out.surface(t_iso, iso.rgb.map(|c| surface_lit.scale * c + surface_lit.offset), iso.opacity);
+            t = t_iso;
+        }
+        out.volume(&sub_segment(&seg, t, seg.t_out), lit.between(fraction(t), 1.0));
+    }
+
+    /// [`RayShader::shade`] where the mesh's pieces may overlap ([`crate::topology::Topology::pieces_may_overlap`]):
+    /// the whole ray is walked first. If its paths do not overlap in depth its parts are composited in
+    /// order, exactly as [`RayShader::shade_general`] would; else the ray is cut at every end of every part
+    /// and every surface, and each stretch covered by several cells gets their media superposed.
+    fn shade_overlapping(&self, ray: AnyRay, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
+        let mut nan = 0u64;
+        let line = RayLine::of(ray);
+        let keep = self.kept_interval(&line);
+        let mut segments: Vec<Segment> = Vec::new();
+        let report = self.walk(source, |seg: &Segment| {
+            if seg.s_in.is_nan() || seg.s_out.is_nan() {
+                nan += 1;
+            } else if seg.t_in < keep.1 {
+                segments.push(*seg);
+            }
+            Flow::Continue
+        });
+        let mut far = f64::NEG_INFINITY;
+        let overlapping = segments.iter().any(|seg| {
+            let before = seg.t_in < far;
+            far = far.max(seg.t_out);
+            before
+        });
+        let mut crossings = Vec::new();
+        let light = if !overlapping {
+            let mut out = Compositing { integrator: self.integrator, light: PixelLight::default() };
+            for seg in &segments {
+                if self.plain {
+                    out.integrator.add_segment(&mut out.light, seg);
+                } else {
+                    self.shade_segment(seg, &line, keep, &mut crossings, &mut out);
+                }
+                if out.light.opacity >= self.stop_at {
+                    break;
+                }
+            }
+            out.light
+        } else {
+            let mut parts = Collected::default();
+            for seg in &segments {
+                self.shade_segment(seg, &line, keep, &mut crossings, &mut parts);
+            }
+            parts.composite(self.integrator, self.stop_at)
+        };
         let rgba = self.integrator.finish(&light);
         (rgba.map(|c| c as f32), report, nan)
+    }
+}
+
+/// Where [`RayShader::shade_segment`] puts the parts of a segment, in ray order.
+trait ShadedParts {
+    /// A part of the volume, with its lighting.
+    fn volume(&mut self, seg: &Segment, lit: SegmentLit);
+    /// An isosurface at distance `t`, lit colour `rgb`.
+    fn surface(&mut self, t: f64, rgb: [f64; 3], opacity: f64);
+}
+
+/// Parts composited as they come (paths that do not overlap in depth).
+struct Compositing<'i, I> {
+    integrator: &'i I,
+    light: PixelLight,
+}
+
+impl<I: Integrator> ShadedParts for Compositing<'_, I> {
+    fn volume(&mut self, seg: &Segment, lit: SegmentLit) {
+        self.integrator.add_lit_segment(&mut self.light, seg, lit);
+    }
+    fn surface(&mut self, _t: f64, rgb: [f64; 3], opacity: f64) {
+        composite_surface(&mut self.light, rgb, opacity);
+    }
+}
+
+/// Parts of paths that overlap in depth, kept to be merged.
+#[derive(Default)]
+struct Collected {
+    volume: Vec<(Segment, SegmentLit)>,
+    surfaces: Vec<(f64, [f64; 3], f64)>,
+}
+
+impl ShadedParts for Collected {
+    fn volume(&mut self, seg: &Segment, lit: SegmentLit) {
+        if seg.t_out > seg.t_in {
+            self.volume.push((*seg, lit));
+        }
+    }
+    fn surface(&mut self, t: f64, rgb: [f64; 3], opacity: f64) {
+        self.surfaces.push((t, rgb, opacity));
+    }
+}
+
+impl Collected {
+    /// Merges the parts by depth: cut at every end of every part and at every surface, each stretch of
+    /// one part integrated as usual, each stretch of several with their media superposed, the surfaces
+    /// composited where they are. Stops once the opacity reaches `stop_at`.
+    fn composite(mut self, integrator: &impl Integrator, stop_at: f64) -> PixelLight {
+        let mut light = PixelLight::default();
+        self.volume.sort_by(|a, b| a.0.t_in.total_cmp(&b.0.t_in));
+        // Stable: surfaces at one distance keep the order their cells gave them.
+        self.surfaces.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut cuts: Vec<f64> = self.volume.iter().flat_map(|(s, _)| [s.t_in, s.t_out]).collect();
+        cuts.extend(self.surfaces.iter().map(|s| s.0));
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        let (mut next_part, mut next_surface) = (0, 0);
+        let mut active: Vec<(Segment, SegmentLit)> = Vec::new();
+        let mut stretch: Vec<(Segment, SegmentLit)> = Vec::new();
+        for (i, &a) in cuts.iter().enumerate() {
+            while let Some(&(t, rgb, opacity)) = self.surfaces.get(next_surface) {
+                if t > a {
+                    break;
+                }
+                composite_surface(&mut light, rgb, opacity);
+                next_surface += 1;
+            }
+            if light.opacity >= stop_at {
+                break;
+            }
+            let Some(&b) = cuts.get(i + 1) else { break };
+            active.retain(|(s, _)| s.t_out > a);
+            while let Some(part) = self.volume.get(next_part) {
+                if part.0.t_in > a {
+                    break;
+                }
+                active.push(*part);
+                next_part += 1;
+            }
+            match active.as_slice() {
+                [] => {}
+                // A whole part alone: as if nothing overlapped.
+                [(seg, lit)] if seg.t_in == a && seg.t_out == b => integrator.add_lit_segment(&mut light, seg, *lit),
+                parts => {
+                    stretch.clear();
+                    stretch.extend(parts.iter().map(|(seg, lit)| {
+                        let length = seg.t_out - seg.t_in;
+                        let (fa, fb) = ((a - seg.t_in) / length, (b - seg.t_in) / length);
+                        (sub_segment(seg, a, b), lit.between(fa, fb))
+                    }));
+                    if let [(seg, lit)] = stretch.as_slice() {
+                        integrator.add_lit_segment(&mut light, seg, *lit);
+                    } else {
+                        integrator.add_superposed(&mut light, &stretch);
+                    }
+                }
+            }
+            if light.opacity >= stop_at {
+                break;
+            }
+        }
+        light
     }
 }
 
@@ -529,6 +700,15 @@ struct RayLine {
 }
 
 impl RayLine {
+    fn of(ray: AnyRay) -> RayLine {
+        match ray {
+            AnyRay::Ortho(r) => RayLine { origin: [r.x, r.y, 0.0], direction: [0.0, 0.0, 1.0] },
+            AnyRay::Perspective(r) => {
+                RayLine { origin: [0.0; 3], direction: [r.x / r.length, r.y / r.length, 1.0 / r.length] }
+            }
+        }
+    }
+
     #[inline]
     fn at(&self, t: f64) -> [f64; 3] {
         [0, 1, 2].map(|k| self.origin[k] + t * self.direction[k])

@@ -42,7 +42,7 @@ fn link<R, K: PartialEq>(
     payload: impl Fn(&R) -> u32,
     vertices: impl Fn(&R) -> [u32; 3],
 ) -> Result<Topology, MeshError> {
-    let mut topology = Topology { neighbors: vec![[0u32; 4]; cells], boundary_faces: Vec::new() };
+    let mut topology = Topology { neighbors: vec![[0u32; 4]; cells], boundary_faces: Vec::new(), piece_of: None };
     topology.link_run(faces, key, payload, vertices)?;
     Ok(topology)
 }
@@ -216,7 +216,7 @@ fn build_bucketed(mesh: &Mesh, cancel: Option<&AtomicBool>) -> Result<Topology, 
     check_cancel(cancel)?;
     let faces: Vec<[u32; 3]> = faces.into_iter().map(|r| r.map(AtomicU32::into_inner)).collect();
     // Link, bucket by bucket: the same runs, in the same order, as over the globally sorted records.
-    let mut topology = Topology { neighbors: vec![[0u32; 4]; tets.len()], boundary_faces: Vec::new() };
+    let mut topology = Topology { neighbors: vec![[0u32; 4]; tets.len()], boundary_faces: Vec::new(), piece_of: None };
     for v in 0..points {
         if v % 65536 == 0 {
             check_cancel(cancel)?;
@@ -232,6 +232,9 @@ pub struct Topology {
     /// For each cell and face: the neighbouring cell, or `BOUNDARY_BIT | boundary face index`.
     neighbors: Vec<[u32; 4]>,
     boundary_faces: Vec<BoundaryFace>,
+    /// Each cell's connected piece, kept only when two pieces may overlap in space
+    /// ([`Topology::pieces_may_overlap`]).
+    piece_of: Option<Vec<u32>>,
 }
 
 /// What lies across a face.
@@ -244,18 +247,18 @@ pub enum Across {
 impl Topology {
     /// Rebuilds connectivity. Fails on a face shared by three or more cells.
     pub fn build(mesh: &Mesh) -> Result<Topology, MeshError> {
-        build_bucketed(mesh, None).map_err(PrepError::into_mesh_error)
+        Topology::build_cancellable(mesh, None).map_err(PrepError::into_mesh_error)
     }
 
     /// [`Topology::build`], stopping between chunks of its work once `cancel` is set.
     pub fn build_cancellable(mesh: &Mesh, cancel: Option<&AtomicBool>) -> Result<Topology, PrepError> {
-        build_bucketed(mesh, cancel)
+        Ok(build_bucketed(mesh, cancel)?.with_overlaps(mesh))
     }
 
     /// [`Topology::build`] by one global sort of all face records (the simple way, kept to test the
     /// bucketed build against: both give the same topology, boundary faces in the same order).
     pub fn build_by_sorting(mesh: &Mesh) -> Result<Topology, MeshError> {
-        Topology::build_with(mesh, mesh.points().len() <= PACKED_POINTS)
+        Ok(Topology::build_with(mesh, mesh.points().len() <= PACKED_POINTS)?.with_overlaps(mesh))
     }
 
     fn build_with(mesh: &Mesh, packed: bool) -> Result<Topology, MeshError> {
@@ -309,33 +312,109 @@ impl Topology {
 
     /// Number of connected pieces (cells linked through shared faces).
     pub fn connected_pieces(&self) -> usize {
+        self.piece_labels().0
+    }
+
+    /// Whether two connected pieces of the mesh have overlapping bounding boxes, so that a ray may be
+    /// inside both at once (overset zones, overlapping blocks, two meshes in one scene). The renderer then
+    /// merges each ray's segments by depth and superposes the media where they overlap
+    /// ([`crate::integrate::superpose`]); a mesh in one piece, or in pieces apart, is walked path after
+    /// path as the seed paper does.
+    ///
+    /// ```
+    /// use tetray::{topology::Topology, Mesh};
+    ///
+    /// let tet = |o: [f64; 3]| [o, [o[0] + 1.0, o[1], o[2]], [o[0], o[1] + 1.0, o[2]], [o[0], o[1], o[2] + 1.0]];
+    /// let two = |b: [f64; 3]| {
+    ///     let points = [tet([0.0; 3]), tet(b)].concat();
+    ///     Topology::build(&Mesh::new(points, vec![[0, 1, 2, 3], [4, 5, 6, 7]]).unwrap()).unwrap()
+    /// };
+    /// assert!(two([0.2, 0.2, 0.2]).pieces_may_overlap());
+    /// assert!(!two([3.0, 0.0, 0.0]).pieces_may_overlap());
+    /// ```
+    pub fn pieces_may_overlap(&self) -> bool {
+        self.piece_of.is_some()
+    }
+
+    /// The connected piece of `cell` when pieces may overlap ([`Topology::pieces_may_overlap`]).
+    #[inline]
+    pub fn piece_of(&self, cell: CellId) -> Option<u32> {
+        self.piece_of.as_ref().map(|p| p[cell as usize])
+    }
+
+    /// The number of connected pieces and each cell's piece, numbered in order of their first cell.
+    fn piece_labels(&self) -> (usize, Vec<u32>) {
+        const UNSEEN: u32 = u32::MAX;
         let n = self.neighbors.len();
-        let mut seen = vec![false; n];
+        let mut label = vec![UNSEEN; n];
         let mut stack = Vec::new();
-        let mut pieces = 0;
+        let mut pieces = 0u32;
         for start in 0..n {
-            if seen[start] {
+            if label[start] != UNSEEN {
                 continue;
             }
-            pieces += 1;
-            seen[start] = true;
+            label[start] = pieces;
             stack.push(start);
             while let Some(c) = stack.pop() {
                 for &nb in &self.neighbors[c] {
-                    if nb & BOUNDARY_BIT == 0 && !seen[nb as usize] {
-                        seen[nb as usize] = true;
+                    if nb & BOUNDARY_BIT == 0 && label[nb as usize] == UNSEEN {
+                        label[nb as usize] = pieces;
                         stack.push(nb as usize);
                     }
                 }
             }
+            pieces += 1;
         }
-        pieces
+        (pieces as usize, label)
+    }
+
+    /// Keeps the cells' pieces when two of them have overlapping bounding boxes.
+    fn with_overlaps(mut self, mesh: &Mesh) -> Topology {
+        let (count, label) = self.piece_labels();
+        if count > 1 && bounding_boxes_overlap(mesh, &label, count) {
+            self.piece_of = Some(label);
+        }
+        self
     }
 
     /// Bytes held by the adjacency arrays.
     pub fn memory_bytes(&self) -> usize {
-        self.neighbors.len() * 16 + self.boundary_faces.len() * std::mem::size_of::<BoundaryFace>()
+        self.neighbors.len() * 16
+            + self.boundary_faces.len() * std::mem::size_of::<BoundaryFace>()
+            + self.piece_of.as_ref().map_or(0, |p| p.len() * 4)
     }
+}
+
+/// Whether the bounding boxes of two of the `count` pieces (`label`: each cell's) overlap with positive
+/// volume. Boxes that only touch do not count: cells there share at most a face's plane.
+fn bounding_boxes_overlap(mesh: &Mesh, label: &[u32], count: usize) -> bool {
+    let mut boxes = vec![([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]); count];
+    for (tet, &piece) in mesh.tets().iter().zip(label) {
+        let (lo, hi) = &mut boxes[piece as usize];
+        for &v in tet {
+            let p = mesh.points()[v as usize];
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+    }
+    // Sweep along x: each box against those starting before it ends. Past a budget of pairs (a mesh in
+    // very many small pieces), say they may overlap: that is only slower, never wrong.
+    boxes.sort_by(|a, b| a.0[0].total_cmp(&b.0[0]));
+    let mut pairs = 0usize;
+    for (i, (lo, hi)) in boxes.iter().enumerate() {
+        for (lo2, hi2) in &boxes[i + 1..] {
+            if lo2[0] >= hi[0] {
+                break;
+            }
+            pairs += 1;
+            if pairs > 10_000_000 || (0..3).all(|k| lo2[k] < hi[k] && lo[k] < hi2[k]) {
+                return true;
+            }
+        }
+    }
+    false
 }
 
 #[cfg(test)]

@@ -168,8 +168,9 @@ pub struct RayCursor<'e, R> {
     ray: R,
     entries: &'e [crate::frame::Entry],
     next_entry: usize,
-    /// The eye is inside the mesh and its first path is still to walk.
-    eye_pending: bool,
+    /// The eye is inside the mesh and its paths from `frame.eye_cells()[eye_next..]` are still to walk
+    /// (one per connected piece the eye is in: several only where pieces overlap).
+    eye_next: usize,
     path: Option<Path>,
     /// Steps on the current path (more than the mesh has cells means a bug, as in [`walk_ray_entries`]).
     path_steps: usize,
@@ -184,7 +185,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
             ray,
             entries,
             next_entry: 0,
-            eye_pending: !frame.eye_cells().is_empty(),
+            eye_next: if frame.eye_cells().is_empty() { usize::MAX } else { 0 },
             path: None,
             path_steps: 0,
             consumed: Vec::new(),
@@ -229,7 +230,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
     fn finish(&mut self, end: PathEnd) -> bool {
         self.report.failed |= matches!(end, PathEnd::Failed);
         self.path = None;
-        self.eye_pending = false;
+        self.eye_next = usize::MAX;
         self.next_entry = self.entries.len();
         false
     }
@@ -239,10 +240,14 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
     fn start_next(&mut self, frame: &Frame<'_>, scalars: Scalars<'_>, emit: &mut impl FnMut(&Segment) -> Flow) -> bool {
         let mut walker =
             Walker { frame, scalars, ray: &self.ray, emit, report: &mut self.report, consumed: &mut self.consumed };
-        if self.eye_pending {
-            // Rare (a camera inside the mesh): that first path is walked whole.
-            self.eye_pending = false;
-            return match walker.leave_eye(frame.eye_cells()) {
+        let eye_cells = frame.eye_cells();
+        if self.eye_next < eye_cells.len() {
+            // Rare (a camera inside the mesh): the eye's path is walked whole, one per piece it is in.
+            let rest = &eye_cells[self.eye_next..];
+            let piece = frame.topology.piece_of(rest[0]);
+            let group = rest.iter().take_while(|&&c| frame.topology.piece_of(c) == piece).count();
+            self.eye_next += group;
+            return match walker.leave_eye(&rest[..group]) {
                 PathEnd::Boundary => true,
                 end => self.finish(end),
             };

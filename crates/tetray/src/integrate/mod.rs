@@ -13,6 +13,9 @@
 //!   maximum along a segment is at one of its ends. The pixel shows the transfer function's colour at the
 //!   ray's maximum, opaque.
 //!
+//! Where pieces of a mesh overlap in space, [`Integrator::add_superposed`] takes a stretch of the ray
+//! covered by several cells, their media superposed ([`superpose`]).
+//!
 //! Gradient lighting ([`Lit`]) scales and offsets the emitted colour. Its two factors are given at the
 //! segment's entry and exit ([`SegmentLit`]) and are linear in between; on each piece the integrator
 //! lights the colour at the piece's two ends with the factors there and takes the lit colour linear
@@ -24,6 +27,7 @@
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod lanes;
 pub mod piece;
+pub mod superpose;
 pub mod surfaces;
 
 use crate::transfer::{Interval, ScalarMapping, TransferFunction};
@@ -144,6 +148,10 @@ pub trait Integrator: Sync {
     }
     /// [`Integrator::add_segment`] with the segment's emission lit.
     fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: SegmentLit);
+    /// Adds a stretch of the ray where several cells overlap (pieces of a mesh that overlap in space):
+    /// `parts` all have the same `t_in` and `t_out` and finite scalars, and their media are superposed
+    /// ([`superpose`]).
+    fn add_superposed(&self, light: &mut PixelLight, parts: &[(Segment, SegmentLit)]);
     /// The pixel's premultiplied RGBA once the ray is done.
     fn finish(&self, light: &PixelLight) -> [f64; 4] {
         [light.color[0], light.color[1], light.color[2], light.opacity]
@@ -272,6 +280,59 @@ impl Integrator for Exact<'_> {
     fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, lit: SegmentLit) {
         self.add::<true>(light, seg, lit);
     }
+    fn add_superposed(&self, light: &mut PixelLight, parts: &[(Segment, SegmentLit)]) {
+        light.end = EndSample::NONE;
+        let Some((first, _)) = parts.first() else { return };
+        let length = first.t_out - first.t_in;
+        if !(length > 0.0) {
+            return;
+        }
+        let Shading { transfer, mapping } = self.shading;
+        let (bps, intervals) = (transfer.breakpoints(), transfer.intervals());
+        let us: Vec<(f64, f64)> =
+            parts.iter().map(|(seg, _)| (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out))).collect();
+        // Cut where any part's scalar crosses a node: between the cuts every medium is linear.
+        let mut cuts = vec![0.0, 1.0];
+        for &(u0, u1) in &us {
+            let (lo, hi) = if u0 <= u1 { (u0, u1) } else { (u1, u0) };
+            cuts.extend(bps.iter().filter(|&&b| lo < b && b < hi).map(|&b| ((b - u0) / (u1 - u0)).clamp(0.0, 1.0)));
+        }
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        let mut media = Vec::with_capacity(parts.len());
+        for w in cuts.windows(2) {
+            let (fa, fb) = (w[0], w[1]);
+            if !(fb > fa) {
+                continue;
+            }
+            media.clear();
+            for (&(u0, u1), (_, lit)) in us.iter().zip(parts) {
+                let at = |f: f64| if f == 1.0 { u1 } else { u0 + f * (u1 - u0) };
+                // The interval the part lies in on this cut, evaluated at both ends (so that each side of a
+                // step node has its own value).
+                let i = interval_from_above(bps, at(0.5 * (fa + fb)), light.hint as usize);
+                light.hint = i as u32;
+                let ((ca, oa), (cb, ob)) = (intervals[i].at(at(fa)), intervals[i].at(at(fb)));
+                if oa > 0.0 || ob > 0.0 {
+                    media.push(superpose::Medium {
+                        tau0: oa * self.inv_unit,
+                        tau1: ob * self.inv_unit,
+                        c0: lit.at(fa).apply(ca),
+                        c1: lit.at(fb).apply(cb),
+                    });
+                }
+            }
+            let part_length = (fb - fa) * length;
+            composite(
+                light,
+                match media.as_slice() {
+                    [] => continue,
+                    [m] => piece::emission_absorption(part_length, m.tau0, m.tau1, m.c0, m.c1),
+                    all => superpose::superposed(part_length, all),
+                },
+            );
+        }
+    }
 }
 
 impl Integrator for Bunyk<'_> {
@@ -301,6 +362,35 @@ impl Integrator for Bunyk<'_> {
         light.color = color;
         light.opacity = opacity;
     }
+    /// The paper's step with the media added: emission (its colour term is an emission per unit length)
+    /// and opacity at both ends are the sums over the parts.
+    fn add_superposed(&self, light: &mut PixelLight, parts: &[(Segment, SegmentLit)]) {
+        light.end = EndSample::NONE;
+        let Some((first, _)) = parts.first() else { return };
+        let dz = first.t_out - first.t_in;
+        if !(dz > 0.0) {
+            return;
+        }
+        let Shading { transfer, mapping } = self.0;
+        let (bps, intervals) = (transfer.breakpoints(), transfer.intervals());
+        let inv_unit = 1.0 / mapping.unit_distance;
+        let (mut cc, mut cn, mut oc, mut on) = ([0.0; 3], [0.0; 3], 0.0, 0.0);
+        for (seg, lit) in parts {
+            let (u0, u1) = (mapping.normalise(seg.s_in), mapping.normalise(seg.s_out));
+            let (i0, i1) = (interval_from_above(bps, u0, 0), interval_from_above(bps, u1, 0));
+            let ((c0, o0), (c1, o1)) = (intervals[i0].at(u0), intervals[i1].at(u1));
+            let (c0, c1) = (lit.entry.apply(c0), lit.exit.apply(c1));
+            (0..3).for_each(|k| {
+                cc[k] += c0[k];
+                cn[k] += c1[k];
+            });
+            oc += o0 * inv_unit;
+            on += o1 * inv_unit;
+        }
+        let (color, opacity) = piece::bunyk_step(light.color, light.opacity, dz, cc, cn, oc, on);
+        light.color = color;
+        light.opacity = opacity;
+    }
 }
 
 /// The interval holding `u`, approaching from above: the number of breakpoints at or below `u`, found by
@@ -321,6 +411,12 @@ impl Integrator for Mip<'_> {
     fn add_lit_segment(&self, light: &mut PixelLight, seg: &Segment, _lit: SegmentLit) {
         // Linear in the cell: the segment's maximum is at one of its ends.
         light.max_scalar = light.max_scalar.max(seg.s_in).max(seg.s_out);
+    }
+    /// The largest scalar of all the parts: the order of the cells does not matter.
+    fn add_superposed(&self, light: &mut PixelLight, parts: &[(Segment, SegmentLit)]) {
+        for (seg, lit) in parts {
+            self.add_lit_segment(light, seg, *lit);
+        }
     }
     fn finish(&self, light: &PixelLight) -> [f64; 4] {
         if light.max_scalar == f64::NEG_INFINITY {
@@ -362,6 +458,9 @@ impl Integrator for AnyIntegrator<'_> {
     }
     fn add_lit_segment(&self, light: &mut PixelLight, segment: &Segment, lit: SegmentLit) {
         self.get().add_lit_segment(light, segment, lit);
+    }
+    fn add_superposed(&self, light: &mut PixelLight, parts: &[(Segment, SegmentLit)]) {
+        self.get().add_superposed(light, parts);
     }
     fn finish(&self, light: &PixelLight) -> [f64; 4] {
         self.get().finish(light)

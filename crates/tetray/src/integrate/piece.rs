@@ -121,9 +121,9 @@ const HALF_SQRT_PI: f64 = 0.886_226_925_452_757_9;
 
 /// Gauss–Legendre nodes and weights mapped to [0, 1] (weights sum to 1), correctly rounded from 50-digit
 /// values (Newton's method on the Legendre recurrence); `gauss_rules_are_exact` checks them.
-struct Rule<const N: usize> {
-    nodes: [f64; N],
-    weights: [f64; N],
+pub(crate) struct Rule<const N: usize> {
+    pub(crate) nodes: [f64; N],
+    pub(crate) weights: [f64; N],
 }
 
 const GAUSS5: Rule<5> = Rule {
@@ -173,7 +173,7 @@ const GAUSS8: Rule<8> = Rule {
     ],
 };
 
-const GAUSS10: Rule<10> = Rule {
+pub(crate) const GAUSS10: Rule<10> = Rule {
     nodes: [
         0.01304673574141414,
         0.06746831665550775,
@@ -368,7 +368,7 @@ pub fn bunyk_step(
 }
 
 /// `x` if it is positive, else 0 (also for NaN).
-fn non_negative(x: f64) -> f64 {
+pub(crate) fn non_negative(x: f64) -> f64 {
     if x > 0.0 {
         x
     } else {
@@ -378,7 +378,7 @@ fn non_negative(x: f64) -> f64 {
 
 /// `length · tau` for non-negative inputs, with `∞ · 0 = 0` and overflow
 /// clamped to `f64::MAX` (which is opaque for every purpose here).
-fn optical_thickness(length: f64, tau: f64) -> f64 {
+pub(crate) fn optical_thickness(length: f64, tau: f64) -> f64 {
     let b = length * tau;
     if b.is_nan() {
         0.0

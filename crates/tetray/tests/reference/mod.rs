@@ -369,6 +369,8 @@ pub struct Reference {
     cell_points: Vec<[usize; 4]>,
     /// Volume-weighted point gradients (smooth normals with lighting or isosurfaces; else empty).
     point_gradients: Vec<V3>,
+    /// Each cell's connected piece (cells linked through shared faces), found here by union-find.
+    piece_of: Vec<usize>,
 }
 
 impl Reference {
@@ -435,6 +437,7 @@ impl Reference {
             clip_planes: settings.options.clip_planes.iter().map(|c| (c.point, c.normal)).collect(),
             normals: settings.options.normals,
             point_data,
+            piece_of: connected_pieces(mesh),
             cell_points,
             point_gradients,
         }
@@ -449,14 +452,22 @@ impl Reference {
         self.transfer.opacity(self.normalise(s)) / self.unit_distance
     }
 
-    /// The ray's pieces, front to back, one cell per stretch (see the module comment for ties).
+    /// The ray's pieces sorted by entry: in each connected piece of the mesh one cell per stretch (see the
+    /// module comment for ties); where connected pieces overlap, their pieces overlap too.
     pub fn pieces(&self, ray: &Ray) -> Vec<Piece> {
-        let mut segs: Vec<(f64, f64, usize)> = Vec::new();
+        let mut by_piece: std::collections::BTreeMap<usize, Vec<(f64, f64, usize)>> = Default::default();
         for (c, tet) in self.tets.iter().enumerate() {
             if let Some((t0, t1)) = tet.clip(ray, self.diagonal) {
-                segs.push((t0, t1, c));
+                by_piece.entry(self.piece_of[c]).or_default().push((t0, t1, c));
             }
         }
+        let mut pieces: Vec<Piece> = by_piece.into_values().flat_map(|segs| self.pieces_of(ray, segs)).collect();
+        pieces.sort_by(|a, b| a.t0.total_cmp(&b.t0));
+        pieces
+    }
+
+    /// [`Reference::pieces`] in one connected piece, from its cells' clipped intervals `segs`.
+    fn pieces_of(&self, ray: &Ray, mut segs: Vec<(f64, f64, usize)>) -> Vec<Piece> {
         if segs.is_empty() {
             return Vec::new();
         }
@@ -518,11 +529,142 @@ impl Reference {
     /// Premultiplied RGBA of one ray.
     pub fn shade(&self, ray: &Ray) -> [f64; 4] {
         let pieces = self.clip(ray, self.pieces(ray));
+        let mut far = f64::NEG_INFINITY;
+        let overlapping = pieces.iter().any(|p| {
+            let before = p.t0 < far;
+            far = far.max(p.t1);
+            before
+        });
         match self.model {
+            Model::EmissionAbsorption if overlapping => self.superposed_emission_absorption(&pieces, ray),
             Model::EmissionAbsorption => self.emission_absorption_with(&pieces, ray),
+            Model::Bunyk if overlapping => self.superposed_bunyk(&pieces, ray),
             Model::Bunyk => self.bunyk_with(&pieces, ray),
             Model::Mip => self.mip(&pieces),
         }
+    }
+
+    /// The headlight factors of piece `p` at distance `t`: exact at its two ends, linear in between
+    /// (1 and 0 without lighting).
+    fn piece_factors(&self, p: &Piece, t: f64, ray: &Ray) -> (f64, f64) {
+        let Some(l) = &self.lighting else { return (1.0, 0.0) };
+        let (a, b) =
+            (self.light_factors(l, p.cell, ray.at(p.t0), ray), self.light_factors(l, p.cell, ray.at(p.t1), ray));
+        let w = if p.t1 > p.t0 { (t - p.t0) / (p.t1 - p.t0) } else { 0.0 };
+        (a.0 + w * (b.0 - a.0), a.1 + w * (b.1 - a.1))
+    }
+
+    /// Pieces of overlapping connected pieces, by the superposition rule: the ray cut at every end of every
+    /// piece, every isosurface and every transfer-function node any piece crosses; on each stretch the
+    /// extinctions of the pieces there add and so do their emissions `c τ`, each piece's lit colour
+    /// linear on the stretch (exact at its ends); the isosurfaces composited where they are.
+    fn superposed_emission_absorption(&self, pieces: &[Piece], ray: &Ray) -> [f64; 4] {
+        let surface_lighting = self.lighting.unwrap_or_default();
+        let nodes = self.transfer.node_positions();
+        let mut cuts: Vec<f64> = Vec::new();
+        let mut surfaces: Vec<(f64, usize, usize)> = Vec::new();
+        for p in pieces {
+            cuts.extend([p.t0, p.t1]);
+            for (t, k) in self.iso_hits(p) {
+                cuts.push(t);
+                surfaces.push((t, k, p.cell));
+            }
+            let (u0, u1) = (self.normalise(p.s0), self.normalise(p.s1));
+            if u0 != u1 {
+                for &n in &nodes {
+                    let f = (n - u0) / (u1 - u0);
+                    if f > 0.0 && f < 1.0 {
+                        cuts.push(p.t0 + f * (p.t1 - p.t0));
+                    }
+                }
+            }
+        }
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        surfaces.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let scalar = |p: &Piece, t: f64| p.s0 + (p.s1 - p.s0) * ((t - p.t0) / (p.t1 - p.t0));
+        let (mut color, mut depth) = ([0.0; 3], 0.0f64);
+        let mut next_surface = 0;
+        for (i, &a) in cuts.iter().enumerate() {
+            while next_surface < surfaces.len() && surfaces[next_surface].0 <= a {
+                let (t, k, cell) = surfaces[next_surface];
+                let (_, rgb, opacity) = self.isosurfaces[k];
+                let (fa, fb) = self.light_factors(&surface_lighting, cell, ray.at(t), ray);
+                let reach = (-depth).exp() * opacity;
+                (0..3).for_each(|j| color[j] += reach * (fa * rgb[j] + fb));
+                depth -= (1.0 - opacity).ln();
+                next_surface += 1;
+            }
+            let Some(&b) = cuts.get(i + 1) else { break };
+            let mid = 0.5 * (a + b);
+            let here: Vec<&Piece> = pieces.iter().filter(|p| p.t0 < mid && mid < p.t1).collect();
+            if here.is_empty() {
+                continue;
+            }
+            // Each piece's lit colour at both ends of the stretch, from inside it (a node may be a step).
+            let lit: Vec<(V3, V3)> = here
+                .iter()
+                .map(|p| {
+                    let color_at = |t: f64| self.transfer.color(self.normalise(scalar(p, t)));
+                    let (c1, c2, c3) =
+                        (color_at(a + 0.25 * (b - a)), color_at(a + 0.5 * (b - a)), color_at(a + 0.75 * (b - a)));
+                    let ((sa, oa), (sb, ob)) = (self.piece_factors(p, a, ray), self.piece_factors(p, b, ray));
+                    (
+                        [0, 1, 2].map(|k| sa * (2.0 * c1[k] - c2[k]) + oa),
+                        [0, 1, 2].map(|k| sb * (2.0 * c3[k] - c2[k]) + ob),
+                    )
+                })
+                .collect();
+            let tau_sum = |t: f64| here.iter().map(|p| self.tau(scalar(p, t))).sum::<f64>();
+            let d0 = depth;
+            let integrand = |t: f64| {
+                let w = (t - a) / (b - a);
+                let e = (-(d0 + gauss3(tau_sum, a, t))).exp();
+                let mut out = [0.0; 3];
+                for (p, (la, lb)) in here.iter().zip(&lit) {
+                    let tau = self.tau(scalar(p, t));
+                    (0..3).for_each(|k| out[k] += tau * (la[k] + w * (lb[k] - la[k])) * e);
+                }
+                out
+            };
+            let c = integrate(&integrand, a, b, self.tolerance);
+            (0..3).for_each(|k| color[k] += c[k]);
+            depth += gauss3(tau_sum, a, b);
+        }
+        [color[0], color[1], color[2], -(-depth).exp_m1()]
+    }
+
+    /// The paper's additive model where connected pieces overlap: the ray cut at every end of every piece,
+    /// and on each stretch one step of section 2.5 with the colours (emissions) and opacities of the
+    /// pieces there added at both ends.
+    fn superposed_bunyk(&self, pieces: &[Piece], ray: &Ray) -> [f64; 4] {
+        let mut cuts: Vec<f64> = pieces.iter().flat_map(|p| [p.t0, p.t1]).collect();
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        let scalar = |p: &Piece, t: f64| p.s0 + (p.s1 - p.s0) * ((t - p.t0) / (p.t1 - p.t0));
+        let (mut cc_acc, mut oc_acc) = ([0.0; 3], 0.0);
+        for w in cuts.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let mid = 0.5 * (a + b);
+            let (mut c_c, mut c_n, mut o_c, mut o_n) = ([0.0; 3], [0.0; 3], 0.0, 0.0);
+            let mut any = false;
+            for p in pieces.iter().filter(|p| p.t0 < mid && mid < p.t1) {
+                any = true;
+                let (ua, ub) = (self.normalise(scalar(p, a)), self.normalise(scalar(p, b)));
+                let ((sa, fa), (sb, fb)) = (self.piece_factors(p, a, ray), self.piece_factors(p, b, ray));
+                let (ca, cb) = (self.transfer.color(ua), self.transfer.color(ub));
+                (0..3).for_each(|k| {
+                    c_c[k] += sa * ca[k] + fa;
+                    c_n[k] += sb * cb[k] + fb;
+                });
+                o_c += self.transfer.opacity(ua) / self.unit_distance;
+                o_n += self.transfer.opacity(ub) / self.unit_distance;
+            }
+            if any {
+                (cc_acc, oc_acc) = bunyk_update(cc_acc, oc_acc, b - a, c_c, c_n, o_c, o_n);
+            }
+        }
+        [cc_acc[0], cc_acc[1], cc_acc[2], oc_acc]
     }
 
     /// The pieces cut to the part of the ray on the kept side of every clipping plane (world space).
@@ -817,6 +959,42 @@ impl Reference {
         }
         out
     }
+}
+
+/// Each cell's connected piece: cells sharing a face (the same three vertex ids) are joined (union-find).
+fn connected_pieces(mesh: &Mesh) -> Vec<usize> {
+    fn root(parent: &mut [usize], mut c: usize) -> usize {
+        while parent[c] != c {
+            parent[c] = parent[parent[c]];
+            c = parent[c];
+        }
+        c
+    }
+    let mut parent: Vec<usize> = (0..mesh.tets().len()).collect();
+    let mut faces: std::collections::HashMap<[u32; 3], usize> = Default::default();
+    for (c, tet) in mesh.tets().iter().enumerate() {
+        for skip in 0..4 {
+            let mut f = [0u32; 3];
+            let mut n = 0;
+            for (k, &v) in tet.iter().enumerate() {
+                if k != skip {
+                    f[n] = v;
+                    n += 1;
+                }
+            }
+            f.sort_unstable();
+            match faces.get(&f) {
+                Some(&d) => {
+                    let (a, b) = (root(&mut parent, c), root(&mut parent, d));
+                    parent[a] = b;
+                }
+                None => {
+                    faces.insert(f, c);
+                }
+            }
+        }
+    }
+    (0..parent.len()).map(|c| root(&mut parent, c)).collect()
 }
 
 /// Point gradients by their definition: at each point, the average of the gradients of the cells around
