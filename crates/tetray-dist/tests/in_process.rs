@@ -1,0 +1,135 @@
+//! Distributed frames through the in-process communicator against the single-process render of the
+//! whole mesh: the same image within 1e-6 per channel, for 1 to 4 ranks, compact, random and striped
+//! partitions, both projections, the camera outside and inside the mesh, and the exact and MIP
+//! integrators.
+
+use std::path::Path;
+use tetray::camera::{Camera, Orbit, Projection};
+use tetray::frame::ImageSize;
+use tetray::integrate::IntegratorKind;
+use tetray::{Mesh, RenderSettings, Scene};
+use tetray_dist::comm::{Communicator, InProcess};
+use tetray_dist::partition::{extract, partition, Scheme};
+use tetray_dist::{DistError, RankStats};
+
+const TOLERANCE: f32 = 1e-6;
+
+fn schemes() -> [Scheme; 3] {
+    [Scheme::SpaceFillingCurve, Scheme::Random { seed: 11 }, Scheme::Striped { stripes: 5 }]
+}
+
+/// Renders `settings` over `ranks` ranks of `mesh` cut by `scheme`: the image and every rank's figures.
+fn distributed(
+    mesh: &Mesh,
+    ranks: usize,
+    scheme: Scheme,
+    settings: &RenderSettings,
+) -> (tetray::image::Image, Vec<RankStats>) {
+    let owner = partition(mesh, ranks, scheme);
+    let results = InProcess::run(ranks, |comm| {
+        let scene = Scene::new(extract(mesh, &owner, comm.rank() as u32).expect("part")).expect("scene");
+        tetray_dist::render(comm, &scene, settings).expect("distributed render")
+    });
+    let mut stats = Vec::new();
+    let mut image = None;
+    for (i, s) in results {
+        image = image.or(i);
+        stats.push(s);
+    }
+    (image.expect("rank 0 has the image"), stats)
+}
+
+fn max_error(a: &tetray::image::Image, b: &tetray::image::Image) -> f32 {
+    a.pixels.iter().zip(&b.pixels).flat_map(|(p, q)| (0..4).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max)
+}
+
+fn check_mesh(name: &str, mesh: &Mesh, field: Option<&str>, size: u32) {
+    let whole = Scene::new(mesh.clone()).expect("scene");
+    let bounds = mesh.bounds();
+    let centre = bounds.center();
+    let mut cameras: Vec<(String, Camera)> = [(30.0, 20.0, false), (-60.0, 45.0, true), (120.0, -15.0, false)]
+        .iter()
+        .map(|&(az, el, ortho)| {
+            let orbit = Orbit { azimuth_deg: az, elevation_deg: el, orthographic: ortho, ..Orbit::default() };
+            (format!("orbit ({az},{el}) ortho={ortho}"), Camera::orbit(&bounds, &orbit).expect("camera"))
+        })
+        .collect();
+    cameras.push((
+        "inside".into(),
+        Camera {
+            position: centre,
+            focal_point: [centre[0] + 1.0, centre[1] + 0.3, centre[2] + 0.2],
+            view_up: [0.0, 0.0, 1.0],
+            projection: Projection::Perspective { view_angle_deg: 60.0 },
+        },
+    ));
+    let mut failures = Vec::new();
+    let mut worst = 0.0f32;
+    let mut fragments_seen = 0;
+    for (c, (label, camera)) in cameras.iter().enumerate() {
+        let kind = if c == 1 { IntegratorKind::Mip } else { IntegratorKind::Exact };
+        let mut settings = RenderSettings::new(*camera, ImageSize { width: size, height: size });
+        settings.field = field.map(str::to_string);
+        settings.options.integrator = kind;
+        let single = whole.render(&settings, Default::default()).expect("render").image;
+        for scheme in schemes() {
+            for ranks in 1..=4 {
+                let (image, stats) = distributed(mesh, ranks, scheme, &settings);
+                let e = max_error(&image, &single);
+                worst = worst.max(e);
+                if e > TOLERANCE || e.is_nan() {
+                    failures.push(format!("{name} {label} {kind:?} {scheme:?} {ranks} ranks: max error {e:.3e}"));
+                }
+                if stats.iter().any(|s| s.failed_rays > 0) {
+                    failures.push(format!("{name} {label} {scheme:?} {ranks} ranks: failed rays"));
+                }
+                // The parts' walks together are the whole walk's, step for step.
+                let steps: u64 = stats.iter().map(|s| s.cell_steps).sum();
+                let whole_steps = whole.render(&settings, Default::default()).expect("render").stats.rays.cell_steps;
+                if steps != whole_steps {
+                    failures.push(format!(
+                        "{name} {label} {scheme:?} {ranks} ranks: {steps} cell steps, not {whole_steps}"
+                    ));
+                }
+                fragments_seen = fragments_seen.max(stats.iter().map(|s| s.fragments_per_pixel[7]).sum::<u64>());
+            }
+        }
+    }
+    eprintln!("{name}: max error {worst:.3e}; pixels with 7+ fragments on a rank's tiles: {fragments_seen}");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    // Striped and random partitions do make rays cross ranks many times.
+    assert!(fragments_seen > 0, "no ray met 7 or more fragments: the partitions are too kind");
+}
+
+#[test]
+fn the_default_dataset_in_pieces_is_the_whole() {
+    check_mesh("default dataset", &tetray::structured::default_dataset_with_size([14, 12, 10]), None, 40);
+}
+
+#[test]
+fn the_nasa_blunt_fin_in_pieces_is_the_whole() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/blunt_fin");
+    let (grid, q) = (dir.join("bluntfinxyz.bin"), dir.join("bluntfinq.bin"));
+    if !grid.exists() {
+        eprintln!("skipped: {} is absent (the shared datasets are not here)", grid.display());
+        return;
+    }
+    let options = tetray_io::ReadOptions { q_file: Some(q) };
+    let mesh = tetray_io::read(&grid, &options).expect("blunt fin");
+    check_mesh("blunt fin", &mesh, Some("density"), 32);
+}
+
+#[test]
+fn what_does_not_composite_is_refused() {
+    let mesh = tetray::structured::default_dataset_with_size([6, 5, 4]);
+    let camera = Camera::orbit(&mesh.bounds(), &Orbit::default()).expect("camera");
+    let mut settings = RenderSettings::new(camera, ImageSize { width: 8, height: 8 });
+    let scene = Scene::new(mesh).expect("scene");
+    settings.options.integrator = IntegratorKind::Bunyk;
+    let e = InProcess::run(1, |comm| tetray_dist::render(comm, &scene, &settings).err()).pop().flatten();
+    assert!(matches!(e, Some(DistError::Integrator(IntegratorKind::Bunyk))), "{e:?}");
+    settings.options.integrator = IntegratorKind::Exact;
+    settings.options.early_termination = Some(0.99);
+    let e = InProcess::run(2, |comm| tetray_dist::render(comm, &scene, &settings).err().map(|e| e.to_string()));
+    assert_eq!(e[0].as_deref(), Some("distributed rendering does not apply early termination yet"));
+}
