@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# The whole test suite: the Rust workspace (engine, readers, CLI, viewer server), the viewer page's
-# JavaScript unit tests (node --test), the Python package in a throwaway virtual environment, the
+# The whole test suite: the Rust workspace (engine, readers, CLI, viewer server), tetray-dist over real
+# MPI (mpiexec -n 1..4), the viewer page's JavaScript unit tests (node --test), the Python package in a throwaway virtual environment, the
 # README's examples (scripts/readme_examples.sh), and the viewer in headless Chromium (tests/browser/run.sh). Needs the Rust and Python toolchains; fetches the
 # crates and Python packages itself.
 #
 # Outside CI, what needs a program that is not installed is skipped with a message saying what to
-# install: node for the page's unit tests, Debian's chromium and chromium-driver for the browser tests.
+# install: node for the page's unit tests, Debian's chromium and chromium-driver for the browser tests,
+# openmpi-bin, libopenmpi-dev and libclang-dev for the MPI tests.
 # With CI=true (as .ci/run sets, after installing them) both are required.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,6 +26,13 @@ missing() {
 
 section "cargo test --workspace --release"
 cargo test --workspace --release
+
+section "cargo test -p tetray-dist --features mpi (mpiexec -n 1..4)"
+if command -v mpiexec >/dev/null && command -v mpicc >/dev/null; then
+    cargo test --release -p tetray-dist --features mpi --test mpi
+else
+    missing "mpiexec and mpicc" "apt-get install openmpi-bin libopenmpi-dev libclang-dev" "the MPI tests of tetray-dist"
+fi
 
 web=crates/tetray-view/web
 section "the viewer page's unit tests: node --test $web/tests/*.test.js"

@@ -11,7 +11,9 @@
 //!
 //! Fragments go to the rank that owns their pixel's tile (direct send, [`render`]), which composites
 //! them; rank 0 gathers the image. The ranks talk through a [`comm::Communicator`]: [`comm::InProcess`]
-//! runs them as threads (the tests), and an MPI communicator implements the same trait.
+//! runs them as threads (the tests), and `mpi_comm::Mpi` (the `mpi` feature: rsmpi over OpenMPI or MPICH)
+//! implements the same trait over MPI; the `tetray-dist` example program renders one image from
+//! `mpiexec -n N`.
 //!
 //! ```
 //! use tetray::camera::{Camera, Orbit};
@@ -36,6 +38,8 @@
 
 pub mod comm;
 pub mod fragment;
+#[cfg(feature = "mpi")]
+pub mod mpi_comm;
 pub mod partition;
 pub mod render;
 

@@ -1,0 +1,152 @@
+//! `mpiexec -n N tetray-mpi [MESH] [options]`: one image of a mesh rendered by N MPI ranks. Every rank
+//! reads the mesh (or builds the default dataset) and keeps the cells a partition gives it; rank 0 writes
+//! the image. For the tests and benchmarks of distributed rendering; the `tetray` command line will take
+//! this over.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tetray::camera::{Camera, Orbit};
+use tetray::frame::ImageSize;
+use tetray::integrate::IntegratorKind;
+use tetray::{RenderSettings, Scene};
+use tetray_dist::comm::Communicator;
+use tetray_dist::mpi_comm::Mpi;
+use tetray_dist::partition::{extract, partition, Scheme};
+
+const USAGE: &str = "usage: mpiexec -n N tetray-mpi [MESH [--q Q]] [--field F] [--size WxH] [--azimuth DEG] \
+[--elevation DEG] [--mip] [--partition sfc|random|striped] [-o OUT.png] [--raw OUT.f32] [--stats]";
+
+struct Args {
+    mesh: Option<PathBuf>,
+    q: Option<PathBuf>,
+    field: Option<String>,
+    size: (u32, u32),
+    azimuth: f64,
+    elevation: f64,
+    mip: bool,
+    scheme: Scheme,
+    png: Option<PathBuf>,
+    raw: Option<PathBuf>,
+    stats: bool,
+}
+
+fn parse() -> Result<Args, String> {
+    let mut a = Args {
+        mesh: None,
+        q: None,
+        field: None,
+        size: (256, 256),
+        azimuth: 30.0,
+        elevation: 20.0,
+        mip: false,
+        scheme: Scheme::SpaceFillingCurve,
+        png: None,
+        raw: None,
+        stats: false,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(arg) = it.next() {
+        let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value\n{USAGE}"));
+        let number = |name: &str, v: String| v.parse::<f64>().map_err(|_| format!("{name}: '{v}' is not a number"));
+        match arg.as_str() {
+            "--q" => a.q = Some(value("--q")?.into()),
+            "--field" => a.field = Some(value("--field")?),
+            "--size" => {
+                let v = value("--size")?;
+                let (w, h) = v.split_once('x').ok_or_else(|| format!("--size: '{v}' is not WxH"))?;
+                let parse = |s: &str| s.parse::<u32>().map_err(|_| format!("--size: '{v}' is not WxH"));
+                a.size = (parse(w)?, parse(h)?);
+            }
+            "--azimuth" => a.azimuth = number("--azimuth", value("--azimuth")?)?,
+            "--elevation" => a.elevation = number("--elevation", value("--elevation")?)?,
+            "--mip" => a.mip = true,
+            "--partition" => {
+                a.scheme = match value("--partition")?.as_str() {
+                    "sfc" => Scheme::SpaceFillingCurve,
+                    "random" => Scheme::Random { seed: 11 },
+                    "striped" => Scheme::Striped { stripes: 5 },
+                    other => return Err(format!("--partition: '{other}' is not sfc, random or striped")),
+                }
+            }
+            "-o" => a.png = Some(value("-o")?.into()),
+            "--raw" => a.raw = Some(value("--raw")?.into()),
+            "--stats" => a.stats = true,
+            "-h" | "--help" => return Err(USAGE.to_string()),
+            s if s.starts_with('-') => return Err(format!("unknown option {s}\n{USAGE}")),
+            _ if a.mesh.is_none() => a.mesh = Some(arg.into()),
+            _ => return Err(format!("one mesh only\n{USAGE}")),
+        }
+    }
+    Ok(a)
+}
+
+fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
+    let mesh = match &a.mesh {
+        None => tetray::structured::default_dataset(),
+        Some(path) => {
+            let options = tetray_io::ReadOptions { q_file: a.q.clone() };
+            tetray_io::read(path, &options).map_err(|e| e.to_string())?
+        }
+    };
+    let owner = partition(&mesh, comm.size(), a.scheme);
+    let part = extract(&mesh, &owner, comm.rank() as u32).map_err(|e| e.to_string())?;
+    let bounds = mesh.bounds();
+    drop(mesh);
+    let scene = Scene::new(part).map_err(|e| format!("rank {}: {e}", comm.rank()))?;
+    let orbit = Orbit { azimuth_deg: a.azimuth, elevation_deg: a.elevation, ..Orbit::default() };
+    let camera = Camera::orbit(&bounds, &orbit).map_err(|e| e.to_string())?;
+    let mut settings = RenderSettings::new(camera, ImageSize { width: a.size.0, height: a.size.1 });
+    settings.field = a.field.clone();
+    if a.mip {
+        settings.options.integrator = IntegratorKind::Mip;
+    }
+    let (image, stats) = tetray_dist::render(comm, &scene, &settings).map_err(|e| e.to_string())?;
+    if a.stats {
+        eprintln!(
+            "rank {}: {} cells, render {:.3} s, pack {:.3} s, exchange {:.3} s, composite {:.3} s, gather {:.3} s, \
+             {} fragments, {} bytes sent, fragments per pixel {:?}",
+            stats.rank,
+            scene.mesh.tets().len(),
+            stats.render.as_secs_f64(),
+            stats.pack.as_secs_f64(),
+            stats.exchange.as_secs_f64(),
+            stats.composite.as_secs_f64(),
+            stats.gather.as_secs_f64(),
+            stats.fragments,
+            stats.bytes_sent,
+            stats.fragments_per_pixel
+        );
+    }
+    if let Some(image) = image {
+        if let Some(path) = &a.raw {
+            let bytes: Vec<u8> = image.pixels.iter().flatten().flat_map(|c| c.to_le_bytes()).collect();
+            std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+        if let Some(path) = &a.png {
+            image.save(path, tetray::image::Background::default()).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = match parse() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("tetray-mpi: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let Some((_universe, comm)) = Mpi::world() else {
+        eprintln!("tetray-mpi: MPI could not be initialised");
+        return ExitCode::FAILURE;
+    };
+    match run(&comm, &args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tetray-mpi: rank {}: {e}", comm.rank());
+            // One rank's failure must not leave the others waiting in an exchange.
+            comm.abort(1)
+        }
+    }
+}
