@@ -133,3 +133,51 @@ fn what_does_not_composite_is_refused() {
     let e = InProcess::run(2, |comm| tetray_dist::render(comm, &scene, &settings).err().map(|e| e.to_string()));
     assert_eq!(e[0].as_deref(), Some("distributed rendering does not apply early termination yet"));
 }
+
+#[test]
+fn neighbouring_ranks_agree_on_where_a_ray_crosses_between_them() {
+    // Where one rank's run ends and the next rank's begins (the ray crossing an interface face), the two
+    // distances come from the same face's vertices, one by the walk's exit formula and one by Prep II's
+    // raster formula: equal up to rounding, so that runs never overlap by more than that and sorting by
+    // where they start is the ray's order. (Not bit for bit: the two formulas round differently.)
+    let mesh = tetray::structured::default_dataset_with_size([14, 12, 10]);
+    let camera = Camera::orbit(&mesh.bounds(), &Orbit { azimuth_deg: 35.0, elevation_deg: 25.0, ..Orbit::default() })
+        .expect("camera");
+    for ranks in [2, 3] {
+        let owner = partition(&mesh, ranks, Scheme::Striped { stripes: 3 });
+        let mut settings = RenderSettings::new(camera, ImageSize { width: 40, height: 40 });
+        let whole = Scene::new(mesh.clone()).expect("scene");
+        let (_, mapping) = whole.mapping(&settings).expect("mapping");
+        settings.range = Some((mapping.lo, mapping.hi));
+        settings.unit_distance = Some(mapping.unit_distance);
+        let per_rank: Vec<_> = (0..ranks as u32)
+            .map(|r| {
+                let scene = Scene::new(extract(&mesh, &owner, r).expect("part")).expect("scene");
+                tetray_dist::fragment::render_fragments(&scene, &settings).expect("fragments")
+            })
+            .collect();
+        let scale = mesh.bounds().diagonal();
+        let (mut equal, mut crossings, mut worst) = (0, 0, 0.0f64);
+        for p in 0..1600 {
+            let mut all: Vec<(f64, f64)> =
+                per_rank.iter().flat_map(|f| f.of_pixel(p).iter().map(|x| (x.t_in, x.t_out))).collect();
+            all.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for w in all.windows(2) {
+                // Runs in start order never overlap by more than rounding.
+                assert!(w[1].0 >= w[0].1 - 1e-12 * scale, "pixel {p}: runs {:?} and {:?} overlap", w[0], w[1]);
+                let gap = (w[1].0 - w[0].1).abs();
+                if gap < 1e-9 * scale {
+                    crossings += 1;
+                    equal += (w[1].0.to_bits() == w[0].1.to_bits()) as usize;
+                    worst = worst.max(gap / scale);
+                }
+            }
+        }
+        eprintln!(
+            "{ranks} ranks: {crossings} crossings between ranks, {equal} bit for bit equal, worst gap {worst:.3e} \
+             of the diagonal"
+        );
+        assert!(crossings > 100);
+        assert!(worst <= 1e-13, "{ranks} ranks: a gap of {worst:.3e} of the diagonal where the ray crosses ranks");
+    }
+}
