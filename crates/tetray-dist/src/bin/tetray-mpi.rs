@@ -13,12 +13,15 @@ use tetray_dist::comm::Communicator;
 use tetray_dist::mpi_comm::Mpi;
 use tetray_dist::partition::{extract, partition, Scheme};
 
-const USAGE: &str = "usage: mpiexec -n N tetray-mpi [MESH [--q Q]] [--field F] [--size WxH] [--azimuth DEG] \
+const USAGE: &str =
+    "usage: mpiexec -n N tetray-mpi [MESH [--q Q] | --grid NX,NY,NZ] [--field F] [--size WxH] [--azimuth DEG] \
 [--elevation DEG] [--mip] [--partition sfc|random|striped] [-o OUT.png] [--raw OUT.f32] [--stats]";
 
 struct Args {
     mesh: Option<PathBuf>,
     q: Option<PathBuf>,
+    /// Points per axis of the default dataset, when there is no mesh file.
+    grid: Option<[usize; 3]>,
     field: Option<String>,
     size: (u32, u32),
     azimuth: f64,
@@ -34,6 +37,7 @@ fn parse() -> Result<Args, String> {
     let mut a = Args {
         mesh: None,
         q: None,
+        grid: None,
         field: None,
         size: (256, 256),
         azimuth: 30.0,
@@ -51,6 +55,11 @@ fn parse() -> Result<Args, String> {
         match arg.as_str() {
             "--q" => a.q = Some(value("--q")?.into()),
             "--field" => a.field = Some(value("--field")?),
+            "--grid" => {
+                let v = value("--grid")?;
+                let n: Vec<usize> = v.split(',').filter_map(|x| x.parse().ok()).filter(|&n| n >= 2).collect();
+                a.grid = Some(n.try_into().map_err(|_| format!("--grid: '{v}' is not three sizes of at least 2"))?);
+            }
             "--size" => {
                 let v = value("--size")?;
                 let (w, h) = v.split_once('x').ok_or_else(|| format!("--size: '{v}' is not WxH"))?;
@@ -82,12 +91,18 @@ fn parse() -> Result<Args, String> {
 
 fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
     let mesh = match &a.mesh {
-        None => tetray::structured::default_dataset(),
+        None => match a.grid {
+            Some(dims) => tetray::structured::default_dataset_with_size(dims),
+            None => tetray::structured::default_dataset(),
+        },
         Some(path) => {
             let options = tetray_io::ReadOptions { q_file: a.q.clone() };
             tetray_io::read(path, &options).map_err(|e| e.to_string())?
         }
     };
+    // The field tetray's defaults choose (density when it varies, else the first that varies).
+    let field = tetray::defaults::choose_field(&mesh, a.field.as_deref()).map_err(|e| e.to_string())?;
+    let field = field.field().to_string();
     let owner = partition(&mesh, comm.size(), a.scheme);
     let part = extract(&mesh, &owner, comm.rank() as u32).map_err(|e| e.to_string())?;
     let bounds = mesh.bounds();
@@ -96,7 +111,7 @@ fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
     let orbit = Orbit { azimuth_deg: a.azimuth, elevation_deg: a.elevation, ..Orbit::default() };
     let camera = Camera::orbit(&bounds, &orbit).map_err(|e| e.to_string())?;
     let mut settings = RenderSettings::new(camera, ImageSize { width: a.size.0, height: a.size.1 });
-    settings.field = a.field.clone();
+    settings.field = Some(field);
     if a.mip {
         settings.options.integrator = IntegratorKind::Mip;
     }
