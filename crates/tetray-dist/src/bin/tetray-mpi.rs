@@ -117,7 +117,8 @@ fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
     }
     let (image, stats) = tetray_dist::render(comm, &scene, &settings).map_err(|e| e.to_string())?;
     if a.stats {
-        eprintln!(
+        // One write per line, so that the ranks' lines do not interleave.
+        let line = format!(
             "rank {}: {} cells, render {:.3} s, pack {:.3} s, exchange {:.3} s, composite {:.3} s, gather {:.3} s, \
              {} fragments, {} bytes sent, fragments per pixel {:?}",
             stats.rank,
@@ -131,6 +132,8 @@ fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
             stats.bytes_sent,
             stats.fragments_per_pixel
         );
+        use std::io::Write;
+        std::io::stderr().write_all(format!("{line}\n").as_bytes()).ok();
     }
     if let Some(image) = image {
         if let Some(path) = &a.raw {
