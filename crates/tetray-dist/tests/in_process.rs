@@ -43,12 +43,13 @@ fn max_error(a: &tetray::image::Image, b: &tetray::image::Image) -> f32 {
     a.pixels.iter().zip(&b.pixels).flat_map(|(p, q)| (0..4).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max)
 }
 
-fn check_mesh(name: &str, mesh: &Mesh, field: Option<&str>, size: u32) {
+fn check_mesh(name: &str, mesh: &Mesh, field: Option<&str>, size: u32, orbits: usize) {
     let whole = Scene::new(mesh.clone()).expect("scene");
     let bounds = mesh.bounds();
     let centre = bounds.center();
     let mut cameras: Vec<(String, Camera)> = [(30.0, 20.0, false), (-60.0, 45.0, true), (120.0, -15.0, false)]
         .iter()
+        .take(orbits)
         .map(|&(az, el, ortho)| {
             let orbit = Orbit { azimuth_deg: az, elevation_deg: el, orthographic: ortho, ..Orbit::default() };
             (format!("orbit ({az},{el}) ortho={ortho}"), Camera::orbit(&bounds, &orbit).expect("camera"))
@@ -103,20 +104,32 @@ fn check_mesh(name: &str, mesh: &Mesh, field: Option<&str>, size: u32) {
 
 #[test]
 fn the_default_dataset_in_pieces_is_the_whole() {
-    check_mesh("default dataset", &tetray::structured::default_dataset_with_size([14, 12, 10]), None, 40);
+    check_mesh("default dataset", &tetray::structured::default_dataset_with_size([14, 12, 10]), None, 40, 3);
+}
+
+/// A NASA grid of the seed paper from the shared datasets, or `None` (with a message) when absent.
+fn nasa(folder: &str, grid: &str, q: &str) -> Option<Mesh> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(folder);
+    if !dir.join(grid).exists() {
+        eprintln!("skipped: {} is absent (the shared datasets are not here)", dir.join(grid).display());
+        return None;
+    }
+    let options = tetray_io::ReadOptions { q_file: Some(dir.join(q)) };
+    Some(tetray_io::read(&dir.join(grid), &options).expect("NASA grid"))
 }
 
 #[test]
-fn the_nasa_blunt_fin_in_pieces_is_the_whole() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/blunt_fin");
-    let (grid, q) = (dir.join("bluntfinxyz.bin"), dir.join("bluntfinq.bin"));
-    if !grid.exists() {
-        eprintln!("skipped: {} is absent (the shared datasets are not here)", grid.display());
-        return;
+fn the_nasa_grids_in_pieces_are_the_whole() {
+    if let Some(mesh) = nasa("blunt_fin", "bluntfinxyz.bin", "bluntfinq.bin") {
+        check_mesh("blunt fin", &mesh, Some("density"), 32, 3);
     }
-    let options = tetray_io::ReadOptions { q_file: Some(q) };
-    let mesh = tetray_io::read(&grid, &options).expect("blunt fin");
-    check_mesh("blunt fin", &mesh, Some("density"), 32);
+    if let Some(mesh) = nasa("combustion_chamber", "combxyz.bin", "combq.bin") {
+        check_mesh("combustion chamber", &mesh, Some("density"), 24, 1);
+    }
+    // The LOX post's density is constant: its first momentum varies.
+    if let Some(mesh) = nasa("lox_post", "postxyz.bin", "postq.bin") {
+        check_mesh("lox post", &mesh, Some("momentum_x"), 24, 1);
+    }
 }
 
 #[test]
