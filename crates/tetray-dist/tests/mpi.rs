@@ -78,6 +78,21 @@ fn mpi_ranks_composite_as_the_in_process_ranks_do() {
 }
 
 #[test]
+fn every_rank_reports_its_figures_in_the_stats_file() {
+    let path = std::env::temp_dir().join(format!("tetray-mpi-stats-{}.json", std::process::id()));
+    let out = mpiexec(4, &["--size", "32x32", "--partition", "striped", "--stats-json", &path.display().to_string()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&path).expect("stats file");
+    std::fs::remove_file(&path).ok();
+    for rank in 0..4 {
+        assert!(text.contains(&format!("\"rank\": {rank},")), "rank {rank} missing from {text}");
+    }
+    assert_eq!(text.matches("\"failed_rays\": 0,").count(), 4, "{text}");
+    // Striped parts: every rank sends fragments to the others.
+    assert_eq!(text.matches("\"bytes_sent\": 0,").count(), 0, "{text}");
+}
+
+#[test]
 fn a_failing_rank_ends_the_job_with_a_message() {
     let out = mpiexec(2, &["/nonexistent/mesh.vtu", "--size", "8x8"]);
     assert!(!out.status.success());

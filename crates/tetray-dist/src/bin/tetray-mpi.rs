@@ -15,7 +15,8 @@ use tetray_dist::partition::{extract, partition, Scheme};
 
 const USAGE: &str =
     "usage: mpiexec -n N tetray-mpi [MESH [--q Q] | --grid NX,NY,NZ] [--field F] [--size WxH] [--azimuth DEG] \
-[--elevation DEG] [--mip] [--partition sfc|random|striped] [-o OUT.png] [--raw OUT.f32] [--stats]";
+[--elevation DEG] [--mip] [--partition sfc|random|striped] [-o OUT.png] [--raw OUT.f32] [--stats] \
+[--stats-json OUT.json]";
 
 struct Args {
     mesh: Option<PathBuf>,
@@ -31,6 +32,7 @@ struct Args {
     png: Option<PathBuf>,
     raw: Option<PathBuf>,
     stats: bool,
+    stats_json: Option<PathBuf>,
 }
 
 fn parse() -> Result<Args, String> {
@@ -47,6 +49,7 @@ fn parse() -> Result<Args, String> {
         png: None,
         raw: None,
         stats: false,
+        stats_json: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
@@ -80,6 +83,7 @@ fn parse() -> Result<Args, String> {
             "-o" => a.png = Some(value("-o")?.into()),
             "--raw" => a.raw = Some(value("--raw")?.into()),
             "--stats" => a.stats = true,
+            "--stats-json" => a.stats_json = Some(value("--stats-json")?.into()),
             "-h" | "--help" => return Err(USAGE.to_string()),
             s if s.starts_with('-') => return Err(format!("unknown option {s}\n{USAGE}")),
             _ if a.mesh.is_none() => a.mesh = Some(arg.into()),
@@ -135,16 +139,51 @@ fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
         use std::io::Write;
         std::io::stderr().write_all(format!("{line}\n").as_bytes()).ok();
     }
+    // Every rank's figures, gathered on rank 0 for --stats-json.
+    let json = format!(
+        "{{\"rank\": {}, \"cells\": {}, \"render_s\": {}, \"pack_s\": {}, \"exchange_s\": {}, \"composite_s\": {}, \
+         \"gather_s\": {}, \"fragments\": {}, \"bytes_sent\": {}, \"cell_steps\": {}, \"failed_rays\": {}, \
+         \"fragments_per_pixel\": {:?}}}",
+        stats.rank,
+        scene.mesh.tets().len(),
+        stats.render.as_secs_f64(),
+        stats.pack.as_secs_f64(),
+        stats.exchange.as_secs_f64(),
+        stats.composite.as_secs_f64(),
+        stats.gather.as_secs_f64(),
+        stats.fragments,
+        stats.bytes_sent,
+        stats.cell_steps,
+        stats.failed_rays,
+        stats.fragments_per_pixel
+    );
+    if let Some(all) = comm.gather(json.into_bytes()) {
+        if let Some(path) = &a.stats_json {
+            let ranks: Vec<String> = all.iter().map(|b| String::from_utf8_lossy(b).into_owned()).collect();
+            let text = format!("{{\"ranks\": [\n  {}\n]}}\n", ranks.join(",\n  "));
+            write_aside(path, text.as_bytes())?;
+        }
+    }
     if let Some(image) = image {
         if let Some(path) = &a.raw {
             let bytes: Vec<u8> = image.pixels.iter().flatten().flat_map(|c| c.to_le_bytes()).collect();
-            std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+            write_aside(path, &bytes)?;
         }
         if let Some(path) = &a.png {
             image.save(path, tetray::image::Background::default()).map_err(|e| format!("{}: {e}", path.display()))?;
         }
     }
     Ok(())
+}
+
+/// Writes `bytes` beside `path` and renames the file into place: a failure leaves no half-written file.
+fn write_aside(path: &std::path::Path, bytes: &[u8]) -> Result<(), String> {
+    let name = path.file_name().ok_or_else(|| format!("{}: not a file name", path.display()))?;
+    let aside = path.with_file_name(format!(".{}.partial", name.to_string_lossy()));
+    std::fs::write(&aside, bytes).and_then(|()| std::fs::rename(&aside, path)).map_err(|e| {
+        std::fs::remove_file(&aside).ok();
+        format!("{}: {e}", path.display())
+    })
 }
 
 fn main() -> ExitCode {
