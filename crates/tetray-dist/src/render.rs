@@ -2,6 +2,18 @@
 //! rank that owns their pixel's tile (direct send: tiles dealt out in turn, so that every rank gets a
 //! share of the busy and the empty parts of the image), each tile owner sorts and composites its
 //! pixels, and rank 0 gathers the finished tiles.
+//!
+//! ## Beyond a few hundred ranks: radix-k (designed, not built)
+//! Direct send costs each rank a message to every other (N² messages a frame), and the tiles each rank
+//! owns shrink as N grows. Radix-k (Peterka et al. 2009) factors N = k₁ k₂ … and composites in rounds:
+//! in round i, groups of kᵢ ranks split the image region they share into kᵢ parts and each receives
+//! the fragments of its part from the others of its group. Fragments cannot simply be composited inside
+//! a group, since a run of another group's rank may lie between two of them in depth; but two runs that
+//! abut (one's end is the other's start, within rounding: the ray crossed from one rank into the other)
+//! compose exactly into one. So each round merges the sorted lists and coalesces abutting neighbours, a
+//! pixel's list shrinks as the ranks holding its neighbouring runs meet, and the last round composites
+//! what is left. Messages per rank fall from N - 1 to Σ (kᵢ - 1); `examples/traffic.rs` measures the
+//! fragments per pixel that set the volume.
 
 use crate::comm::Communicator;
 use crate::fragment::{composite, render_fragments, supported, Fragment, FRAGMENT_BYTES};
