@@ -14,7 +14,9 @@ use crate::walk::lanes::{Batch, LaneConsumer, RAYS};
 use crate::walk::{Flow, RayReport, Segment};
 use std::arch::x86_64::*;
 
-/// Intervals the vector path can look up with one permute (more fall back to [`Exact`]).
+/// Intervals the vector path can look up with one permute (more fall back to [`Exact`]'s lookups, lane
+/// by lane: looking them up with vector gathers instead measured slower, 0.84 s of ray casting against
+/// 0.63 s, best of 5 interleaved, Blunt Fin at 512² with its 53-interval default transfer function).
 const MAX_INTERVALS: usize = 8;
 
 /// The transfer function and scalar mapping laid out for the vector path.
