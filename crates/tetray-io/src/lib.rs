@@ -54,12 +54,16 @@
 //! and [`tetray::Mesh::add_field`] are passed on inside a `ReadError` with the file's name.
 
 mod cancel;
+pub mod collections;
 pub mod error;
 pub mod grid;
 pub mod msh;
 mod numeric;
 pub mod off;
+pub mod pattern;
+pub mod pieces;
 pub mod plot3d;
+pub mod series;
 pub mod structured;
 pub mod tetgen;
 mod text;
@@ -70,6 +74,7 @@ pub mod vtu;
 pub use error::{Location, ReadError};
 pub use grid::{DataArray, PolyhedronFaces, UnstructuredGrid};
 pub use plot3d::read_plot3d;
+pub use series::{same_geometry, GeometryKey, Series, SeriesOptions, StepInfo};
 
 use std::path::{Path, PathBuf};
 use tetray::Mesh;

@@ -14,7 +14,9 @@
 //! * **Views** (`$NodeData`, `$ElementData`) become fields named by the view's first string tag: one
 //!   component a scalar, three a vector (magnitude and components), others skipped with a warning. A
 //!   view given for several time steps (several sections with the same name) keeps the last one in the
-//!   file, with a note. Nodes or elements a view gives no value for get NaN, which renders transparent.
+//!   file, with a note; [`time_steps`] lists the steps (integer tag, and time from the real tag) and
+//!   [`read_bytes_at_step`] reads the views of one, which is how [`crate::series`] makes every step of
+//!   the file a step of a series. Nodes or elements a view gives no value for get NaN, which renders transparent.
 //!   `$ElementNodeData` is skipped with a warning.
 //!
 //! Not supported: MSH 1, 3 and 4.0 (re-save with Gmsh as 4.1 or 2.2), element types beyond the table
@@ -97,8 +99,43 @@ pub fn read_bytes(bytes: &[u8], name: &str) -> Result<Mesh, ReadError> {
 /// As [`read_bytes`], returning the warnings and the element counts (in Gmsh's names) instead of
 /// printing them.
 pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadReport), ReadError> {
+    read_with_choice(bytes, name, StepChoice::Last)
+}
+
+/// One time step of a file's views: the integer tag that numbers it and the real tag that gives its time
+/// (that of the first view in the file at this step).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeStep {
+    pub step: i64,
+    pub time: f64,
+}
+
+/// The time steps of a file's views, by ascending step (one, step 0 at time 0, when it has no views).
+pub fn time_steps(bytes: &[u8], name: &str) -> Result<Vec<TimeStep>, ReadError> {
     let mut report = ReadReport::default();
-    let (grid, positions, binary) = parse(bytes, name, &mut report)?;
+    let parsed = parse(bytes, name, &mut report, StepChoice::Last)?;
+    Ok(if parsed.steps.is_empty() { vec![TimeStep { step: 0, time: 0.0 }] } else { parsed.steps })
+}
+
+/// As [`read_bytes_with_report`], with the views of time step `step` (the integer tag; see
+/// [`time_steps`]): each view's section at that step, or, for a view the file gives no values for at
+/// that step, its latest earlier one (with a warning); a view that starts later is left out.
+pub fn read_bytes_at_step(bytes: &[u8], name: &str, step: i64) -> Result<(Mesh, ReadReport), ReadError> {
+    read_with_choice(bytes, name, StepChoice::Step(step))
+}
+
+/// Which section of a view given at several time steps becomes its field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum StepChoice {
+    /// The last in the file (with a note), as a single-file read has always done.
+    Last,
+    /// The one at this step (or the latest before it).
+    Step(i64),
+}
+
+fn read_with_choice(bytes: &[u8], name: &str, choice: StepChoice) -> Result<(Mesh, ReadReport), ReadError> {
+    let mut report = ReadReport::default();
+    let Parsed { grid, positions, binary, .. } = parse(bytes, name, &mut report, choice)?;
     let locate = |cell: usize| {
         positions
             .get(cell)
@@ -340,7 +377,16 @@ struct Elements {
     counts: BTreeMap<i64, usize>,
 }
 
-fn parse(bytes: &[u8], name: &str, report: &mut ReadReport) -> Result<(UnstructuredGrid, Vec<usize>, bool), ReadError> {
+/// A parsed file: its cells with the chosen views as arrays, where each element is, whether it is binary,
+/// and the time steps of its views.
+struct Parsed {
+    grid: UnstructuredGrid,
+    positions: Vec<usize>,
+    binary: bool,
+    steps: Vec<TimeStep>,
+}
+
+fn parse(bytes: &[u8], name: &str, report: &mut ReadReport, choice: StepChoice) -> Result<Parsed, ReadError> {
     let mut m = Msh { c: Cursor::new(bytes, name), binary: false, order: ByteOrder::Little, size_t: 8, v4: false };
     match m.c.line() {
         Some((_, l)) if l == b"$MeshFormat" => {}
@@ -469,11 +515,30 @@ fn parse(bytes: &[u8], name: &str, report: &mut ReadReport) -> Result<(Unstructu
         report.warn(format!("{} rendered through {their} corner nodes", higher.join(", ")));
     }
 
-    // Views: the last section of each name (per association) wins.
+    let mut steps: Vec<TimeStep> = Vec::new();
+    for v in &views {
+        if !steps.iter().any(|s| s.step == v.step) {
+            steps.push(TimeStep { step: v.step, time: v.time });
+        }
+    }
+    steps.sort_by_key(|s| s.step);
+    // Views: per name (and association), the last section in the file, or the one at the chosen step
+    // (else the latest before it); with the number of sections of that name.
     let mut last: HashMap<(&str, bool), (usize, usize)> = HashMap::new();
     for (i, v) in views.iter().enumerate() {
-        let entry = last.entry((v.name.as_str(), v.on_nodes)).or_insert((i, 0));
-        *entry = (i, entry.1 + 1);
+        let wanted = match choice {
+            StepChoice::Last => true,
+            StepChoice::Step(s) => v.step <= s,
+        };
+        let entry = last.entry((v.name.as_str(), v.on_nodes)).or_insert((usize::MAX, 0));
+        entry.1 += 1;
+        let better = match (choice, entry.0) {
+            (_, usize::MAX) | (StepChoice::Last, _) => true,
+            (StepChoice::Step(_), kept) => v.step >= views[kept].step,
+        };
+        if wanted && better {
+            entry.0 = i;
+        }
     }
     // Dense fields of partial views are refused beyond 4 values per byte of file (a full view already
     // takes at least 12 bytes per value in the file).
@@ -481,15 +546,20 @@ fn parse(bytes: &[u8], name: &str, report: &mut ReadReport) -> Result<(Unstructu
     let mut dense = 0u64;
     let (mut point_data, mut cell_data) = (Vec::new(), Vec::new());
     for (i, v) in views.iter().enumerate() {
-        let (kept, steps) = last[&(v.name.as_str(), v.on_nodes)];
+        let (kept, sections) = last[&(v.name.as_str(), v.on_nodes)];
         if kept != i {
             continue;
         }
-        if steps > 1 {
-            report.warn(format!(
-                "view '{}' has {steps} time steps; the last in the file (step {}, time {}) is used",
+        match choice {
+            StepChoice::Last if sections > 1 => report.warn(format!(
+                "view '{}' has {sections} time steps; the last in the file (step {}, time {}) is used",
                 v.name, v.step, v.time
-            ));
+            )),
+            StepChoice::Step(s) if v.step != s => report.warn(format!(
+                "view '{}' has no values at step {s}; those of step {} (time {}) are used",
+                v.name, v.step, v.time
+            )),
+            _ => {}
         }
         let (total, what) =
             if v.on_nodes { (nodes.points.len(), "nodes") } else { (elements.cell_types.len(), "elements") };
@@ -530,7 +600,7 @@ fn parse(bytes: &[u8], name: &str, report: &mut ReadReport) -> Result<(Unstructu
         cell_data,
         ..Default::default()
     };
-    Ok((grid, elements.positions, m.binary))
+    Ok(Parsed { grid, positions: elements.positions, binary: m.binary, steps })
 }
 
 fn capitalised(s: &str) -> String {
