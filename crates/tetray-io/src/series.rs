@@ -1,7 +1,7 @@
 //! Simulation output as it comes: a [`Series`] of steps, each one mesh made of one or more pieces.
 //!
 //! [`Series::open`] takes a spec and lists its steps without reading a mesh (except a Gmsh file, whose
-//! steps are only known once it is parsed):
+//! steps are only known once it is parsed, and a PLOT3D grid, read for its zones' header):
 //!
 //! | spec | steps | pieces of a step |
 //! |---|---|---|
@@ -33,7 +33,8 @@ use tetray::Mesh;
 /// What a spec alone does not say.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct SeriesOptions {
-    /// Read only this piece (0-based) of each step: a `.pvtu` piece, a `.vtm` leaf block, a `.pvd` part.
+    /// Read only this piece (0-based) of each step: a `.pvtu` piece, a `.vtm` leaf block, a `.pvd` part,
+    /// a PLOT3D zone.
     pub piece: Option<usize>,
     /// The PLOT3D solution of a PLOT3D grid: one Q file, or a glob or printf pattern of Q files (one step
     /// each).
@@ -214,7 +215,7 @@ impl Series {
                 spec: spec.to_path_buf(),
                 kind: SeriesKind::Plot3d,
                 steps,
-                blocks: Vec::new(),
+                blocks: plot3d_zones(spec, options.piece)?,
                 source: Source::Plot3d { grid: spec.to_path_buf(), q },
                 piece: options.piece,
             });
@@ -253,7 +254,7 @@ impl Series {
                 spec: spec.to_path_buf(),
                 kind: SeriesKind::Plot3d,
                 steps: vec![StepInfo { index: 0, time: None, files, label: file_label(spec) }],
-                blocks: Vec::new(),
+                blocks: plot3d_zones(spec, options.piece)?,
                 source: Source::Plot3d { grid: spec.to_path_buf(), q: vec![options.q_file.clone()] },
                 piece: options.piece,
             });
@@ -325,17 +326,17 @@ impl Series {
         &self.steps
     }
 
-    /// The most pieces a step has (1 for a single file; for PLOT3D, 1 however many zones the grid has:
-    /// its report names them).
+    /// The most pieces a step has: 1 for a single file, the zones of a PLOT3D grid.
     pub fn pieces(&self) -> usize {
-        self.steps
-            .iter()
-            .map(|s| if matches!(self.source, Source::Files(_)) { s.files.len() } else { 1 })
-            .max()
-            .unwrap_or(0)
+        match &self.source {
+            Source::Files(steps) => steps.iter().map(Vec::len).max().unwrap_or(0),
+            Source::Msh { .. } => 1,
+            Source::Plot3d { .. } => self.blocks.len().max(1),
+        }
     }
 
-    /// The blocks of a `.vtm` or the pieces of a `.pvtu` (empty for other specs).
+    /// The blocks of a `.vtm`, the pieces of a `.pvtu` or the zones of a PLOT3D grid (empty for other
+    /// specs).
     pub fn blocks(&self) -> &[BlockInfo] {
         &self.blocks
     }
@@ -402,9 +403,21 @@ impl Series {
                 report.format = Some(Format::Msh);
                 Ok((mesh, report))
             }
-            Source::Plot3d { grid, q } => {
+            Source::Plot3d { grid, q } if self.piece.is_none() => {
                 let options = ReadOptions { q_file: q[index].clone() };
                 crate::read_with_report(grid, &options)
+            }
+            Source::Plot3d { grid, q } => {
+                let name = grid.display().to_string();
+                let bytes = crate::read_file(grid)?;
+                let q = match &q[index] {
+                    Some(path) => Some((crate::read_file(path)?, path.display().to_string())),
+                    None => None,
+                };
+                let q = q.as_ref().map(|(b, n)| (b.as_slice(), n.as_str()));
+                let (mesh, mut report) = crate::plot3d::read_zones(&bytes, &name, q, self.piece)?;
+                report.format = Some(Format::Plot3d);
+                Ok((mesh, report))
             }
         }
     }
@@ -421,6 +434,22 @@ fn piece_out_of_range(spec: &str, k: usize, count: usize) -> ReadError {
             count.saturating_sub(1)
         ),
     )
+}
+
+/// The zones of a PLOT3D grid as blocks (the grid file is read for its header), checking `piece`.
+fn plot3d_zones(grid: &Path, piece: Option<usize>) -> Result<Vec<BlockInfo>, ReadError> {
+    let name = grid.display().to_string();
+    let dims = crate::plot3d::zone_dims(&crate::read_file(grid)?, &name)?;
+    if let Some(k) = piece.filter(|&k| k >= dims.len()) {
+        let mut e = piece_out_of_range(&name, k, dims.len());
+        e.message = e.message.replace("piece", "zone");
+        return Err(e);
+    }
+    let zone = |(k, [a, b, c]): (usize, [usize; 3])| BlockInfo {
+        name: format!("zone {k} ({a} x {b} x {c})"),
+        file: grid.to_path_buf(),
+    };
+    Ok(dims.into_iter().enumerate().map(zone).collect())
 }
 
 /// The pieces a numbered file stands for (a `.pvtu` or `.vtm` expanded).

@@ -63,7 +63,7 @@ const EXPECTED: &[(&str, &str)] = &[
     ("p3d_flat.x", "2 x 2 x 1 points, which has no hexahedra"),
     ("p3d_garbage.x", "fit no such layout"),
     ("p3d_huge_dims.x", "fit no such layout"),
-    ("p3d_multigrid.x", "multi-grid PLOT3D file with 2 blocks; only single grids are supported"),
+    ("p3d_multigrid.x", "zone 1 of the 2 zones the header lists (2 x 2 x 2 points) is truncated"),
     ("p3d_nan.x", "point 1 has a non-finite coordinate"),
     ("p3d_negative_dims.x", "fit no such layout"),
     ("p3d_q_mismatch.x", "this solution is for a 3 x 3 x 3 grid, but the grid is 2 x 2 x 3"),

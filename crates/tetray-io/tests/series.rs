@@ -333,3 +333,40 @@ fn cancelled_steps_say_so() {
     let e = series.read_step(0, &AtomicBool::new(true)).unwrap_err();
     assert!(e.cancelled, "{e}");
 }
+
+#[test]
+fn every_gmsh_time_step_is_a_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut msh = String::from(
+        "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n5\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n5 1 1 1\n$EndNodes\n\
+         $Elements\n2\n1 4 2 1 1 1 2 3 4\n2 4 2 1 1 2 3 4 5\n$EndElements\n\
+         $ElementData\n1\n\"p\"\n1\n0.0\n3\n0\n1\n2\n1 100\n2 200\n$EndElementData\n",
+    );
+    // Written out of step order: steps 2, 0, 1 at times 1.0, 0.0, 0.5.
+    for (step, time) in [(2, 1.0), (0, 0.0), (1, 0.5)] {
+        msh += &format!("$NodeData\n1\n\"T\"\n1\n{time}\n3\n{step}\n1\n5\n");
+        for node in 1..=5 {
+            msh += &format!("{node} {}\n", 10 * step + node);
+        }
+        msh += "$EndNodeData\n";
+    }
+    let path = dir.path().join("steps.msh");
+    std::fs::write(&path, msh).unwrap();
+    let series = open(&path);
+    assert_eq!(series.kind(), SeriesKind::Msh);
+    let times: Vec<Option<f64>> = series.steps().iter().map(|s| s.time).collect();
+    assert_eq!(times, [Some(0.0), Some(0.5), Some(1.0)]);
+    for step in 0..3 {
+        let (mesh, report) = read_all(&series, step);
+        let expected: Vec<f64> = (1..=5).map(|node| (10 * step + node) as f64).collect();
+        assert_eq!(mesh.field("T").unwrap().values, expected, "step {step}");
+        // `p` is given at step 0 only: later steps carry it, and say so.
+        assert_eq!(mesh.field("p").unwrap().values, [100.0, 200.0], "step {step}");
+        let carried = report.warnings.iter().any(|w| w.contains("view 'p' has no values at step"));
+        assert_eq!(carried, step > 0, "{report:?}");
+    }
+    assert!(same_geometry(&read_all(&series, 0).0, &read_all(&series, 2).0));
+    // A plain read still takes the last section of each view in the file (step 1 here).
+    let last = tetray_io::read(&path, &tetray_io::ReadOptions::default()).unwrap();
+    assert_eq!(last.field("T").unwrap().values, [11.0, 12.0, 13.0, 14.0, 15.0]);
+}

@@ -228,7 +228,8 @@ write("p3d_truncated.x", good[:-7])
 write("p3d_garbage.x", bytes(random.Random(11).randrange(256) for _ in range(300)))
 write("p3d_empty.x", b"")
 write("p3d_2d.x", struct.pack(">2i", 3, 3) + struct.pack(">18f", *range(18)))
-write("p3d_multigrid.x", struct.pack(">7i", 2, 2, 2, 2, 2, 2, 2) + struct.pack(">48f", *range(48)))
+# Two 2 x 2 x 2 zones, the second cut short (multi-grid files are read; a truncated zone is refused).
+write("p3d_multigrid.x", struct.pack(">7i", 2, 2, 2, 2, 2, 2, 2) + struct.pack(">40f", *range(40)))
 write("p3d_huge_dims.x", struct.pack(">3i", 2**31 - 1, 2**31 - 1, 2**31 - 1) + b"\0" * 64)
 write("p3d_negative_dims.x", struct.pack(">3i", -5, 2, 2) + b"\0" * 240)
 nan_values = [float(v) for v in range(36)]
