@@ -15,12 +15,25 @@
 //! | TetGen node and element files | [`tetgen`] | `.node` + `.ele` |
 //! | PLOT3D binary grid and solution | [`plot3d`] | `.x`, `.xyz`, `.bin`, ... and `.q` |
 //! | Silva et al.'s OFF tetra format | [`off`] | `.off` |
+//! | VTK parallel unstructured grid (pieces, merged) | [`collections`], [`series`] | `.pvtu` + `.vtu` pieces |
+//! | VTK multi-block dataset (leaf blocks, merged) | [`collections`], [`series`] | `.vtm` + block files |
+//! | VTK collection (time steps) | [`collections`], [`series`] | `.pvd` + step files |
+//! | numbered files (glob or printf pattern) | [`pattern`], [`series`] | `run_*.vtu`, `flow.%04d.vtk` |
 //!
 //! [`read`] picks the reader from the file's first bytes (`# vtk DataFile`, `<VTKFile`, `$MeshFormat`) and
 //! otherwise from its extension; a TetGen `x.ele` is read with its sibling `x.node` (and `x.node` with
 //! `x.ele`). Each module also reads bytes (`read_bytes`), for tests, fuzzing and callers that hold the
 //! file already. [`read_with_report`] also returns a [`ReadReport`]: the file's cells by type as it stores
 //! them (before splitting) and the warnings, which [`read`] prints on stderr instead.
+//!
+//! ## Series, pieces and blocks
+//! Simulation output comes as time series and in pieces: [`series::Series`] opens a `.pvd`, `.pvtu`,
+//! `.vtm`, a numbered glob or printf pattern, a PLOT3D grid with a pattern of Q files, or a Gmsh file
+//! with views at several time steps, lists its steps without reading them, and reads one step at a time,
+//! its pieces merged into one mesh by [`pieces`] (points welded where coordinates and point fields are
+//! bit-identical). [`same_geometry`] tells a caller when a step can reuse what was built for the last.
+//! [`read`] reads a `.pvtu` or `.vtm` as its merged pieces, and a `.pvd` as its first step. PLOT3D
+//! multi-grid files are read zone by zone into one mesh ([`plot3d`]).
 //!
 //! ## Cells
 //! The engine renders tetrahedra. Tetrahedra are taken as they are; pyramids, wedges, hexahedra, voxels
@@ -232,9 +245,34 @@ pub fn read_with_report_cancellable(
     result
 }
 
+/// A `.pvtu`, `.vtm` or `.pvd` read as one mesh: its pieces merged (see [`series`]); a `.pvd` of several
+/// steps gives its first, with a warning.
+fn read_collection(path: &Path, options: &ReadOptions) -> Result<(Mesh, ReadReport), ReadError> {
+    if options.q_file.is_some() {
+        return Err(ReadError::new(
+            path.display().to_string(),
+            None,
+            "a solution (q) file was given, but this is a VTK collection, not a PLOT3D grid",
+        ));
+    }
+    let series = Series::open(path, &SeriesOptions::default())?;
+    let (mesh, mut report) = series.read_step_here(0)?;
+    if series.steps().len() > 1 {
+        let first = &series.steps()[0].label;
+        report.warn(format!(
+            "the collection has {} steps; the first ({first}) is read (tetray_io::series reads the others)",
+            series.steps().len()
+        ));
+    }
+    Ok((mesh, report))
+}
+
 /// As [`read`], returning the warnings (instead of printing them) and the file's cell counts.
 pub fn read_with_report(path: &Path, options: &ReadOptions) -> Result<(Mesh, ReadReport), ReadError> {
     let name = path.display().to_string();
+    if collections::collection_kind(path).is_some() {
+        return read_collection(path, options);
+    }
     let bytes = read_file(path)?;
     let format = detect_format(path, &bytes);
     if options.q_file.is_some() && format != Some(Format::Plot3d) {

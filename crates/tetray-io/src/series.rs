@@ -158,8 +158,11 @@ impl Series {
             }
             return Self::from_files(spec, SeriesKind::Numbered, steps, options);
         }
-        if !spec.is_file() {
-            return Err(ReadError::new(&shown, None, "no such file (nor a glob `*`, `?` or printf `%04d` pattern)"));
+        // The message the readers give for a file they cannot open, so that a series reads as the file.
+        match std::fs::metadata(spec) {
+            Err(e) => return Err(ReadError::new(&shown, None, format!("cannot read the file: {e}"))),
+            Ok(m) if !m.is_file() => return Err(ReadError::new(&shown, None, "cannot read the file: it is a folder")),
+            Ok(_) => {}
         }
         match collections::collection_kind(spec) {
             Some("pvd") => {
@@ -362,6 +365,11 @@ impl Series {
             return Err(ReadError::cancelled(shown));
         }
         result
+    }
+
+    /// [`Self::read_step`] under the cancel flag of the read already running on this thread.
+    pub(crate) fn read_step_here(&self, index: usize) -> Result<(Mesh, ReadReport), ReadError> {
+        self.read_step_inner(index)
     }
 
     fn read_step_inner(&self, index: usize) -> Result<(Mesh, ReadReport), ReadError> {

@@ -320,7 +320,7 @@ fn numbered_files_sort_by_number_and_single_steps_read_as_the_file() {
     assert!(e.message.contains("the pattern matches no file"), "{e}");
     assert!(e.file.ends_with("b_*.vtu"), "{e}");
     let e = Series::open(&dir.path().join("missing.vtu"), &SeriesOptions::default()).unwrap_err();
-    assert!(e.message.contains("no such file"), "{e}");
+    assert!(e.message.starts_with("cannot read the file"), "{e}");
 }
 
 #[test]
