@@ -46,6 +46,8 @@ pub struct CollectionStep {
 
 /// Nesting of collections beyond this is refused (it also stops a file that names itself).
 const MAX_DEPTH: usize = 8;
+/// Nesting of `<Block>`s within one file beyond this is refused (the recursion's stack is bounded).
+const MAX_BLOCK_NESTING: usize = 64;
 
 /// Whether a path names a collection by its extension: `pvd`, `pvtu` or `vtm`.
 pub fn collection_kind(path: &Path) -> Option<&'static str> {
@@ -206,7 +208,7 @@ pub fn read_vtm(path: &Path) -> Result<Vec<PieceFile>, ReadError> {
 fn read_vtm_at(path: &Path, outer: &str, depth: usize) -> Result<Vec<PieceFile>, ReadError> {
     with_collection(path, "vtkMultiBlockDataSet", |xml, top| {
         let mut pieces = Vec::new();
-        leaves(xml, top, outer, depth, &mut pieces)?;
+        leaves(xml, top, outer, depth, 0, &mut pieces)?;
         if pieces.is_empty() {
             return Err(
                 xml.error(top, "the multi-block dataset names no <DataSet file=...> (all its blocks are empty)")
@@ -216,8 +218,17 @@ fn read_vtm_at(path: &Path, outer: &str, depth: usize) -> Result<Vec<PieceFile>,
     })
 }
 
-fn leaves(xml: &Xml, node: Node, block: &str, depth: usize, out: &mut Vec<PieceFile>) -> Result<(), ReadError> {
-    if depth > MAX_DEPTH * 4 {
+/// The leaf datasets under `node`; `depth` counts the files that led here, `nesting` the blocks within
+/// this file.
+fn leaves(
+    xml: &Xml,
+    node: Node,
+    block: &str,
+    depth: usize,
+    nesting: usize,
+    out: &mut Vec<PieceFile>,
+) -> Result<(), ReadError> {
+    if nesting > MAX_BLOCK_NESTING {
         return Err(xml.error(node, "blocks nested too deep"));
     }
     for child in node.children().filter(|n| n.is_element()) {
@@ -228,12 +239,18 @@ fn leaves(xml: &Xml, node: Node, block: &str, depth: usize, out: &mut Vec<PieceF
             .unwrap_or_else(|| child.tag_name().name().to_string());
         let inner = if block.is_empty() { label } else { format!("{block}/{label}") };
         match child.tag_name().name() {
-            "Block" | "Piece" => leaves(xml, child, &inner, depth + 1, out)?,
+            "Block" | "Piece" => leaves(xml, child, &inner, depth, nesting + 1, out)?,
             "DataSet" => {
                 if child.attribute("file").is_none_or(|f| f.trim().is_empty()) {
                     continue;
                 }
                 let file = xml.named_file(child, "file")?;
+                if depth >= MAX_DEPTH && collection_kind(&file).is_some() {
+                    return Err(xml.error(
+                        child,
+                        format!("multi-block files nested more than {MAX_DEPTH} deep (does a file name itself?)"),
+                    ));
+                }
                 out.extend(expand(file, &inner, depth)?);
             }
             _ => {}

@@ -46,6 +46,7 @@ const EXPECTED: &[(&str, &str)] = &[
     ("msh_view_no_integer_tags.msh", "expected at least 3 integer tags (time step, components, entries), found 1"),
     ("msh_view_too_many_entries.msh", "view 'T': expected at most 5 entries (one per node), found 6"),
     ("msh_view_unknown_node.msh", "view 'T': entry 4 is for node 9, which the mesh does not have"),
+    ("multiblock_names_itself.vtm", "multi-block files nested more than 8 deep (does a file name itself?)"),
     ("off_empty.off", "expected the number of vertices, found the end of the file"),
     ("off_float_index.off", "expected an integer for vertex 2 of tetrahedron 1, found `3.5`"),
     ("off_garbage.off", "expected a number for coordinate 1 of vertex 2, found `one`"),
@@ -68,6 +69,10 @@ const EXPECTED: &[(&str, &str)] = &[
     ("p3d_negative_dims.x", "fit no such layout"),
     ("p3d_q_mismatch.x", "this solution is for a 3 x 3 x 3 grid, but the grid is 2 x 2 x 3"),
     ("p3d_truncated.x", "fit no such layout"),
+    ("pvd_bad_timestep.pvd", "expected the timestep to be a finite number, found \"soon\""),
+    ("pvd_missing_step.pvd", "<DataSet> names the file \"no_such_step.vtu\", which does not exist"),
+    ("pvd_truncated_xml.pvd", "invalid XML"),
+    ("pvtu_no_pieces.pvtu", "the parallel grid names no <Piece Source=...> file"),
     ("tetgen_2d.ele", "expected dimension 3, found 2"),
     (
         "tetgen_empty.ele",

@@ -120,6 +120,25 @@ fn shape(mesh: &Mesh) -> Shape {
     (tets, values)
 }
 
+/// A small render of `field` (early termination off), as RGBA floats.
+fn render(mesh: &Mesh, field: &str) -> Vec<[f32; 4]> {
+    use tetray::camera::{Camera, Orbit};
+    let scene = tetray::Scene::new(mesh.clone()).unwrap();
+    let orbit = Orbit { azimuth_deg: 35.0, elevation_deg: 25.0, ..Orbit::default() };
+    let camera = Camera::orbit(&scene.mesh.bounds(), &orbit).unwrap();
+    let mut settings = tetray::RenderSettings::new(camera, tetray::frame::ImageSize { width: 40, height: 32 });
+    settings.field = Some(field.to_string());
+    settings.options.early_termination = None;
+    let rendered = scene.render(&settings, Default::default()).unwrap();
+    assert_eq!(rendered.stats.rays.failed_rays, 0);
+    rendered.image.pixels.clone()
+}
+
+/// The largest difference of any channel of any pixel.
+fn largest_difference(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
+    a.iter().zip(b).flat_map(|(p, q)| (0..4).map(move |c| (p[c] - q[c]).abs())).fold(0.0, f32::max)
+}
+
 fn read_all(series: &Series, step: usize) -> (Mesh, tetray_io::ReadReport) {
     series.read_step(step, &AtomicBool::new(false)).unwrap()
 }
@@ -150,6 +169,13 @@ fn pvtu_pieces_with_ghost_layers_weld_back_into_the_unsplit_mesh() {
     // Conforming: the merged box has the boundary of the unsplit one (two triangles per boundary quad).
     let boundary = |m: &Mesh| tetray::topology::Topology::build(m).unwrap().boundary_faces().len();
     assert_eq!(boundary(&merged), boundary(&mesh));
+    // And it renders as the unsplit mesh.
+    for field in ["f", "c"] {
+        let (split, whole) = (render(&merged, field), render(&mesh, field));
+        assert!(whole.iter().any(|p| p[3] > 0.01), "the view sees the mesh");
+        let d = largest_difference(&split, &whole);
+        assert!(d <= 1e-5, "{field}: the merged pieces render {d} away from the unsplit mesh");
+    }
 
     // --piece K reads only piece K; out of range names the count.
     let one = Series::open(&pvtu, &SeriesOptions { piece: Some(2), ..Default::default() }).unwrap();
@@ -369,4 +395,67 @@ fn every_gmsh_time_step_is_a_step() {
     // A plain read still takes the last section of each view in the file (step 1 here).
     let last = tetray_io::read(&path, &tetray_io::ReadOptions::default()).unwrap();
     assert_eq!(last.field("T").unwrap().values, [11.0, 12.0, 13.0, 14.0, 15.0]);
+}
+
+#[test]
+fn a_multi_block_file_that_names_itself_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let vtm = dir.path().join("loop.vtm");
+    std::fs::write(
+        &vtm,
+        "<VTKFile type=\"vtkMultiBlockDataSet\">\n<vtkMultiBlockDataSet>\n<DataSet index=\"0\" file=\"loop.vtm\"/>\n\
+         </vtkMultiBlockDataSet>\n</VTKFile>\n",
+    )
+    .unwrap();
+    let e = Series::open(&vtm, &SeriesOptions::default()).unwrap_err();
+    assert!(e.message.contains("nested more than 8 deep (does a file name itself?)"), "{e}");
+    assert_eq!((e.file.as_str(), e.location), (vtm.to_str().unwrap(), Some(tetray_io::Location::Line(3))));
+    // Through tetray_io::read as well; and a vtm with the wrong type.
+    assert!(tetray_io::read(&vtm, &tetray_io::ReadOptions::default()).is_err());
+    std::fs::write(&vtm, "<VTKFile type=\"UnstructuredGrid\"><UnstructuredGrid/></VTKFile>").unwrap();
+    let e = tetray_io::read(&vtm, &tetray_io::ReadOptions::default()).unwrap_err();
+    assert!(
+        e.message.contains("expected type=\"vtkMultiBlockDataSet\" on <VTKFile>, found \"UnstructuredGrid\""),
+        "{e}"
+    );
+}
+
+#[test]
+fn truncated_collections_never_panic_and_name_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = box_mesh(0.0);
+    write_piece(&dir.path().join("p0.vtu"), &mesh, 0..30, 0..0);
+    write_piece(&dir.path().join("p1.vtu"), &mesh, 30..mesh.tets().len(), 0..0);
+    let pvtu = dir.path().join("all.pvtu");
+    write_pvtu(&pvtu, &["p0.vtu", "p1.vtu"], &["f"]);
+    let full = std::fs::read(&pvtu).unwrap();
+    let vtm = "<VTKFile type=\"vtkMultiBlockDataSet\"><vtkMultiBlockDataSet><Block name=\"b\">\
+               <DataSet file=\"p0.vtu\"/><DataSet file=\"p1.vtu\"/></Block></vtkMultiBlockDataSet></VTKFile>";
+    let pvd = "<VTKFile type=\"Collection\"><Collection><DataSet timestep=\"0\" file=\"all.pvtu\"/>\
+               <DataSet timestep=\"1\" file=\"p1.vtu\"/></Collection></VTKFile>";
+    let mut whole_reads = 0;
+    for (name, text) in
+        [("all.pvtu", full.clone()), ("m.vtm", vtm.as_bytes().to_vec()), ("s.pvd", pvd.as_bytes().to_vec())]
+    {
+        let path = dir.path().join(name);
+        for cut in 0..=text.len() {
+            std::fs::write(&path, &text[..cut]).unwrap();
+            let read = std::panic::catch_unwind(|| {
+                Series::open(&path, &SeriesOptions::default()).and_then(|s| s.read_step(0, &AtomicBool::new(false)))
+            });
+            match read {
+                Err(_) => panic!("{name} cut at {cut}: panicked"),
+                Ok(Err(e)) => assert!(e.file.ends_with(name) && !e.message.is_empty(), "{name} cut at {cut}: {e}"),
+                Ok(Ok((m, _))) => {
+                    whole_reads += 1;
+                    assert!(m.tets().len() <= mesh.tets().len(), "{name} cut at {cut}");
+                }
+            }
+        }
+        // The .pvtu is also a step of the .pvd: whole again for the files after it.
+        if name == "all.pvtu" {
+            std::fs::write(&path, &full).unwrap();
+        }
+    }
+    assert!(whole_reads >= 3, "the whole files read");
 }

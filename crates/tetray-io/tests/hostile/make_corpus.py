@@ -343,3 +343,10 @@ tetgen("tetgen_truncated", ele=ELE[: ELE.index("2 2 3")])
 tetgen("tetgen_truncated_padded", ele=ELE[: ELE.index("2 2 3")] + "# padding comment\n" * 4)
 tetgen("tetgen_extra_value", ele=ELE.replace("1 1 2 3 4", "1 1 2 3 4 9"))
 tetgen("tetgen_no_tets", ele="0 4 0\n")
+
+# ---- collections (.pvd, .pvtu, .vtm): small XML files that name other files --------------------------
+write("pvd_bad_timestep.pvd", '<VTKFile type="Collection">\n<Collection>\n<DataSet timestep="soon" file="pvd_bad_timestep.pvd"/>\n</Collection>\n</VTKFile>\n')
+write("pvd_missing_step.pvd", '<VTKFile type="Collection">\n<Collection>\n<DataSet timestep="0" file="no_such_step.vtu"/>\n</Collection>\n</VTKFile>\n')
+write("pvd_truncated_xml.pvd", '<VTKFile type="Collection">\n<Collection>\n<DataSet timestep="0" file="x.vtu"\n')
+write("pvtu_no_pieces.pvtu", '<VTKFile type="PUnstructuredGrid">\n<PUnstructuredGrid>\n<PPointData/>\n</PUnstructuredGrid>\n</VTKFile>\n')
+write("multiblock_names_itself.vtm", '<VTKFile type="vtkMultiBlockDataSet">\n<vtkMultiBlockDataSet>\n<DataSet index="0" file="multiblock_names_itself.vtm"/>\n</vtkMultiBlockDataSet>\n</VTKFile>\n')
