@@ -7,7 +7,9 @@
 //! conforming mesh and the walk crosses piece interfaces as interior faces. Nothing else is welded:
 //! zones that overlap in space (overset grids) stay separate meshes inside one, and the engine
 //! composites the overlap in depth. Points within one piece are never welded to each other (the piece's
-//! reader decided those), and points no tetrahedron uses (those of dropped ghost cells) are left out.
+//! reader decided those), and points no tetrahedron uses (those of dropped ghost cells) are left out. A
+//! point is compared with at most 64 earlier points at its coordinate (so that a file stacking points on
+//! one coordinate cannot make merging quadratic); beyond that it stays apart.
 //!
 //! Fields are matched by name and association. A field some pieces lack is kept, with NaN on those
 //! pieces (rendered transparent) and a warning naming them; a name that is point data in one piece and
@@ -90,7 +92,9 @@ pub fn merge(mut pieces: Vec<Piece>, collection: &str) -> Result<(Mesh, Vec<Stri
     // Welding: the first merged point at each coordinate, and a chain through the others there.
     let mut first_at: HashMap<[u64; 3], u32> = HashMap::with_capacity(total_points);
     let mut next_at: Vec<u32> = Vec::with_capacity(total_points);
-    let mut owner: Vec<u32> = Vec::with_capacity(total_points);
+    // The last piece a point of which was mapped to each merged point: a piece maps its points to
+    // distinct merged points, so that none of its cells can lose a vertex to welding.
+    let mut claimed: Vec<u32> = Vec::with_capacity(total_points);
     const NONE: u32 = u32::MAX;
     for (p, piece) in pieces.iter().enumerate() {
         crate::cancel::check(collection)?;
@@ -108,24 +112,29 @@ pub fn merge(mut pieces: Vec<Piece>, collection: &str) -> Result<(Mesh, Vec<Stri
                 continue;
             }
             let key = point.map(f64::to_bits);
-            let mut candidate = first_at.get(&key).copied().unwrap_or(NONE);
-            while candidate != NONE {
+            let slot = first_at.entry(key).or_insert(NONE);
+            let mut candidate = *slot;
+            // Bounded, so that a file stacking many points on one coordinate cannot make this quadratic.
+            let mut looked = 0;
+            while candidate != NONE && looked < MAX_CANDIDATES {
                 let c = candidate as usize;
-                let agree = owner[c] != p as u32
+                let agree = claimed[c] != p as u32
                     && columns
                         .iter()
                         .zip(&point_values)
                         .all(|(column, merged)| same_value(value(column, i), merged[c]));
                 if agree {
+                    claimed[c] = p as u32;
                     break;
                 }
                 candidate = next_at[c];
+                looked += 1;
             }
-            if candidate == NONE {
+            if candidate == NONE || looked == MAX_CANDIDATES {
                 candidate = points.len() as u32;
                 points.push(*point);
-                owner.push(p as u32);
-                next_at.push(first_at.insert(key, candidate).unwrap_or(NONE));
+                claimed.push(p as u32);
+                next_at.push(std::mem::replace(slot, candidate));
                 for (column, merged) in columns.iter().zip(&mut point_values) {
                     merged.push(value(column, i));
                 }
@@ -141,6 +150,7 @@ pub fn merge(mut pieces: Vec<Piece>, collection: &str) -> Result<(Mesh, Vec<Stri
         }
     }
     drop(pieces);
+
     let fail = |e: tetray::MeshError| ReadError::new(collection, None, format!("merging the pieces: {e}"));
     let mut mesh = Mesh::new(points, tets).map_err(fail)?;
     // Add the fields in their order of first appearance.
@@ -155,6 +165,9 @@ pub fn merge(mut pieces: Vec<Piece>, collection: &str) -> Result<(Mesh, Vec<Stri
     }
     Ok((mesh, warnings))
 }
+
+/// The most points at one coordinate a point is compared with before it is taken as a new point.
+const MAX_CANDIDATES: usize = 64;
 
 fn same_value(a: f64, b: f64) -> bool {
     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
@@ -186,6 +199,22 @@ mod tests {
         assert_eq!(mesh.points().len(), 6);
         assert_eq!(mesh.tets(), &[[0, 1, 2, 3], [4, 1, 5, 3]]);
         assert_eq!(mesh.field("t").unwrap().values, [1.0, 2.0, 3.0, 4.0, 9.0, 7.0]);
+    }
+
+    #[test]
+    fn coincident_points_of_one_piece_stay_distinct() {
+        // Two pieces of 100 zero-volume tets each, every point at the origin: each point of the second
+        // welds to a distinct point of the first (at most 64 looked at), never two onto one.
+        let flat = || {
+            let points = vec![[0.0; 3]; 400];
+            let tets = (0..100).map(|t| [4 * t, 4 * t + 1, 4 * t + 2, 4 * t + 3]).collect();
+            Mesh::new(points, tets).unwrap()
+        };
+        let (mesh, _) =
+            merge(vec![Piece { mesh: flat(), name: "a".into() }, Piece { mesh: flat(), name: "b".into() }], "c")
+                .unwrap();
+        assert_eq!(mesh.tets().len(), 200);
+        assert!(mesh.points().len() >= 400 && mesh.points().len() < 800, "{}", mesh.points().len());
     }
 
     #[test]
