@@ -6,7 +6,9 @@
 //!   dataset without a timestep belongs to one step without a time). A file that is itself a `.pvtu` or
 //!   `.vtm` is expanded into its pieces.
 //! * `.pvtu`: `<VTKFile type="PUnstructuredGrid"><PUnstructuredGrid>` with `PPointData`, `PCellData`
-//!   (the arrays every piece must have), `PPoints` and one `<Piece Source="F"/>` per piece.
+//!   (the arrays every piece must have), `PPoints` and one `<Piece Source="F"/>` per piece. The parallel
+//!   structured files (`.pvts`, `.pvtr`, `.pvti`: `PStructuredGrid`, `PRectilinearGrid`, `PImageData`)
+//!   are read the same way, their pieces by [`crate::structured`] (their declared arrays are not checked).
 //! * `.vtm`: `<VTKFile type="vtkMultiBlockDataSet"><vtkMultiBlockDataSet>` with nested `<Block name=>`
 //!   (and `<Piece>`, as multi-piece blocks write) and leaf `<DataSet name= file=>`; a dataset without a
 //!   file is an empty block and skipped. Leaves may be any file tetray reads.
@@ -49,12 +51,13 @@ const MAX_DEPTH: usize = 8;
 /// Nesting of `<Block>`s within one file beyond this is refused (the recursion's stack is bounded).
 const MAX_BLOCK_NESTING: usize = 64;
 
-/// Whether a path names a collection by its extension: `pvd`, `pvtu` or `vtm`.
+/// Whether a path names a collection by its extension: `pvd`, `parallel` (`.pvtu`, `.pvts`, `.pvtr`,
+/// `.pvti`) or `vtm`.
 pub fn collection_kind(path: &Path) -> Option<&'static str> {
     let extension = path.extension()?.to_string_lossy().to_ascii_lowercase();
     match extension.as_str() {
         "pvd" => Some("pvd"),
-        "pvtu" => Some("pvtu"),
+        "pvtu" | "pvts" | "pvtr" | "pvti" => Some("parallel"),
         "vtm" => Some("vtm"),
         _ => None,
     }
@@ -134,7 +137,7 @@ fn expand(path: PathBuf, block: &str, depth: usize) -> Result<Vec<PieceFile>, Re
         ));
     }
     match collection_kind(&path) {
-        Some("pvtu") => read_pvtu(&path),
+        Some("parallel") => read_parallel(&path),
         Some("vtm") => read_vtm_at(&path, block, depth + 1),
         Some(_) => {
             Err(ReadError::new(path.display().to_string(), None, "a .pvd collection cannot be a piece of a step"))
@@ -175,7 +178,26 @@ pub fn read_pvd(path: &Path) -> Result<Vec<CollectionStep>, ReadError> {
 
 /// A `.pvtu`'s pieces, with the arrays it declares.
 pub fn read_pvtu(path: &Path) -> Result<Vec<PieceFile>, ReadError> {
-    with_collection(path, "PUnstructuredGrid", |xml, grid| {
+    read_parallel_as(path, "PUnstructuredGrid")
+}
+
+/// A parallel file's pieces: a `.pvtu` (with the arrays it declares, checked when the pieces are read),
+/// or a `.pvts`, `.pvtr` or `.pvti` (structured pieces, each read by [`crate::structured`]; their
+/// overlapping extents share points, which welding joins).
+pub fn read_parallel(path: &Path) -> Result<Vec<PieceFile>, ReadError> {
+    let extension = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    let dataset = match extension.as_str() {
+        "pvts" => "PStructuredGrid",
+        "pvtr" => "PRectilinearGrid",
+        "pvti" => "PImageData",
+        _ => "PUnstructuredGrid",
+    };
+    read_parallel_as(path, dataset)
+}
+
+fn read_parallel_as(path: &Path, dataset: &str) -> Result<Vec<PieceFile>, ReadError> {
+    let unstructured = dataset == "PUnstructuredGrid";
+    with_collection(path, dataset, |xml, grid| {
         let names = |tag: &str| -> Vec<String> {
             grid.children()
                 .filter(|n| n.has_tag_name(tag))
@@ -183,18 +205,23 @@ pub fn read_pvtu(path: &Path) -> Result<Vec<PieceFile>, ReadError> {
                 .filter_map(|a| a.attribute("Name").map(str::to_string))
                 .collect()
         };
-        let declared =
-            DeclaredArrays { collection: path.to_path_buf(), point: names("PPointData"), cell: names("PCellData") };
+        let declared = unstructured.then(|| DeclaredArrays {
+            collection: path.to_path_buf(),
+            point: names("PPointData"),
+            cell: names("PCellData"),
+        });
         let mut pieces = Vec::new();
         for piece in grid.children().filter(|n| n.has_tag_name("Piece")) {
             let source = xml.named_file(piece, "Source")?;
             if collection_kind(&source).is_some() {
-                return Err(xml.error(piece, "a .pvtu piece must be a .vtu file, not another collection"));
+                return Err(
+                    xml.error(piece, "a piece of a parallel file must be a dataset file, not another collection")
+                );
             }
-            pieces.push(PieceFile { path: source, declared: Some(declared.clone()), block: String::new() });
+            pieces.push(PieceFile { path: source, declared: declared.clone(), block: String::new() });
         }
         if pieces.is_empty() {
-            return Err(xml.error(grid, "the parallel grid names no <Piece Source=...> file"));
+            return Err(xml.error(grid, "the parallel file names no <Piece Source=...> file"));
         }
         Ok(pieces)
     })

@@ -15,7 +15,7 @@
 //! | TetGen node and element files | [`tetgen`] | `.node` + `.ele` |
 //! | PLOT3D binary grid and solution | [`plot3d`] | `.x`, `.xyz`, `.bin`, ... and `.q` |
 //! | Silva et al.'s OFF tetra format | [`off`] | `.off` |
-//! | VTK parallel unstructured grid (pieces, merged) | [`collections`], [`series`] | `.pvtu` + `.vtu` pieces |
+//! | VTK parallel unstructured and structured datasets (pieces, merged) | [`collections`], [`series`] | `.pvtu`, `.pvts`, `.pvtr`, `.pvti` + pieces |
 //! | VTK multi-block dataset (leaf blocks, merged) | [`collections`], [`series`] | `.vtm` + block files |
 //! | VTK collection (time steps) | [`collections`], [`series`] | `.pvd` + step files |
 //! | numbered files (glob or printf pattern) | [`pattern`], [`series`] | `run_*.vtu`, `flow.%04d.vtk` |
@@ -32,7 +32,7 @@
 //! with views at several time steps, lists its steps without reading them, and reads one step at a time,
 //! its pieces merged into one mesh by [`pieces`] (points welded where coordinates and point fields are
 //! bit-identical). [`same_geometry`] tells a caller when a step can reuse what was built for the last.
-//! [`read`] reads a `.pvtu` or `.vtm` as its merged pieces, and a `.pvd` as its first step. PLOT3D
+//! [`read`] reads a parallel file (`.pvtu`, `.pvts`, `.pvtr`, `.pvti`) or a `.vtm` as its merged pieces, and a `.pvd` as its first step. PLOT3D
 //! multi-grid files are read zone by zone into one mesh ([`plot3d`]).
 //!
 //! ## Cells

@@ -6,7 +6,7 @@
 //! | spec | steps | pieces of a step |
 //! |---|---|---|
 //! | `.pvd` collection | its timesteps, in time order | the datasets of that timestep (a `.pvtu` or `.vtm` among them expanded) |
-//! | `.pvtu` parallel grid | one | its `<Piece>` files |
+//! | `.pvtu` parallel grid (or `.pvts`, `.pvtr`, `.pvti`) | one | its `<Piece>` files |
 //! | `.vtm` multi-block | one | its leaf datasets, nested blocks flattened |
 //! | glob `run_*.vtu`, printf `flow.%04d.vtk` | the matching files, by number (`a_2` before `a_10`); times are the numbers | one (or a collection's) |
 //! | PLOT3D grid with a Q pattern (`q_file`: `flow_*.q`) | the Q files, by number | the grid's zones |
@@ -46,7 +46,7 @@ pub struct SeriesOptions {
 pub enum SeriesKind {
     /// A `.pvd` collection.
     Collection,
-    /// A `.pvtu` parallel unstructured grid.
+    /// A parallel VTK file: `.pvtu` (unstructured), `.pvts`, `.pvtr`, `.pvti` (structured pieces).
     ParallelGrid,
     /// A `.vtm` multi-block dataset.
     MultiBlock,
@@ -65,7 +65,7 @@ impl SeriesKind {
     pub fn name(self) -> &'static str {
         match self {
             SeriesKind::Collection => "VTK collection (.pvd)",
-            SeriesKind::ParallelGrid => "VTK parallel unstructured grid (.pvtu)",
+            SeriesKind::ParallelGrid => "VTK parallel dataset (.pvtu, .pvts, .pvtr, .pvti)",
             SeriesKind::MultiBlock => "VTK multi-block dataset (.vtm)",
             SeriesKind::Numbered => "numbered files",
             SeriesKind::Plot3d => "PLOT3D grid and solutions",
@@ -190,8 +190,9 @@ impl Series {
                 if options.q_file.is_some() {
                     return Err(ReadError::new(&shown, None, "a q file goes with a PLOT3D grid, not a collection"));
                 }
-                let pieces = if kind == "pvtu" { collections::read_pvtu(spec)? } else { collections::read_vtm(spec)? };
-                let kind = if kind == "pvtu" { SeriesKind::ParallelGrid } else { SeriesKind::MultiBlock };
+                let parallel = kind == "parallel";
+                let pieces = if parallel { collections::read_parallel(spec)? } else { collections::read_vtm(spec)? };
+                let kind = if parallel { SeriesKind::ParallelGrid } else { SeriesKind::MultiBlock };
                 return Self::from_files(spec, kind, vec![(None, file_label(spec), pieces)], options);
             }
             None => {}
@@ -463,7 +464,7 @@ fn plot3d_zones(grid: &Path, piece: Option<usize>) -> Result<Vec<BlockInfo>, Rea
 /// The pieces a numbered file stands for (a `.pvtu` or `.vtm` expanded).
 fn collection_pieces(path: PathBuf) -> Result<Vec<PieceFile>, ReadError> {
     match collections::collection_kind(&path) {
-        Some("pvtu") => collections::read_pvtu(&path),
+        Some("parallel") => collections::read_parallel(&path),
         Some("vtm") => collections::read_vtm(&path),
         Some(_) => Err(ReadError::new(
             path.display().to_string(),

@@ -14,7 +14,10 @@
 //! their `<Coordinates>` (the x, y and z arrays, in that order); structured grids from `<Points>`. Arrays
 //! in every encoding [`crate::vtu`] reads ([`crate::vtk_xml`] decodes both).
 //!
-//! Not supported: files of several pieces, or one piece whose `Extent` is not the `WholeExtent` (refused).
+//! A file's one piece may cover part of the `WholeExtent` (its `Extent`), as the pieces of a parallel
+//! `.pvts`, `.pvtr` or `.pvti` do ([`crate::collections`] reads those and welds the pieces).
+//!
+//! Not supported: files of several pieces (refused).
 
 use crate::error::{Location, ReadError};
 use crate::grid::{print_warnings, DataArray, UnstructuredGrid};
@@ -163,18 +166,26 @@ fn read_grid_reported(bytes: &[u8], name: &str, report: &mut ReadReport) -> Resu
                 ))
             }
         };
-        if piece.attribute("Extent").is_some() && extent(x, piece, "Extent")? != whole {
+        // A piece of a parallel file (.pvts, .pvtr, .pvti) covers part of the WholeExtent: its own Extent.
+        let (own, what) = match piece.attribute("Extent") {
+            Some(_) => (extent(x, piece, "Extent")?, "the piece's Extent"),
+            None => (whole, "the WholeExtent"),
+        };
+        if (0..3).any(|a| own[2 * a] < whole[2 * a] || own[2 * a + 1] > whole[2 * a + 1]) {
             return Err(x.line_error(
                 piece,
-                "the piece's Extent is not the WholeExtent: only files of one piece covering it are supported",
+                format!(
+                    "the piece's Extent {} is not inside the WholeExtent {}",
+                    show_extent(&own),
+                    show_extent(&whole)
+                ),
             ));
         }
-        let counts = [0, 1, 2].map(|a| i128::from(whole[2 * a + 1]) - i128::from(whole[2 * a]) + 1);
-        let at = Some(x.location_of(grid_node));
-        let (dims, n_points, n_cells) =
-            check_dims(counts, name, at, &format!("the WholeExtent {}", show_extent(&whole)))?;
+        let counts = [0, 1, 2].map(|a| i128::from(own[2 * a + 1]) - i128::from(own[2 * a]) + 1);
+        let at = Some(x.location_of(if piece.attribute("Extent").is_some() { piece } else { grid_node }));
+        let (dims, n_points, n_cells) = check_dims(counts, name, at, &format!("{what} {}", show_extent(&own)))?;
         let points = match dataset {
-            "ImageData" => image_points(x, grid_node, &whole, dims)?,
+            "ImageData" => image_points(x, grid_node, &own, dims)?,
             "RectilinearGrid" => rectilinear_points(x, piece, dims)?,
             _ => {
                 let node = child(piece, "Points").and_then(|p| data_arrays(p).next()).ok_or_else(|| {

@@ -72,7 +72,7 @@ const EXPECTED: &[(&str, &str)] = &[
     ("pvd_bad_timestep.pvd", "expected the timestep to be a finite number, found \"soon\""),
     ("pvd_missing_step.pvd", "<DataSet> names the file \"no_such_step.vtu\", which does not exist"),
     ("pvd_truncated_xml.pvd", "invalid XML"),
-    ("pvtu_no_pieces.pvtu", "the parallel grid names no <Piece Source=...> file"),
+    ("pvtu_no_pieces.pvtu", "the parallel file names no <Piece Source=...> file"),
     ("tetgen_2d.ele", "expected dimension 3, found 2"),
     (
         "tetgen_empty.ele",

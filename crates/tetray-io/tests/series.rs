@@ -459,3 +459,61 @@ fn truncated_collections_never_panic_and_name_the_file() {
     }
     assert!(whole_reads >= 3, "the whole files read");
 }
+
+/// An ASCII `.vti` of the image data of `whole` extent (origin (1, 2, 3), spacing (0.5, 0.25, 1)), one
+/// piece over `own`, with a point field `f` and a cell field `c` that depend on the global indices.
+fn vti(whole: [i64; 6], own: [i64; 6]) -> String {
+    let ext = |e: [i64; 6]| e.map(|v| v.to_string()).join(" ");
+    let (mut f, mut c) = (Vec::new(), Vec::new());
+    for k in own[4]..=own[5] {
+        for j in own[2]..=own[3] {
+            for i in own[0]..=own[1] {
+                f.push((i + 2 * j + 3 * k).to_string());
+                if i < own[1] && j < own[3] && k < own[5] {
+                    c.push((i + 10 * j + 100 * k).to_string());
+                }
+            }
+        }
+    }
+    format!(
+        "<VTKFile type=\"ImageData\"><ImageData WholeExtent=\"{}\" Origin=\"1 2 3\" Spacing=\"0.5 0.25 1\">\
+         <Piece Extent=\"{}\"><PointData><DataArray type=\"Float64\" Name=\"f\" format=\"ascii\">{}</DataArray></PointData>\
+         <CellData><DataArray type=\"Float64\" Name=\"c\" format=\"ascii\">{}</DataArray></CellData></Piece>\
+         </ImageData></VTKFile>\n",
+        ext(whole),
+        ext(own),
+        f.join(" "),
+        c.join(" ")
+    )
+}
+
+#[test]
+fn parallel_image_data_pieces_weld_into_the_whole_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = [0, 4, 0, 2, 0, 2];
+    std::fs::write(dir.path().join("whole.vti"), vti(whole, whole)).unwrap();
+    // Two pieces sharing the i = 2 plane, as VTK's parallel writers split an extent.
+    std::fs::write(dir.path().join("a.vti"), vti(whole, [0, 2, 0, 2, 0, 2])).unwrap();
+    std::fs::write(dir.path().join("b.vti"), vti(whole, [2, 4, 0, 2, 0, 2])).unwrap();
+    let pvti = dir.path().join("all.pvti");
+    std::fs::write(
+        &pvti,
+        "<VTKFile type=\"PImageData\"><PImageData WholeExtent=\"0 4 0 2 0 2\" Origin=\"1 2 3\" Spacing=\"0.5 0.25 1\">\
+         <PPointData><PDataArray type=\"Float64\" Name=\"f\"/></PPointData>\
+         <Piece Extent=\"0 2 0 2 0 2\" Source=\"a.vti\"/><Piece Extent=\"2 4 0 2 0 2\" Source=\"b.vti\"/>\
+         </PImageData></VTKFile>",
+    )
+    .unwrap();
+    let alone = tetray_io::read(&dir.path().join("whole.vti"), &tetray_io::ReadOptions::default()).unwrap();
+    let series = open(&pvti);
+    assert_eq!((series.kind(), series.pieces()), (SeriesKind::ParallelGrid, 2));
+    let (merged, _) = read_all(&series, 0);
+    assert_eq!(merged.points().len(), alone.points().len());
+    assert_eq!(shape(&merged), shape(&alone));
+    let boundary = |m: &Mesh| tetray::topology::Topology::build(m).unwrap().boundary_faces().len();
+    assert_eq!(boundary(&merged), boundary(&alone), "the pieces' split agrees on the shared plane");
+    // A piece outside the whole extent.
+    std::fs::write(dir.path().join("b.vti"), vti(whole, [2, 5, 0, 2, 0, 2])).unwrap();
+    let e = series.read_step(0, &AtomicBool::new(false)).unwrap_err();
+    assert!(e.file.ends_with("b.vti") && e.message.contains("is not inside the WholeExtent 0 4 0 2 0 2"), "{e}");
+}

@@ -363,8 +363,9 @@ fn broken_structured_files_are_refused_with_the_file_and_place() {
         ("mismatch.vts", good.replace(&e, "0 4 0 2 0 2"), "expected 135 values, found 108"),
         (
             "piece.vts",
-            good.replacen(&format!("Piece Extent=\"{e}\""), "Piece Extent=\"0 1 0 2 0 2\"", 1),
-            "not the WholeExtent",
+            // A piece may cover part of the WholeExtent (as a parallel file's pieces do), not more.
+            good.replacen(&format!("Piece Extent=\"{e}\""), "Piece Extent=\"0 9 0 2 0 2\"", 1),
+            "is not inside the WholeExtent",
         ),
         ("truncated.vts", good[..good.len() / 2].to_string(), "invalid XML"),
         ("polydata.vtp", good.replace("StructuredGrid", "PolyData"), "polygonal data has no volume cells"),
