@@ -32,8 +32,9 @@
 //! with views at several time steps, lists its steps without reading them, and reads one step at a time,
 //! its pieces merged into one mesh by [`pieces`] (points welded where coordinates and point fields are
 //! bit-identical). [`same_geometry`] tells a caller when a step can reuse what was built for the last.
-//! [`read`] reads a parallel file (`.pvtu`, `.pvts`, `.pvtr`, `.pvti`) or a `.vtm` as its merged pieces, and a `.pvd` as its first step. PLOT3D
-//! multi-grid files are read zone by zone into one mesh ([`plot3d`]).
+//! [`read`] reads a parallel file (`.pvtu`, `.pvts`, `.pvtr`, `.pvti`) or a `.vtm` as its merged
+//! pieces, and a `.pvd` as its first step. PLOT3D multi-grid files are read zone by zone into one mesh
+//! ([`plot3d`]).
 //!
 //! ## Cells
 //! The engine renders tetrahedra. Tetrahedra are taken as they are; pyramids, wedges, hexahedra, voxels
