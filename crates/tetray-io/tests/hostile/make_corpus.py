@@ -228,7 +228,8 @@ write("p3d_truncated.x", good[:-7])
 write("p3d_garbage.x", bytes(random.Random(11).randrange(256) for _ in range(300)))
 write("p3d_empty.x", b"")
 write("p3d_2d.x", struct.pack(">2i", 3, 3) + struct.pack(">18f", *range(18)))
-write("p3d_multigrid.x", struct.pack(">7i", 2, 2, 2, 2, 2, 2, 2) + struct.pack(">48f", *range(48)))
+# Two 2 x 2 x 2 zones, the second cut short (multi-grid files are read; a truncated zone is refused).
+write("p3d_multigrid.x", struct.pack(">7i", 2, 2, 2, 2, 2, 2, 2) + struct.pack(">40f", *range(40)))
 write("p3d_huge_dims.x", struct.pack(">3i", 2**31 - 1, 2**31 - 1, 2**31 - 1) + b"\0" * 64)
 write("p3d_negative_dims.x", struct.pack(">3i", -5, 2, 2) + b"\0" * 240)
 nan_values = [float(v) for v in range(36)]
@@ -342,3 +343,10 @@ tetgen("tetgen_truncated", ele=ELE[: ELE.index("2 2 3")])
 tetgen("tetgen_truncated_padded", ele=ELE[: ELE.index("2 2 3")] + "# padding comment\n" * 4)
 tetgen("tetgen_extra_value", ele=ELE.replace("1 1 2 3 4", "1 1 2 3 4 9"))
 tetgen("tetgen_no_tets", ele="0 4 0\n")
+
+# ---- collections (.pvd, .pvtu, .vtm): small XML files that name other files --------------------------
+write("pvd_bad_timestep.pvd", '<VTKFile type="Collection">\n<Collection>\n<DataSet timestep="soon" file="pvd_bad_timestep.pvd"/>\n</Collection>\n</VTKFile>\n')
+write("pvd_missing_step.pvd", '<VTKFile type="Collection">\n<Collection>\n<DataSet timestep="0" file="no_such_step.vtu"/>\n</Collection>\n</VTKFile>\n')
+write("pvd_truncated_xml.pvd", '<VTKFile type="Collection">\n<Collection>\n<DataSet timestep="0" file="x.vtu"\n')
+write("pvtu_no_pieces.pvtu", '<VTKFile type="PUnstructuredGrid">\n<PUnstructuredGrid>\n<PPointData/>\n</PUnstructuredGrid>\n</VTKFile>\n')
+write("multiblock_names_itself.vtm", '<VTKFile type="vtkMultiBlockDataSet">\n<vtkMultiBlockDataSet>\n<DataSet index="0" file="multiblock_names_itself.vtm"/>\n</vtkMultiBlockDataSet>\n</VTKFile>\n')
