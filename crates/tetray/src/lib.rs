@@ -345,6 +345,70 @@ impl Scene {
         }
     }
 
+    /// Replaces the scene's fields with `fields`, given in the numbering of the mesh that was prepared (a
+    /// later time step of the same points and cells): cells Prep I dropped ([`Scene::dropped_cells`]) are
+    /// taken out of cell fields, and both kinds follow `reordering` when Prep I renumbered the mesh (the
+    /// [`reorder::Reordering`] that [`Scene::prepare`] returned). Prep I is not repeated: an animation
+    /// over steps that share their geometry reads and maps only the new values. A field of the wrong
+    /// length is an error and leaves the scene's fields as they were.
+    ///
+    /// ```
+    /// use tetray::{Field, Scene};
+    ///
+    /// let mesh = tetray::structured::default_dataset_with_size([5, 4, 3]);
+    /// let radius = mesh.field("radius").unwrap().clone();
+    /// let (mut scene, reordering) = Scene::prepare(mesh.clone(), true, None).unwrap();
+    /// // A "later step": the radius doubled, in the file's numbering.
+    /// let doubled = Field::point("radius", radius.values.iter().map(|v| 2.0 * v).collect());
+    /// scene.replace_fields(vec![doubled], reordering.as_ref()).unwrap();
+    /// let reordering = reordering.unwrap();
+    /// let new = scene.mesh.field("radius").unwrap();
+    /// for (n, &old) in reordering.points.iter().enumerate() {
+    ///     assert_eq!(new.values[n], 2.0 * radius.values[old as usize]);
+    /// }
+    /// assert_eq!(scene.mesh.fields().len(), 1);
+    /// ```
+    pub fn replace_fields(
+        &mut self,
+        fields: Vec<Field>,
+        reordering: Option<&reorder::Reordering>,
+    ) -> Result<(), MeshError> {
+        let cells_given = self.mesh.tets().len() + self.dropped_cells.len();
+        let mut mapped = Vec::with_capacity(fields.len());
+        for field in fields {
+            let expected = match field.association {
+                Association::Point => self.mesh.points().len(),
+                Association::Cell => cells_given,
+            };
+            if field.values.len() != expected {
+                return Err(MeshError::FieldLength {
+                    name: field.name,
+                    association: field.association,
+                    expected,
+                    found: field.values.len(),
+                });
+            }
+            let mut field = field;
+            if field.association == Association::Cell && !self.dropped_cells.is_empty() {
+                let mut keep = vec![true; cells_given];
+                for &c in &self.dropped_cells {
+                    keep[c as usize] = false;
+                }
+                field.values = field.values.into_iter().zip(&keep).filter(|(_, &k)| k).map(|(v, _)| v).collect();
+            }
+            if let Some(r) = reordering {
+                field = r.apply_to_field(field);
+            }
+            mapped.push(field);
+        }
+        self.mesh.retain_fields(|_| false);
+        for field in mapped {
+            // The lengths were checked above against the same counts.
+            self.mesh.add_field(field)?;
+        }
+        Ok(())
+    }
+
     /// Bytes per tetrahedron of the engine's per-mesh structures (mesh arrays and topology).
     pub fn bytes_per_tet(&self) -> f64 {
         (self.mesh.memory_bytes() + self.topology.memory_bytes()) as f64 / self.mesh.tets().len() as f64

@@ -42,6 +42,22 @@ impl Reordering {
         dropped_old_ids
     }
 
+    /// `field` (in the numbering before the reordering, without dropped cells) in the new numbering:
+    /// `values[new] = old_values[points[new]]` (or `cells[new]`), as the reordered mesh's own fields
+    /// are. A field of another length than the renumbering is returned unchanged (the caller checks
+    /// lengths: [`crate::Scene::replace_fields`]).
+    pub fn apply_to_field(&self, field: Field) -> Field {
+        let order = match field.association {
+            Association::Point => &self.points,
+            Association::Cell => &self.cells,
+        };
+        if order.len() != field.values.len() {
+            return field;
+        }
+        let values = order.iter().map(|&old| field.values[old as usize]).collect();
+        Field { values, ..field }
+    }
+
     /// `error` (from the renumbered mesh) with its point and cell ids in the original numbering, so that
     /// it names the places in the file; lists of ids are sorted, as the topology reports them.
     pub fn error_in_original_numbering(&self, error: MeshError) -> MeshError {
