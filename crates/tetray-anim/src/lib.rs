@@ -88,7 +88,7 @@ impl OutputFormat {
             Some("gif") => Ok(OutputFormat::Gif),
             Some("mp4") => Ok(OutputFormat::Mp4),
             Some("npy" | "pfm") => Ok(OutputFormat::Float),
-            _ => Err(error(path, "unknown output format; use .png (frames), .apng, .gif, .mp4, .npy or .pfm")),
+            _ => Err(error(path, "unknown image format; use .png (frames), .apng, .gif, .mp4, .npy or .pfm")),
         }
     }
 
@@ -162,11 +162,13 @@ impl AnimationFile {
         };
         let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let io_error = |e: std::io::Error| error(target, format!("cannot write: {e}"));
-        let temp_file = tempfile::Builder::new()
-            .prefix(&format!(".{name}."))
-            .suffix(".partial")
-            .tempfile_in(dir)
-            .map_err(io_error)?;
+        let prefix = format!(".{name}.");
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(&prefix).suffix(".partial");
+        // The mode a plain File::create gives (0666 less the umask), not tempfile's private 0600.
+        #[cfg(unix)]
+        builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+        let temp_file = builder.tempfile_in(dir).map_err(io_error)?;
         let file = temp_file.as_file().try_clone().map_err(io_error)?;
         let out = BufWriter::new(file.try_clone().map_err(io_error)?);
         let unbuffered = file.try_clone().map_err(io_error)?;
@@ -483,6 +485,12 @@ mod tests {
         }
         // Only the target is left in the directory: the temporary file was renamed.
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+            assert_ne!(mode & 0o044, 0, "{mode:o}: as readable as a plain new file (umask 022)");
+        }
     }
 
     #[test]

@@ -7,8 +7,10 @@
 mod fetch;
 mod info;
 mod interrupt;
+mod progress;
 mod render;
 mod stats;
+mod steps;
 mod tf;
 mod tf_args;
 mod view;

@@ -1,17 +1,21 @@
 //! `tetray render`.
 
 use crate::interrupt::{self, Interrupted};
+use crate::progress::Progress;
 use crate::stats::{self, FrameRow};
+use crate::steps::SelectedSteps;
 use crate::view_args::ViewOptions;
 use crate::{fail, CliError};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 use tetray::annotate;
 use tetray::frame::ImageSize;
+use tetray::image::Background;
 use tetray::render::{DegenerateFix, RenderControl, TileReport, WalkMode};
+use tetray::reorder::Reordering;
 use tetray::{Mesh, PrepError, RenderError, Scene};
+use tetray_anim::{AnimationFile, OutputFormat};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum WalkArg {
@@ -39,9 +43,13 @@ pub struct RenderArgs {
     pub q: Option<PathBuf>,
     #[command(flatten)]
     pub view: ViewOptions,
-    /// Output PNG (with --frames N: NAME_000.png, NAME_001.png, ...).
+    /// Output: a PNG (several frames: NAME_000.png, NAME_001.png, ...), an animated PNG (.apng), a GIF
+    /// (.gif), an MP4 video (.mp4, H.264), or the float image (.npy, .pfm).
     #[arg(short, long, default_value = "tetray.png", value_name = "FILE")]
     pub output: PathBuf,
+    /// The output's format (png: numbered frames, apng, gif, mp4), when -o's extension does not say it.
+    #[arg(long, value_name = "FORMAT", value_parser = parse_format)]
+    pub format: Option<OutputFormat>,
     /// Also write the float image (premultiplied RGBA) to this .npy or .pfm file.
     #[arg(long, value_name = "FILE")]
     pub float_output: Option<PathBuf>,
@@ -52,9 +60,26 @@ pub struct RenderArgs {
     /// faster on meshes numbered without regard to space and never changes the image beyond rounding.
     #[arg(long)]
     pub no_reorder: bool,
-    /// Render an orbit of N views (azimuth steps of 360/N degrees), doing Prep I once.
+    /// Render an orbit of N views (azimuth steps of 360/N degrees), doing Prep I once. With --time: one
+    /// frame per step, the camera turning 360/N degrees from each step to the next.
     #[arg(long, default_value_t = 1, value_name = "N", conflicts_with = "state")]
     pub frames: u32,
+    /// Render the steps of a time series, the mesh being a series (.pvd, .pvtu, .vtm, a pattern such as
+    /// 'run_*.vtu' or 'flow.%04d.vtk', a PLOT3D grid with a --q pattern, a Gmsh file with several steps):
+    /// `all`, `A:B` (steps A to B, both included; `A:` or `:B` open), or a list `i,j,k`. These are step
+    /// indices from 0, not times (`tetray info` lists the steps). The colour range is the range over all
+    /// the chosen steps unless --range or --range-per-step.
+    #[arg(long, value_name = "STEPS")]
+    pub time: Option<String>,
+    /// With --time: map each step's own range instead of the range over all the steps.
+    #[arg(long, requires = "time")]
+    pub range_per_step: bool,
+    /// Only piece K (from 0) of each step of a series (a .pvtu piece, a .vtm block).
+    #[arg(long, value_name = "K")]
+    pub piece: Option<usize>,
+    /// Frames per second of an animated PNG, GIF or MP4.
+    #[arg(long, default_value_t = 12, value_name = "N")]
+    pub fps: u16,
     /// The seed paper's remedies for degenerate pixels, for comparison only (tetray needs none).
     #[arg(long, value_enum, default_value_t = DegenerateArg::None)]
     pub degenerate_fix: DegenerateArg,
@@ -77,6 +102,13 @@ pub struct RenderArgs {
     /// No progress output.
     #[arg(short, long)]
     pub quiet: bool,
+}
+
+fn parse_format(s: &str) -> Result<OutputFormat, String> {
+    match OutputFormat::from_name(s) {
+        Some(f @ (OutputFormat::Png | OutputFormat::Apng | OutputFormat::Gif | OutputFormat::Mp4)) => Ok(f),
+        _ => Err(format!("'{s}' is not png, apng, gif or mp4")),
+    }
 }
 
 /// `out.png` -> `out_007.png` for frame 7 of an orbit.
@@ -133,9 +165,35 @@ pub fn plot3d_hint(mesh_path: Option<&Path>, q: Option<&Path>, mesh: &Mesh) -> &
     }
 }
 
+/// Where each frame's mesh comes from: one mesh (an orbit of `--frames` views), or the steps of a series
+/// (`--time`).
+enum Source {
+    Single,
+    Series(SelectedSteps),
+}
+
+/// One frame of the animation: which selected step (its position in the list) and the camera's turn.
+struct FramePlan {
+    step: usize,
+    azimuth: f64,
+}
+
+/// The frames of a render: without `--time`, an orbit of `frames` views of the one mesh; with it, one
+/// frame per selected step, the camera turning 360/`frames` degrees from each to the next (so a plain
+/// `--time all` keeps the camera still, and `--frames 36` turns it a full circle every 36 steps).
+fn plan_frames(steps: usize, frames: u32, series: bool) -> Vec<FramePlan> {
+    let count = if series { steps } else { frames as usize };
+    (0..count)
+        .map(|k| FramePlan { step: if series { k } else { 0 }, azimuth: 360.0 * k as f64 / frames as f64 })
+        .collect()
+}
+
 pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     if args.frames == 0 {
         return Err(fail("--frames must be at least 1"));
+    }
+    if args.fps == 0 {
+        return Err(fail("--fps must be at least 1"));
     }
     for path in [Some(&args.output), args.save_state.as_ref()].into_iter().flatten() {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -144,12 +202,24 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             }
         }
     }
+    let format = OutputFormat::choose(&args.output, args.format)?;
     // A bad state or transfer-function file fails before the mesh is read.
     let loaded = args.view.load()?;
-    let png_output = args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if args.view.annotated(&loaded) && !png_output {
-        return Err(fail("a colour bar or outline (--colorbar, --outline) draws into a PNG: give -o a .png file"));
+    if args.view.annotated(&loaded) && format == OutputFormat::Float {
+        return Err(fail(
+            "a colour bar or outline (--colorbar, --outline) draws into an 8-bit image: give -o a .png, .apng, .gif or .mp4 file",
+        ));
     }
+    let size = match (&loaded.from_file, args.view.size) {
+        (_, Some(size)) => size,
+        (Some(state), None) => state.size,
+        (None, None) => ImageSize { width: 512, height: 512 },
+    };
+    let transparent = match &loaded.from_file {
+        Some(state) => state.background == Background::Transparent,
+        None => args.view.background == Background::Transparent,
+    };
+    format.check(size.width, size.height, transparent).map_err(|e| fail(format!("{} (--size, --background)", e)))?;
     if let Some(n) = args.threads {
         if n == 0 {
             return Err(fail("--threads must be at least 1"));
@@ -159,17 +229,36 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             .build_global()
             .map_err(|e| fail(format!("cannot start {n} threads: {e}")))?;
     }
+    let source = match (&args.time, &args.mesh) {
+        (Some(time), Some(mesh)) => Source::Series(SelectedSteps::open(mesh, args.q.as_deref(), args.piece, time)?),
+        (Some(_), None) => return Err(fail("--time needs a series as the mesh (.pvd, a pattern run_*.vtu, ...)")),
+        (None, _) if args.piece.is_some() => return Err(fail("--piece needs --time (the steps of a series)")),
+        (None, _) => Source::Single,
+    };
 
     // From here on, Ctrl-C stops the render cleanly (see `interrupt`).
     interrupt::install();
-    let (mut mesh, name, read_time, mut warnings) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+    let (mut mesh, name, read_time, mut warnings, first_geometry) = match &source {
+        Source::Single => {
+            let (mesh, name, read_time, warnings) = load_mesh(args.mesh.as_deref(), args.q.as_deref())?;
+            (mesh, name, read_time, warnings, None)
+        }
+        Source::Series(steps) => {
+            let step = steps.read(steps.selected[0])?;
+            for warning in &step.warnings {
+                eprintln!("warning: {}: {warning}", steps.name);
+            }
+            (step.mesh, steps.name.clone(), step.read_time, step.warnings, Some(step.geometry))
+        }
+    };
     let choice = args.view.field_choice(&loaded, &mesh, &name)?;
     if let Some(note) = choice.note() {
         if !args.quiet {
             eprintln!("{name}: {note}{}", plot3d_hint(args.mesh.as_deref(), args.q.as_deref(), &mesh));
         }
     }
-    if choice.field() == tetray::defaults::UNIFORM_FIELD {
+    let uniform = choice.field() == tetray::defaults::UNIFORM_FIELD;
+    if uniform {
         tetray::defaults::uniform_field(&mut mesh).map_err(|e| fail(format!("{name}: {e}")))?;
     }
     let field = choice.field().to_string();
@@ -179,92 +268,195 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     if !loaded.chosen && !matches!(choice, tetray::defaults::FieldChoice::Uniform { .. }) {
         args.view.state(&loaded, &field, &bounds, 0.0)?.resolve(&mesh).map_err(|e| fail(format!("{name}: {e}")))?;
     }
+    // The colour range over the whole series, unless --range, the state or --range-per-step fixes it.
+    let mut loaded = loaded;
+    let series_range = match &source {
+        Source::Series(steps) if steps.selected.len() > 1 && !args.range_per_step && !uniform => {
+            let given = match &loaded.from_file {
+                Some(state) => state.transfer.range,
+                None => loaded.transfer.range,
+            };
+            match given {
+                Some(_) => None,
+                None => {
+                    let range = steps.field_range(&field, &mesh)?;
+                    if let (Some((lo, hi)), false) = (range, args.quiet) {
+                        eprintln!("{name}: '{field}' over {} steps spans [{lo}, {hi}]", steps.selected.len());
+                    }
+                    range
+                }
+            }
+        }
+        _ => None,
+    };
+    if let Some(range) = series_range {
+        loaded.transfer.range = Some(range);
+        if let Some(state) = &mut loaded.from_file {
+            state.transfer.range = Some(range);
+        }
+    }
     // Only the rendered field is needed from here on (a PLOT3D solution brings seven).
     mesh.retain_fields(|f| f.name == field);
     // Prep I: its memory checked first, stopped part-way by Ctrl-C.
-    let (scene, reordering) =
-        Scene::prepare(mesh, !args.no_reorder, Some(&interrupt::INTERRUPTED)).map_err(|e| match e {
-            PrepError::Cancelled(_) => Box::new(Interrupted) as CliError,
-            e => fail(format!("{name}: {e}")),
-        })?;
-    let reorder_time = reordering.map_or(Duration::ZERO, |r| r.time);
+    let (mut scene, mut reordering) = prepare(mesh, args.no_reorder, &name)?;
+    let mut reorder_time = reordering.as_ref().map_or(Duration::ZERO, |r| r.time);
     if let Some(warning) = scene.dropped_cells_warning() {
         eprintln!("warning: {name}: {warning}");
         warnings.push(warning);
     }
-    let mut loaded = loaded;
-    args.view.choose_transfer(&mut loaded, &scene, &choice, &name)?;
-    // tetray's colour bar goes only into PNG output (one asked for with --colorbar needs a PNG, above).
-    loaded.chosen &= png_output;
+    // tetray's transfer function is made once, from the first step's histogram (over the series' range),
+    // so that every frame maps values to the same colours and opacities.
+    let chose = loaded.chosen;
+    args.view.choose_transfer(&mut loaded, &scene, &choice, series_range, &name)?;
+    if chose && args.range_per_step && args.view.transfer.range.is_none() {
+        // Each step's own range, mapped onto the same transfer function.
+        loaded.transfer.range = None;
+    }
+    // tetray's colour bar goes only into 8-bit output (one asked for with --colorbar needs it, above).
+    loaded.chosen &= format != OutputFormat::Float;
+
+    let steps_len = match &source {
+        Source::Single => 1,
+        Source::Series(steps) => steps.selected.len(),
+    };
+    let plan = plan_frames(steps_len, args.frames, matches!(source, Source::Series(_)));
+    let frame_count = plan.len() as u32;
+    let mut animation = match format.is_single_file() {
+        true => Some(AnimationFile::create(&args.output, format, size.width, size.height, frame_count, args.fps)?),
+        false => None,
+    };
+    let progress = Progress::new(frame_count as u64, args.quiet);
     let mut rows = Vec::new();
-    for frame in 0..args.frames {
-        if interrupt::interrupted() {
-            return Err(Box::new(Interrupted));
-        }
-        let state = args.view.state(&loaded, &field, &bounds, 360.0 * frame as f64 / args.frames as f64)?;
-        if frame == 0 {
-            if let Some(path) = &args.save_state {
-                tetray::image::write_atomically(path, state.to_json().as_bytes())?;
+    let mut reused_steps = Vec::new();
+    std::thread::scope(|scope| -> Result<(), CliError> {
+        let mut ahead = match &source {
+            Source::Series(steps) => Some(steps.read_ahead(scope, steps.selected[1..].to_vec())),
+            Source::Single => None,
+        };
+        let mut geometry = first_geometry;
+        let mut current_step = 0;
+        let mut step_read_time = read_time;
+        let mut prep1_reused = false;
+        for (frame, plan) in plan.iter().enumerate() {
+            if interrupt::interrupted() {
+                return Err(Box::new(Interrupted));
             }
-        }
-        let resolved = state.resolve(&scene.mesh).map_err(|e| fail(format!("{name}: {e}")))?;
-        let mut settings = resolved.settings.clone();
-        // Neither changes what a state describes: the same pixels in another order, and the paper's
-        // remedy kept for comparison.
-        settings.options.progressive = args.progressive;
-        settings.options.walk = match args.walk {
-            WalkArg::Auto => WalkMode::Auto,
-            WalkArg::OneRay => WalkMode::OneRay,
-        };
-        settings.options.degenerate_fix = match args.degenerate_fix {
-            DegenerateArg::None => DegenerateFix::None,
-            DegenerateArg::Average => DegenerateFix::Average,
-            DegenerateArg::Supersample => DegenerateFix::Supersample,
-        };
-        let last_percent = AtomicUsize::new(0);
-        let progress = |t: &TileReport<'_>| {
-            let percent = 100 * t.tiles_done / t.tiles_total;
-            if percent >= last_percent.load(Ordering::Relaxed) + 10 {
-                last_percent.store(percent, Ordering::Relaxed);
-                eprint!("\rframe {}/{}: {percent:3}%", frame + 1, args.frames);
+            if plan.step != current_step {
+                // The next step, read on the background thread while the previous one rendered.
+                let (Source::Series(steps), Some(receive)) = (&source, &ahead) else {
+                    unreachable!("only a series has several steps")
+                };
+                let step = receive.recv().map_err(|_| Box::new(Interrupted) as CliError)??;
+                let label = steps.describe(step.index).0;
+                for warning in &step.warnings {
+                    progress.note(&format!("warning: {label}: {warning}"));
+                }
+                let mut mesh = step.mesh;
+                if uniform {
+                    tetray::defaults::uniform_field(&mut mesh).map_err(|e| fail(format!("{label}: {e}")))?;
+                }
+                if let Err(e) = mesh.field(&field) {
+                    return Err(fail(format!("{label}: {e} (step {} of {name})", step.index)));
+                }
+                mesh.retain_fields(|f| f.name == field);
+                prep1_reused = geometry.as_ref() == Some(&step.geometry);
+                if prep1_reused {
+                    scene
+                        .replace_fields(mesh.fields().to_vec(), reordering.as_ref())
+                        .map_err(|e| fail(format!("{label}: {e}")))?;
+                    reused_steps.push(step.index);
+                    reorder_time = Duration::ZERO;
+                } else {
+                    (scene, reordering) = prepare(mesh, args.no_reorder, &label)?;
+                    reorder_time = reordering.as_ref().map_or(Duration::ZERO, |r| r.time);
+                    if let Some(warning) = scene.dropped_cells_warning() {
+                        progress.note(&format!("warning: {label}: {warning}"));
+                    }
+                    geometry = Some(step.geometry);
+                }
+                step_read_time = step.read_time;
+                current_step = plan.step;
             }
-        };
-        let show_progress = !args.quiet && state.size.width as u64 * state.size.height as u64 >= 1 << 20;
-        let control = RenderControl {
-            cancel: Some(&interrupt::INTERRUPTED),
-            on_tile: if show_progress { Some(&progress) } else { None },
-        };
-        let rendered = scene.render(&settings, control);
-        if show_progress {
-            eprintln!();
-        }
-        let rendered = rendered.map_err(|e| match e {
-            RenderError::Cancelled(_) => Box::new(Interrupted) as CliError,
-            e => fail(format!("{name}: {e}")),
-        })?;
-        let out = numbered(&args.output, frame, args.frames);
-        if state.colorbar || state.outline {
-            let ImageSize { width, height } = state.size;
-            annotate::write_png(&out, &state.rgba8(&rendered.image, &resolved, &bounds), width, height)?;
-        } else {
-            rendered.image.save(&out, state.background)?;
-        }
-        if let Some(float_out) = &args.float_output {
-            rendered.image.save(&numbered(float_out, frame, args.frames), state.background)?;
-        }
-        let row = FrameRow::new(&name, &scene, read_time, reorder_time, &settings, &rendered, &out);
-        if args.stats {
+            progress.start_frame();
+            let state = args.view.state(&loaded, &field, &bounds, plan.azimuth)?;
             if frame == 0 {
-                println!("{}", stats::header());
+                if let Some(path) = &args.save_state {
+                    tetray::image::write_atomically(path, state.to_json().as_bytes())?;
+                }
             }
-            println!("{}", row.table_line());
-        } else if !args.quiet {
-            eprintln!("wrote {}", out.display());
+            let resolved = state.resolve(&scene.mesh).map_err(|e| fail(format!("{name}: {e}")))?;
+            let mut settings = resolved.settings.clone();
+            // Neither changes what a state describes: the same pixels in another order, and the paper's
+            // remedy kept for comparison.
+            settings.options.progressive = args.progressive;
+            settings.options.walk = match args.walk {
+                WalkArg::Auto => WalkMode::Auto,
+                WalkArg::OneRay => WalkMode::OneRay,
+            };
+            settings.options.degenerate_fix = match args.degenerate_fix {
+                DegenerateArg::None => DegenerateFix::None,
+                DegenerateArg::Average => DegenerateFix::Average,
+                DegenerateArg::Supersample => DegenerateFix::Supersample,
+            };
+            let large = state.size.width as u64 * state.size.height as u64 >= 1 << 20;
+            let on_tile = |t: &TileReport<'_>| progress.tiles(frame as u64, t.tiles_done, t.tiles_total, large);
+            let control = RenderControl { cancel: Some(&interrupt::INTERRUPTED), on_tile: Some(&on_tile) };
+            let rendered = scene.render(&settings, control).map_err(|e| match e {
+                RenderError::Cancelled(_) => Box::new(Interrupted) as CliError,
+                e => fail(format!("{name}: {e}")),
+            })?;
+            let out = match format {
+                OutputFormat::Png | OutputFormat::Float => numbered(&args.output, frame as u32, frame_count),
+                _ => args.output.clone(),
+            };
+            match (&mut animation, format) {
+                (Some(animation), _) => animation.add_frame(&state.rgba8(&rendered.image, &resolved, &bounds))?,
+                // Streamed from the float image, without an 8-bit copy of it.
+                (None, _) if !(state.colorbar || state.outline) => rendered.image.save(&out, state.background)?,
+                (None, _) => {
+                    let ImageSize { width, height } = state.size;
+                    annotate::write_png(&out, &state.rgba8(&rendered.image, &resolved, &bounds), width, height)?
+                }
+            }
+            if let Some(float_out) = &args.float_output {
+                rendered.image.save(&numbered(float_out, frame as u32, frame_count), state.background)?;
+            }
+            let mut row = FrameRow::new(&name, &scene, step_read_time, reorder_time, &settings, &rendered, &out);
+            if let Source::Series(steps) = &source {
+                let index = steps.selected[plan.step];
+                let (label, time) = steps.describe(index);
+                row.step = Some(stats::StepRow { index, label, time, prep1_reused });
+                if prep1_reused {
+                    row.connectivity = Duration::ZERO;
+                }
+            }
+            progress.frame_done();
+            if args.stats {
+                if frame == 0 {
+                    progress.note_stdout(&stats::header());
+                }
+                progress.note_stdout(&row.table_line());
+            } else if animation.is_none() {
+                progress.note(&format!("wrote {}", out.display()));
+            }
+            rows.push(row);
         }
-        rows.push(row);
+        // The reader has nothing left to read.
+        ahead.take();
+        Ok(())
+    })?;
+    progress.finish();
+    if let Some(animation) = animation {
+        let out = animation.finish()?;
+        if !args.quiet {
+            eprintln!("wrote {} ({frame_count} frames)", out.display());
+        }
     }
     if args.stats {
         println!("{}", stats::footer(&scene, &rows));
+        if let Source::Series(steps) = &source {
+            println!("{}", stats::reuse_line(steps.selected.len(), &reused_steps));
+        }
         for warning in &warnings {
             println!("warning: {warning}");
         }
@@ -273,6 +465,14 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         tetray::image::write_atomically(path, stats::to_json(&scene, &rows, &warnings).as_bytes())?;
     }
     Ok(())
+}
+
+/// Prep I: its memory checked first, stopped part-way by Ctrl-C; errors name `name`.
+fn prepare(mesh: Mesh, no_reorder: bool, name: &str) -> Result<(Scene, Option<Reordering>), CliError> {
+    Scene::prepare(mesh, !no_reorder, Some(&interrupt::INTERRUPTED)).map_err(|e| match e {
+        PrepError::Cancelled(_) => Box::new(Interrupted) as CliError,
+        e => fail(format!("{name}: {e}")),
+    })
 }
 
 #[cfg(test)]

@@ -5,6 +5,15 @@ use std::path::Path;
 use std::time::Duration;
 use tetray::{RenderSettings, Rendered, Scene};
 
+/// The step of a series a frame shows (`tetray render --time`).
+pub struct StepRow {
+    pub index: usize,
+    pub label: String,
+    pub time: Option<f64>,
+    /// The step shares the previous step's points and cells: Prep I was kept, only the field replaced.
+    pub prep1_reused: bool,
+}
+
 /// One frame's row.
 pub struct FrameRow {
     pub dataset: String,
@@ -30,6 +39,8 @@ pub struct FrameRow {
     pub peak_rss: Option<u64>,
     pub threads: usize,
     pub integrator: String,
+    /// The series step, with `--time`.
+    pub step: Option<StepRow>,
 }
 
 fn secs(d: Duration) -> f64 {
@@ -70,6 +81,7 @@ impl FrameRow {
             peak_rss: tetray::memory::peak_rss_bytes(),
             threads: rayon::current_num_threads(),
             integrator: format!("{:?}", settings.options.integrator).to_lowercase(),
+            step: None,
         }
     }
 
@@ -152,6 +164,18 @@ pub fn footer(scene: &Scene, rows: &[FrameRow]) -> String {
     )
 }
 
+/// Which of `steps` steps reused Prep I (`reused`: their indices), for `--stats`.
+pub fn reuse_line(steps: usize, reused: &[usize]) -> String {
+    let list: Vec<String> = reused.iter().map(|i| i.to_string()).collect();
+    match reused.len() {
+        0 => format!("Prep I: done for each of the {steps} steps (no two consecutive steps share their geometry)"),
+        n => format!(
+            "Prep I: reused for {n} of {steps} steps (same points and cells as the step before: {})",
+            list.join(", ")
+        ),
+    }
+}
+
 fn json_string(s: &str) -> String {
     let mut out = String::from("\"");
     for c in s.chars() {
@@ -171,7 +195,7 @@ pub fn to_json(scene: &Scene, rows: &[FrameRow], warnings: &[String]) -> String 
         .iter()
         .map(|r| {
             format!(
-                "    {{\"output\": {}, \"width\": {}, \"height\": {}, \"active_pixels\": {}, \"read_s\": {}, \"reorder_s\": {}, \"connectivity_s\": {}, \"prep2_s\": {}, \"ray_casting_s\": {}, \"cell_steps\": {}, \"steps_per_second_per_core\": {}, \"tie_rays\": {}, \"exact_rays\": {}, \"planar_rays\": {}, \"failed_rays\": {}, \"nan_segments\": {}, \"visible_boundary_faces\": {}, \"entries\": {}, \"frame_bytes\": {}, \"peak_rss_bytes\": {}, \"threads\": {}, \"integrator\": {}}}",
+                "    {{\"output\": {}, \"width\": {}, \"height\": {}, \"active_pixels\": {}, \"read_s\": {}, \"reorder_s\": {}, \"connectivity_s\": {}, \"prep2_s\": {}, \"ray_casting_s\": {}, \"cell_steps\": {}, \"steps_per_second_per_core\": {}, \"tie_rays\": {}, \"exact_rays\": {}, \"planar_rays\": {}, \"failed_rays\": {}, \"nan_segments\": {}, \"visible_boundary_faces\": {}, \"entries\": {}, \"frame_bytes\": {}, \"peak_rss_bytes\": {}, \"threads\": {}, \"integrator\": {}{}}}",
                 json_string(&r.output),
                 r.width,
                 r.height,
@@ -194,6 +218,13 @@ pub fn to_json(scene: &Scene, rows: &[FrameRow], warnings: &[String]) -> String 
                 r.peak_rss.map(|b| b.to_string()).unwrap_or("null".into()),
                 r.threads,
                 json_string(&r.integrator),
+                r.step.as_ref().map_or(String::new(), |s| format!(
+                    ", \"step\": {}, \"step_label\": {}, \"time\": {}, \"prep1_reused\": {}",
+                    s.index,
+                    json_string(&s.label),
+                    s.time.filter(|t| t.is_finite()).map_or("null".to_string(), |t| t.to_string()),
+                    s.prep1_reused
+                )),
             )
         })
         .collect();

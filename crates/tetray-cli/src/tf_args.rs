@@ -101,12 +101,14 @@ impl TransferArgs {
     }
 
     /// tetray's transfer function for `choice` in `scene` ([`tetray::defaults::transfer`]), keeping what
-    /// these options choose: `--colormap`, `--range`, `--log-scale`, `--opacity-scale`.
+    /// these options choose: `--colormap`, `--range` (else `range`, an animation's range over all its
+    /// steps, when given), `--log-scale`, `--opacity-scale`.
     pub fn chosen(
         &self,
         scene: &tetray::Scene,
         choice: &tetray::defaults::FieldChoice,
         unit_distance: Option<f64>,
+        range: Option<(f64, f64)>,
         mesh_name: &str,
     ) -> Result<TransferFile, CliError> {
         let colormap = match &self.colormap {
@@ -117,7 +119,7 @@ impl TransferArgs {
         };
         let request = tetray::defaults::TransferRequest {
             colormap,
-            range: self.range.as_ref().map(|r| (r[0], r[1])),
+            range: self.range.as_ref().map(|r| (r[0], r[1])).or(range),
             log: self.log_scale,
             unit_distance,
         };

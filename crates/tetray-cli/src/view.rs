@@ -79,7 +79,7 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
     let bounds = mesh.bounds();
     let (scene, _) = tetray::Scene::new_reordered(mesh).map_err(|e| fail(format!("{name}: {e}")))?;
     let mut loaded = loaded;
-    args.view.choose_transfer(&mut loaded, &scene, &choice, &name)?;
+    args.view.choose_transfer(&mut loaded, &scene, &choice, None, &name)?;
     let mut state = args.view.state(&loaded, choice.field(), &bounds, 0.0)?;
     if args.view.size.is_none() && loaded.from_file.is_none() {
         state.size = ImageSize { width: 960, height: 720 };

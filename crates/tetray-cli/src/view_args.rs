@@ -202,17 +202,19 @@ impl ViewOptions {
     }
 
     /// Makes tetray's transfer function for `choice` once the scene exists, when the options leave it to
-    /// tetray (or when the field is the uniform medium, which has no value to map).
+    /// tetray (or when the field is the uniform medium, which has no value to map), over `range` when
+    /// given and `--range` is not (an animation's range over all its steps), else the field's.
     pub fn choose_transfer(
         &self,
         loaded: &mut LoadedView,
         scene: &tetray::Scene,
         choice: &FieldChoice,
+        range: Option<(f64, f64)>,
         mesh_name: &str,
     ) -> Result<(), CliError> {
         let uniform = matches!(choice, FieldChoice::Uniform { .. });
         if loaded.chosen || (uniform && loaded.from_file.is_none()) {
-            loaded.transfer = self.transfer.chosen(scene, choice, self.unit_distance, mesh_name)?;
+            loaded.transfer = self.transfer.chosen(scene, choice, self.unit_distance, range, mesh_name)?;
             loaded.chosen = !uniform;
         }
         Ok(())
