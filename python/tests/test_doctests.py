@@ -10,7 +10,7 @@ import pytest
 
 import tetray
 
-MODULES = ["tetray", "tetray._mesh", "tetray._camera", "tetray._transfer", "tetray._render", "tetray.adapters", "tetray.examples"]
+MODULES = ["tetray", "tetray._mesh", "tetray._camera", "tetray._transfer", "tetray._render", "tetray._animate", "tetray.adapters", "tetray.examples"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -18,12 +18,15 @@ bit for bit.
 image shows itself. meshio and PyVista meshes come in through :func:`from_meshio` and :func:`from_pyvista`
 and go back through :meth:`Mesh.to_meshio` and :meth:`Mesh.to_pyvista`. In Jupyter, :func:`view` shows an
 interactive, progressive view of a mesh (``pip install 'tetray[widget]'``). :mod:`tetray.examples` fetches
-the seed paper's datasets and others by name: ``tetray.examples.load("blunt_fin")``.
+the seed paper's datasets and others by name: ``tetray.examples.load("blunt_fin")``. Time series open with
+:func:`read_series` (steps read lazily), and :func:`animate` writes an orbit or a series as PNG frames, an
+animated PNG, a GIF or an MP4 video.
 """
 
 from __future__ import annotations
 
 from . import _tetray, examples
+from ._animate import Series, animate, read_series
 from ._camera import Camera
 from ._errors import Cancelled, FileNotFoundReadError, IsADirectoryReadError, PermissionReadError, ReadError
 from ._mesh import Mesh, read
@@ -55,11 +58,14 @@ __all__ = [
     "Mesh",
     "PermissionReadError",
     "ReadError",
+    "Series",
     "TransferFunction",
+    "animate",
     "from_meshio",
     "from_pyvista",
     "num_threads",
     "read",
+    "read_series",
     "render",
     "to_meshio",
     "to_pyvista",

@@ -4,8 +4,8 @@
 //! Every encoder is pure Rust, so no system program is needed: `png` writes APNG, `gif` quantises each
 //! frame to its own 256-colour palette (NeuQuant, from `color_quant`), `less-avc` encodes H.264 and `mp4`
 //! puts it in an MP4 container. `less-avc` codes every macroblock losslessly (I_PCM): the video is exact
-//! up to the 4:2:0 colour conversion and plays in common players, but it is large (1.5 bytes per pixel
-//! per frame): make a small one from it with any transcoder when size matters.
+//! up to the 4:2:0 colour conversion, standard H.264 Baseline (FFmpeg decodes it), but it is large (1.5
+//! bytes per pixel per frame): make a small one from it with any transcoder when size matters.
 //!
 //! An [`AnimationFile`] is written to a temporary file beside the target and renamed into place once its
 //! last frame is in: an error, or a caller that stops (Ctrl-C) and drops it, leaves no partial file.

@@ -10,6 +10,7 @@
 //! Python equals the CLI's bit for bit: the field `density` is the default when the mesh has one, error
 //! messages about a mesh read from a file start with the file's name.
 
+mod anim;
 mod arrays;
 mod errors;
 mod render;
@@ -723,6 +724,9 @@ fn _tetray(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<TransferFunction>()?;
     m.add_class::<CancelToken>()?;
     m.add_class::<view::ViewSession>()?;
+    m.add_class::<anim::Series>()?;
+    m.add_class::<anim::AnimationWriter>()?;
+    m.add_function(wrap_pyfunction!(anim::default_transfer, m)?)?;
     m.add_function(wrap_pyfunction!(read_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(render::render, m)?)?;
     m.add_function(wrap_pyfunction!(encode_png, m)?)?;
