@@ -146,6 +146,20 @@ fn write_step(path: &Path, value: impl Fn([f64; 3]) -> f64) {
     std::fs::write(path, text).unwrap();
 }
 
+/// The built-in dataset's grid with one point field, its points moved by `warp` (a mesh that changes).
+fn write_warped_step(path: &Path, warp: f64, value: impl Fn([f64; 3]) -> f64) {
+    write_step(path, value);
+    if warp != 1.0 {
+        let mesh = tetray::structured::default_dataset_with_size([9, 8, 7]);
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        for (i, p) in mesh.points().iter().enumerate() {
+            lines[5 + i] = format!("{} {} {}", p[0] * warp, p[1], p[2] * warp);
+        }
+        std::fs::write(path, lines.join("\n") + "\n").unwrap();
+    }
+}
+
 /// Two steps of a field that moves and grows on a fixed mesh: step 1's range is twice step 0's.
 fn two_steps(d: &Path) {
     write_step(&d.join("run_0.vtk"), |p| p[0] * p[0] + p[1]);
@@ -197,6 +211,30 @@ fn a_series_renders_each_step_over_the_range_of_all_steps_and_reuses_prep_one() 
         assert!(frame == decode_png(&d.join(&own)), "step {k} over its own range differs from {own}");
     }
     assert_ne!(decode_png(&d.join("s_000.png")), decode_png(&d.join("p_000.png")), "the ranges differ");
+}
+
+#[test]
+fn a_mesh_that_changes_gets_its_own_prep_one_and_renders_as_its_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_warped_step(&d.join("m_0.vtk"), 1.0, |p| p[0] + p[1]);
+    write_warped_step(&d.join("m_1.vtk"), 1.2, |p| p[0] + p[1]);
+    std::fs::write(d.join("t.tf"), TF).unwrap();
+    // A fixed camera and range, so that each frame can equal its file rendered alone.
+    let common =
+        ["--size", "40x30", "--tf", "t.tf", "--range", "0", "3", "--position", "3,2,9", "--focal", "0.5,0.5,0.5"];
+    let run = tetray(&[&["render", "m_*.vtk", "--time", "all", "-o", "m.png", "--stats"][..], &common].concat(), d);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let stats = String::from_utf8_lossy(&run.stdout);
+    assert!(stats.contains("Prep I: done for each of the 2 steps"), "{stats}");
+    for k in 0..2 {
+        let alone = format!("alone_{k}.png");
+        let file = format!("m_{k}.vtk");
+        let one = tetray(&[&["render", &file, "-o", &alone][..], &common].concat(), d);
+        assert!(one.status.success(), "{}", stderr(&one));
+        assert!(decode_png(&d.join(format!("m_{k:03}.png"))) == decode_png(&d.join(&alone)), "step {k}");
+    }
+    assert_ne!(decode_png(&d.join("m_000.png")), decode_png(&d.join("m_001.png")), "the mesh changed");
 }
 
 #[test]
