@@ -174,7 +174,12 @@ pub fn run(args: &InfoArgs) -> Result<(), CliError> {
         b.min[0], b.max[0], b.min[1], b.max[1], b.min[2], b.max[2]
     );
     println!("  boundary faces  {}", scene.topology.boundary_faces().len());
-    println!("  pieces          {}", scene.topology.connected_pieces());
+    let overlap = if scene.topology.pieces_may_overlap() {
+        " (their bounding boxes overlap: each ray's segments are merged by depth)"
+    } else {
+        ""
+    };
+    println!("  pieces          {}{overlap}", scene.topology.connected_pieces());
     let (mut flat, mut inverted) = (0usize, 0usize);
     for c in 0..mesh.tets().len() {
         let v = mesh.signed_volume6(c);

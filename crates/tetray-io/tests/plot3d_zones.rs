@@ -175,6 +175,11 @@ fn overlapping_zones_with_iblank_equal_the_zones_read_alone() {
         }
         assert_eq!(shape(&mesh), alone, "{layout:?}");
         assert_eq!(mesh.points().len(), points, "overlapping zones share no point: nothing welded");
+        // Unblanked, the engine sees two pieces that overlap, and so merges their rays' segments by depth.
+        // (Blanked, zone b keeps only its top layer, above zone a.)
+        let scene = tetray::Scene::new(mesh.clone()).unwrap();
+        assert_eq!(scene.topology.pieces_may_overlap(), !layout.iblank, "{layout:?}");
+        assert!(scene.topology.connected_pieces() >= 2, "{layout:?}");
         // One zone alone.
         let (only_b, _) = plot3d::read_zones(&grid, "two.x", Some((&q, "two.q")), Some(1)).unwrap();
         assert_eq!(only_b.tets().len(), 5 * hexes_b);
