@@ -425,6 +425,18 @@ pub fn tetrahedralize(cell_types: &[u8], offsets: &[usize], connectivity: &[Vert
         let Some(nodes) = (start <= end).then(|| connectivity.get(start..end)).flatten() else {
             return Err(CellError::BadOffsets { cell: i, start, end });
         };
+        // Linear tetrahedra, all the cells of many files, pass through without the table look-ups below
+        // (the same checks, the same result).
+        if let (vtk::TETRA, &[a, b, c, d]) = (cell_type, nodes) {
+            let tet = [a, b, c, d];
+            if has_repeat(&tet) {
+                return Err(CellError::RepeatedVertex { cell: i, name: "tetrahedron", vertices: tet });
+            }
+            counts[vtk::TETRA as usize] += 1;
+            split.tets.push(tet);
+            split.cell_of_tet.push(i as u32);
+            continue;
+        }
         let Some((name, dimension)) = cell_type_info(cell_type) else {
             return Err(CellError::UnknownType { cell: i, cell_type });
         };
