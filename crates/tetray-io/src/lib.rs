@@ -240,8 +240,8 @@ pub fn read_with_report(path: &Path, options: &ReadOptions) -> Result<(Mesh, Rea
         ));
     }
     let (mesh, mut report) = match format {
-        Some(Format::VtkLegacy) => vtk_legacy::read_bytes_with_report(&bytes, &name),
-        Some(Format::Vtu) => vtu::read_bytes_with_report(&bytes, &name),
+        Some(Format::VtkLegacy) => vtk_legacy::read_owned_with_report(bytes, &name),
+        Some(Format::Vtu) => vtu::read_owned_with_report(bytes, &name),
         Some(Format::VtkXmlStructured) => structured::read_bytes_with_report(&bytes, &name),
         Some(Format::Off) => off::read_bytes_with_report(&bytes, &name),
         Some(Format::Msh) => msh::read_bytes_with_report(&bytes, &name),

@@ -17,9 +17,10 @@
 
 use crate::error::{Location, ReadError};
 use crate::grid::{print_warnings, DataArray, UnstructuredGrid};
-use crate::numeric::{decode, parse_ascii, parse_count, vertex_index, ByteOrder, ScalarType};
+use crate::numeric::{parse_ascii, parse_count, vertex_index, ByteOrder, ScalarType, Values};
 use crate::text::{line_of, show, tokens, Cursor};
 use crate::ReadReport;
+use std::borrow::Cow;
 use tetray::Mesh;
 
 /// Reads a legacy VTK file's bytes; `name` names it in errors and in the warnings printed on stderr.
@@ -32,6 +33,11 @@ pub fn read_bytes(bytes: &[u8], name: &str) -> Result<Mesh, ReadError> {
 /// As [`read_bytes`], returning the warnings and cell counts instead of printing them.
 pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadReport), ReadError> {
     let parsed = parse(bytes, name)?;
+    into_mesh(parsed, bytes, name)
+}
+
+/// The parsed grid as a mesh; `bytes` are the file's, where an ASCII file's cell errors find their line.
+fn into_mesh(parsed: Parsed, bytes: &[u8], name: &str) -> Result<(Mesh, ReadReport), ReadError> {
     let cursor = Cursor { bytes, pos: 0, name, binary: parsed.binary };
     let locate = |i: usize| -> Option<Location> {
         let types_start = parsed.types_start?;
@@ -44,6 +50,19 @@ pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadRep
     let mut report = ReadReport::default();
     let mesh = parsed.grid.into_mesh_located(name, &locate, &mut report)?;
     Ok((mesh, report))
+}
+
+/// As [`read_bytes_with_report`]; a BINARY file's bytes are freed once they are decoded, before the cells
+/// are split, so that the bytes and the mesh are never held at once ([`crate::read`]'s peak memory).
+/// (An ASCII file's bytes are kept: its cell errors name lines, found in them.)
+pub(crate) fn read_owned_with_report(bytes: Vec<u8>, name: &str) -> Result<(Mesh, ReadReport), ReadError> {
+    let parsed = parse(&bytes, name)?;
+    if !parsed.binary {
+        return into_mesh(parsed, &bytes, name);
+    }
+    drop(bytes);
+    // A BINARY file's cell errors are placed by byte, which needs no bytes.
+    into_mesh(parsed, &[], name)
 }
 
 /// Reads the cells as the file stores them, without converting them to tetrahedra.
@@ -172,6 +191,19 @@ impl<'a> Legacy<'a> {
     /// Reads `count` values of type `ty` for `what` (a text array yields no values), checking before
     /// allocating that the rest of the file can hold them. Returns the values and where they start.
     fn values(&mut self, count: u64, ty: ValueType, what: &str, at: usize) -> Result<(Vec<f64>, usize), ReadError> {
+        let (values, start) = self.raw_values(count, ty, what, at)?;
+        Ok((values.into_f64(), start))
+    }
+
+    /// As [`Self::values`], leaving binary numbers as the file's bytes for the caller to convert in one
+    /// pass into what it needs.
+    fn raw_values(
+        &mut self,
+        count: u64,
+        ty: ValueType,
+        what: &str,
+        at: usize,
+    ) -> Result<(Values<'a>, usize), ReadError> {
         let remaining = self.c.remaining() as u64;
         let start = self.c.pos;
         if self.c.binary {
@@ -185,11 +217,11 @@ impl<'a> Legacy<'a> {
             let bytes = bytes.filter(|&b| b <= remaining).ok_or_else(|| {
                 self.err(at, format!("{what} claims {count} values, but only {remaining} bytes remain in the file"))
             })? as usize;
-            let data = &self.c.bytes[start..start + bytes];
+            let data: &'a [u8] = &self.c.bytes[start..start + bytes];
             self.c.pos += bytes;
             let values = match ty {
-                ValueType::Number(t) => decode(data, t, ByteOrder::Big),
-                _ => (0..count as usize).map(|i| f64::from((data[i / 8] >> (7 - i % 8)) & 1)).collect(),
+                ValueType::Number(t) => Values::Binary { bytes: Cow::Borrowed(data), ty: t, order: ByteOrder::Big },
+                _ => Values::Parsed((0..count as usize).map(|i| f64::from((data[i / 8] >> (7 - i % 8)) & 1)).collect()),
             };
             return Ok((values, start));
         }
@@ -205,7 +237,7 @@ impl<'a> Legacy<'a> {
                     return Err(self.err(self.c.bytes.len(), format!("expected {count} strings for {what}, found {k}")));
                 }
             }
-            return Ok((Vec::new(), start));
+            return Ok((Values::Parsed(Vec::new()), start));
         }
         let (scalar, kind) = match ty {
             ValueType::Number(t) => (t, if t.is_float() { "a number" } else { "an integer" }),
@@ -224,7 +256,7 @@ impl<'a> Legacy<'a> {
             })?;
             values.push(value);
         }
-        Ok((values, start))
+        Ok((Values::Parsed(values), start))
     }
 
     /// Integer-valued arrays (cell layouts) may be stored as any numeric type; they must hold integers.
@@ -321,12 +353,12 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
                 let ty = p.value_type(&toks, 2, pos)?;
                 let ty = p.integer_type(ty, pos, "POINTS")?;
                 let count = n.checked_mul(3).ok_or_else(|| p.err(pos, format!("{n} points is too many")))?;
-                let (values, start) = p.values(count, ty, "POINTS", pos)?;
-                if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
+                let (values, start) = p.raw_values(count, ty, "POINTS", pos)?;
+                let decoded = values.points().map_err(|bad| {
                     let at = p.value_position(start, bad, ty);
-                    return Err(p.err(at, format!("point {} has a non-finite coordinate {}", bad / 3, values[bad])));
-                }
-                points = Some(values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect());
+                    p.err(at, format!("point {} has a non-finite coordinate {}", bad / 3, values.get(bad)))
+                })?;
+                points = Some(decoded);
             }
             "DIMENSIONS" if structured => {
                 if dimensions.is_some() {
@@ -400,14 +432,11 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
                     return Err(p.err(pos, format!("CELL_TYPES has {n} entries, but CELLS has {n_cells} cells")));
                 }
                 let ty = ValueType::Number(ScalarType::I32);
-                let (values, start) = p.values(n, ty, "CELL_TYPES", pos)?;
-                let mut types = Vec::with_capacity(values.len());
-                for (i, &v) in values.iter().enumerate() {
-                    if !(0.0..=255.0).contains(&v) || v.fract() != 0.0 {
-                        return Err(p.err(p.value_position(start, i, ty), format!("cell {i} has cell type {v}, which is not a VTK cell type")));
-                    }
-                    types.push(v as u8);
-                }
+                let (values, start) = p.raw_values(n, ty, "CELL_TYPES", pos)?;
+                let types = values.map_parallel(|t| t.whole_below(256).map(|t| t as u8)).map_err(|i| {
+                    let v = values.get(i);
+                    p.err(p.value_position(start, i, ty), format!("cell {i} has cell type {v}, which is not a VTK cell type"))
+                })?;
                 cell_types = Some((types, start));
             }
             "POINT_DATA" | "CELL_DATA" => {
@@ -634,39 +663,43 @@ fn read_cells_5x(
 ) -> Result<(Vec<usize>, Vec<u32>), ReadError> {
     let ty = p.value_type(otoks, 1, opos)?;
     let ty = p.integer_type(ty, opos, "OFFSETS")?;
-    let (raw_offsets, ostart) = p.values(n_offsets, ty, "OFFSETS", opos)?;
+    let (raw_offsets, ostart) = p.raw_values(n_offsets, ty, "OFFSETS", opos)?;
     let (cpos, ctoks) = p.expect_line("CONNECTIVITY")?;
     if !ctoks[0].eq_ignore_ascii_case(b"CONNECTIVITY") {
         return Err(p.err(cpos, format!("expected CONNECTIVITY, found {}", show(ctoks[0]))));
     }
     let cty = p.value_type(&ctoks, 1, cpos)?;
     let cty = p.integer_type(cty, cpos, "CONNECTIVITY")?;
-    let (raw_connectivity, cstart) = p.values(n_connectivity, cty, "CONNECTIVITY", cpos)?;
-    let mut offsets = Vec::with_capacity(raw_offsets.len().max(1));
-    for (i, &o) in raw_offsets.iter().enumerate() {
-        let previous = offsets.last().copied().unwrap_or(0) as f64;
-        let first_ok = i > 0 || o == 0.0;
-        if o.fract() != 0.0 || o < previous || o > n_connectivity as f64 || !first_ok {
+    let (raw_connectivity, cstart) = p.raw_values(n_connectivity, cty, "CONNECTIVITY", cpos)?;
+    // Offsets start at 0, never decrease and stay within the connectivity.
+    let (mut previous, mut first) = (0, true);
+    let mut offsets = raw_offsets
+        .map(|o| {
+            let o = o.whole_below(n_connectivity.saturating_add(1)).filter(|&o| o >= previous && (o == 0 || !first))?;
+            (previous, first) = (o, false);
+            Some(o as usize)
+        })
+        .map_err(|i| {
+            let previous = if i == 0 { 0.0 } else { raw_offsets.get(i - 1) };
             let at = p.value_position(ostart, i, ty);
-            return Err(p.err(
+            p.err(
                 at,
-                format!("offset {i}: expected a value from {previous} to {n_connectivity} (offsets start at 0 and never decrease), found {o}"),
-            ));
-        }
-        offsets.push(o as usize);
-    }
+                format!("offset {i}: expected a value from {previous} to {n_connectivity} (offsets start at 0 and never decrease), found {}", raw_offsets.get(i)),
+            )
+        })?;
     if offsets.is_empty() {
         offsets.push(0);
     }
     let last = *offsets.last().expect("offsets has at least one entry, pushed above");
     if last as u64 != n_connectivity {
-        let at = p.value_position(ostart, raw_offsets.len().saturating_sub(1), ty);
+        let at = p.value_position(ostart, offsets.len() - 1, ty);
         return Err(p.err(at, format!("the last offset is {last}, but CONNECTIVITY has {n_connectivity} entries")));
     }
-    let mut connectivity = Vec::with_capacity(raw_connectivity.len());
-    for (j, &v) in raw_connectivity.iter().enumerate() {
-        connectivity.push(vertex_index(v, n_points).map_err(|e| p.err(p.value_position(cstart, j, cty), e))?);
-    }
+    let connectivity =
+        raw_connectivity.map_parallel(|v| v.whole_below(n_points as u64).map(|i| i as u32)).map_err(|j| {
+            let e = vertex_index(raw_connectivity.get(j), n_points).err().unwrap_or_default();
+            p.err(p.value_position(cstart, j, cty), e)
+        })?;
     Ok((offsets, connectivity))
 }
 

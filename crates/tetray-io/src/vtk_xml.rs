@@ -9,13 +9,13 @@
 
 use crate::error::{Location, ReadError};
 use crate::grid::DataArray;
-use crate::numeric::{decode, decode_base64, parse_ascii, parse_count, ByteOrder, ScalarType};
+use crate::numeric::{decode, decode_base64, parse_ascii, parse_count, ByteOrder, ScalarType, Values};
 use crate::text::{line_of, show};
 use crate::ReadReport;
-use flate2::read::ZlibDecoder;
+use flate2::{Decompress, FlushDecompress, Status};
+use rayon::prelude::*;
 use roxmltree::{Document, Node};
 use std::borrow::Cow;
-use std::io::Read;
 
 /// A piece's point and cell arrays.
 pub(crate) type PieceArrays = (Vec<DataArray>, Vec<DataArray>);
@@ -203,7 +203,7 @@ pub(crate) fn data_arrays<'a, 'i>(node: Node<'a, 'i>) -> impl Iterator<Item = No
     node.children().filter(|n| n.has_tag_name("DataArray"))
 }
 
-impl XmlFile<'_> {
+impl<'a> XmlFile<'a> {
     /// The line a node starts on.
     pub(crate) fn location_of(&self, node: Node) -> Location {
         Location::Line(line_of(self.file, node.range().start))
@@ -245,6 +245,17 @@ impl XmlFile<'_> {
     }
 
     fn array_of(&self, node: Node, count: Option<u64>) -> Result<(Vec<f64>, Location), ReadError> {
+        let (values, at) = self.values_of(node, count)?;
+        Ok((values.into_f64(), at))
+    }
+
+    /// As [`Self::array`], leaving binary data as its bytes (borrowed from the file where they lie
+    /// uncompressed in it) for the caller to convert in one pass into what it needs.
+    pub(crate) fn values(&self, node: Node, count: u64) -> Result<(Values<'a>, Location), ReadError> {
+        self.values_of(node, Some(count))
+    }
+
+    fn values_of(&self, node: Node, count: Option<u64>) -> Result<(Values<'a>, Location), ReadError> {
         let label = match (node.attribute("Name"), node.parent_element()) {
             (Some(name), _) => format!("DataArray '{name}'"),
             (None, Some(parent)) => format!("the DataArray in <{}>", parent.tag_name().name()),
@@ -272,11 +283,11 @@ impl XmlFile<'_> {
             let start = children.first().map_or(node.range().start, |r| r.start);
             (children, start)
         };
-        let (raw, at): (Cow<[u8]>, usize) = match node.attribute("format") {
+        let (raw, at): (Cow<'a, [u8]>, usize) = match node.attribute("format") {
             Some("ascii") => {
                 let (children, start) = text();
                 return Ok((
-                    self.ascii(node, &label, &children, count, ty)?,
+                    Values::Parsed(self.ascii(node, &label, &children, count, ty)?),
                     Location::Line(line_of(self.file, start)),
                 ));
             }
@@ -338,7 +349,7 @@ impl XmlFile<'_> {
                 format!("{label}: {} bytes of data is not a whole number of {} values", raw.len(), ty.vtk_name());
             return Err(ReadError::at_byte(self.name, at as u64, message));
         }
-        Ok((decode(&raw, ty, self.order), Location::Byte(at as u64)))
+        Ok((Values::Binary { bytes: raw, ty, order: self.order }, Location::Byte(at as u64)))
     }
 
     fn ascii(
@@ -475,34 +486,215 @@ impl XmlFile<'_> {
         }
         // Every block's size was checked against what its compressed bytes can give, so this is bounded
         // by the file's size.
-        let mut out = Vec::with_capacity(spans.iter().map(|s| s.2 as usize).sum());
-        for (b, &(position, end, size)) in spans.iter().enumerate() {
-            let before = out.len();
-            let at_block = (at + position) as u64;
-            let block = &data[position..end];
-            let produced = match self.compressor {
-                Compressor::Lz4 => {
-                    out.resize(before + size as usize, 0);
-                    lz4_flex::block::decompress_into(block, &mut out[before..]).map_err(|e| {
-                        ReadError::at_byte(self.name, at_block, format!("{label}: corrupt LZ4 data in block {b}: {e}"))
-                    })?
-                }
-                _ => {
-                    ZlibDecoder::new(block).take(size + 1).read_to_end(&mut out).map_err(|e| {
-                        ReadError::at_byte(self.name, at_block, format!("{label}: corrupt zlib data in block {b}: {e}"))
-                    })?;
-                    out.len() - before
+        let mut out = vec![0u8; spans.iter().map(|s| s.2 as usize).sum()];
+        inflate_blocks(&spans, data, &mut out, self.compressor, self.name).map_err(|mut e| {
+            // Block errors are placed in `data`; the file's offset of it is `at`.
+            if let Some(Location::Byte(b)) = &mut e.location {
+                *b += at as u64;
+            }
+            if !e.cancelled {
+                e.message = format!("{label}: {}", e.message);
+            }
+            e
+        })?;
+        Ok(Cow::Owned(out))
+    }
+}
+
+/// Blocks inflated by one parallel batch: enough work to share out, small enough that a cancelled read
+/// stops soon (VTK's blocks are 32 KiB, so a batch is 8 MiB of output).
+const BLOCKS_PER_BATCH: usize = 256;
+
+/// Inflates the compressed blocks `spans` (start and end in `data`, inflated size; checked against
+/// `data` by the caller) into `out`, which has exactly their total size, block `b` right after block
+/// `b - 1`. The blocks are independent streams, so they are inflated in parallel, each straight into its
+/// place. An error is the first bad block's, as `(block, message)`. The read's cancel flag (which lives on
+/// this thread, not the pool's) is looked at between batches.
+fn inflate_blocks(
+    spans: &[(usize, usize, u64)],
+    data: &[u8],
+    out: &mut [u8],
+    codec: Compressor,
+    file: &str,
+) -> Result<(), ReadError> {
+    let mut destinations = Vec::with_capacity(spans.len());
+    let mut rest = out;
+    for &(_, _, size) in spans {
+        let (block, after) = rest.split_at_mut(size as usize);
+        destinations.push(block);
+        rest = after;
+    }
+    for (batch, (destinations, spans)) in
+        destinations.chunks_mut(BLOCKS_PER_BATCH).zip(spans.chunks(BLOCKS_PER_BATCH)).enumerate()
+    {
+        let first = batch * BLOCKS_PER_BATCH;
+        let failed = destinations
+            .par_iter_mut()
+            .zip(spans)
+            .enumerate()
+            .filter_map(|(k, (dst, &(start, end, _)))| {
+                inflate_block(&data[start..end], dst, codec).err().map(|e| (first + k, start, e))
+            })
+            .min_by_key(|&(b, ..)| b);
+        if let Some((b, start, e)) = failed {
+            let message = match e {
+                BlockError::Corrupt(e) => format!("corrupt {} data in block {b}: {e}", codec.name()),
+                BlockError::Size(found) => {
+                    format!("block {b} expands to {found}, expected {} bytes", spans[b - first].2)
                 }
             };
-            if produced as u64 != size {
-                return Err(ReadError::at_byte(
-                    self.name,
-                    at_block,
-                    format!("{label}: block {b} expands to {produced} bytes, expected {size}"),
-                ));
-            }
-            out.truncate(before + produced);
+            return Err(ReadError::at_byte(file, start as u64, message));
         }
-        Ok(Cow::Owned(out))
+        crate::cancel::check(file)?;
+    }
+    Ok(())
+}
+
+/// What is wrong with a compressed block.
+enum BlockError {
+    /// The codec's own complaint.
+    Corrupt(String),
+    /// How much it expands to instead ("40 bytes", "more than 60 bytes").
+    Size(String),
+}
+
+/// Inflates one block into `dst`, which it must fill exactly.
+fn inflate_block(block: &[u8], dst: &mut [u8], codec: Compressor) -> Result<(), BlockError> {
+    let size = dst.len();
+    let produced = match codec {
+        Compressor::Lz4 => {
+            lz4_flex::block::decompress_into(block, dst).map_err(|e| BlockError::Corrupt(e.to_string()))?
+        }
+        _ => {
+            let mut stream = Decompress::new(true);
+            let status = stream
+                .decompress(block, dst, FlushDecompress::Finish)
+                .map_err(|e| BlockError::Corrupt(e.to_string()))?;
+            let produced = stream.total_out() as usize;
+            match status {
+                Status::StreamEnd => produced,
+                // The output is full and the stream goes on.
+                _ if produced == size => return Err(BlockError::Size(format!("more than {size} bytes"))),
+                _ => {
+                    let message = format!("the stream is cut off after {produced} bytes");
+                    return Err(BlockError::Corrupt(message));
+                }
+            }
+        }
+    };
+    if produced != size {
+        return Err(BlockError::Size(format!("{produced} bytes")));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{Read, Write};
+
+    /// `data` cut into blocks of `block` bytes (the last one shorter), each compressed on its own: the
+    /// compressed stream and the spans `inflate_blocks` takes.
+    fn compress(data: &[u8], block: usize, codec: Compressor) -> (Vec<u8>, Vec<(usize, usize, u64)>) {
+        let (mut stream, mut spans) = (Vec::new(), Vec::new());
+        for chunk in data.chunks(block) {
+            let compressed = match codec {
+                Compressor::Lz4 => lz4_flex::block::compress(chunk),
+                _ => {
+                    let mut encoder = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::new(5));
+                    encoder.write_all(chunk).unwrap();
+                    encoder.finish().unwrap()
+                }
+            };
+            spans.push((stream.len(), stream.len() + compressed.len(), chunk.len() as u64));
+            stream.extend(compressed);
+        }
+        (stream, spans)
+    }
+
+    /// Bytes that compress like a field does, not like zeros: a slowly varying sequence of floats.
+    fn sample(n: usize) -> Vec<u8> {
+        (0..n / 4).flat_map(|i| ((i as f32 * 0.001).sin() * 100.0).round().to_le_bytes()).chain([7u8; 3]).collect()
+    }
+
+    #[test]
+    fn blocks_inflated_in_parallel_equal_the_serial_inflation() {
+        // More blocks than a batch, and a last block that is shorter than the others.
+        let data = sample(3 * BLOCKS_PER_BATCH * 64 + 16);
+        for codec in [Compressor::Zlib, Compressor::Lz4] {
+            let (stream, spans) = compress(&data, 64, codec);
+            assert!(spans.len() > 2 * BLOCKS_PER_BATCH && spans.last().unwrap().2 < 64, "{}", spans.len());
+            let mut serial = Vec::new();
+            for &(start, end, size) in &spans {
+                let block = &stream[start..end];
+                match codec {
+                    Compressor::Lz4 => serial.extend(lz4_flex::block::decompress(block, size as usize).unwrap()),
+                    _ => {
+                        flate2::read::ZlibDecoder::new(block).read_to_end(&mut serial).unwrap();
+                    }
+                }
+            }
+            let mut parallel = vec![0u8; data.len()];
+            inflate_blocks(&spans, &stream, &mut parallel, codec, "t.vtu").unwrap();
+            assert_eq!(serial, data, "{codec:?}");
+            assert_eq!(parallel, data, "{codec:?}");
+        }
+    }
+
+    #[test]
+    fn a_block_whose_size_lies_is_an_error_at_its_offset() {
+        let data = sample(20 * 64 + 10);
+        for codec in [Compressor::Zlib, Compressor::Lz4] {
+            let (stream, spans) = compress(&data, 64, codec);
+            let inflate = |spans: &[(usize, usize, u64)]| {
+                let mut out = vec![0u8; spans.iter().map(|s| s.2 as usize).sum()];
+                inflate_blocks(spans, &stream, &mut out, codec, "t.vtu").unwrap_err()
+            };
+            // Block 5 claims a byte less than it holds, block 9 a byte more: block 5 is named, at its start.
+            let mut lying = spans.clone();
+            lying[5].2 -= 1;
+            lying[9].2 += 1;
+            let e = inflate(&lying);
+            assert_eq!(e.location, Some(Location::Byte(spans[5].0 as u64)), "{codec:?}: {e}");
+            assert!(e.message.starts_with("block 5 expands to") || e.message.contains("in block 5"), "{codec:?}: {e}");
+            lying[5].2 += 1;
+            let e = inflate(&lying);
+            assert_eq!(e.location, Some(Location::Byte(spans[9].0 as u64)), "{codec:?}: {e}");
+            // The last, short block claims a full block's size.
+            let mut lying = spans.clone();
+            lying.last_mut().unwrap().2 = 64;
+            let e = inflate(&lying);
+            assert_eq!(e.location, Some(Location::Byte(spans[20].0 as u64)), "{codec:?}: {e}");
+            // A corrupt block among good ones.
+            let mut corrupt = stream.clone();
+            corrupt[spans[3].0 + 2..spans[3].1].fill(0xFF);
+            let mut out = vec![0u8; data.len()];
+            let e = inflate_blocks(&spans, &corrupt, &mut out, codec, "t.vtu").unwrap_err();
+            assert_eq!(e.location, Some(Location::Byte(spans[3].0 as u64)), "{codec:?}: {e}");
+        }
+        // zlib says which way the size is wrong.
+        let (stream, mut spans) = compress(&data, 64, Compressor::Zlib);
+        spans[2].2 = 63;
+        let mut out = vec![0u8; spans.iter().map(|s| s.2 as usize).sum()];
+        let e = inflate_blocks(&spans, &stream, &mut out, Compressor::Zlib, "t.vtu").unwrap_err();
+        assert_eq!(e.message, "block 2 expands to more than 63 bytes, expected 63 bytes");
+        spans[2].2 = 65;
+        let mut out = vec![0u8; spans.iter().map(|s| s.2 as usize).sum()];
+        let e = inflate_blocks(&spans, &stream, &mut out, Compressor::Zlib, "t.vtu").unwrap_err();
+        assert_eq!(e.message, "block 2 expands to 64 bytes, expected 65 bytes");
+    }
+
+    #[test]
+    fn a_cancelled_read_stops_between_batches() {
+        let data = sample(2 * BLOCKS_PER_BATCH * 64);
+        let (stream, spans) = compress(&data, 64, Compressor::Zlib);
+        let mut out = vec![0u8; data.len()];
+        let flag = std::sync::atomic::AtomicBool::new(true);
+        let e = crate::cancel::with_flag(&flag, || inflate_blocks(&spans, &stream, &mut out, Compressor::Zlib, "t"))
+            .unwrap_err();
+        assert!(e.cancelled, "{e}");
+        // The first batch was inflated, the second was not.
+        assert_eq!(out[..BLOCKS_PER_BATCH * 64], data[..BLOCKS_PER_BATCH * 64]);
+        assert!(out[BLOCKS_PER_BATCH * 64..].iter().all(|&b| b == 0));
     }
 }

@@ -48,6 +48,18 @@ pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadRep
     Ok((mesh, report))
 }
 
+/// As [`read_bytes_with_report`], freeing the file's bytes once they are decoded, before the cells are
+/// split: the bytes and the mesh are then never held at once ([`crate::read`]'s peak memory).
+pub(crate) fn read_owned_with_report(bytes: Vec<u8>, name: &str) -> Result<(Mesh, ReadReport), ReadError> {
+    let mut report = ReadReport::default();
+    let (grid, pieces) = parse(&bytes, name, &mut report)?;
+    drop(bytes);
+    let locate =
+        |cell: usize| pieces.iter().rev().find(|(first, _)| *first <= cell).map(|&(_, line)| Location::Line(line));
+    let mesh = grid.into_mesh_located(name, &locate, &mut report)?;
+    Ok((mesh, report))
+}
+
 /// Reads the cells as the file stores them, without converting them to tetrahedra.
 pub fn read_grid(bytes: &[u8], name: &str) -> Result<UnstructuredGrid, ReadError> {
     Ok(parse(bytes, name, &mut ReadReport::default())?.0)
@@ -150,17 +162,21 @@ fn read_piece(
             return Err(x.line_error(points, "expected the points DataArray to have NumberOfComponents=\"3\""));
         }
         let count = n_points.checked_mul(3).ok_or_else(|| x.line_error(piece, "too many points"))?;
-        let (values, at) = x.array(points, count)?;
-        if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
-            return Err(ReadError::new(
-                x.name,
-                Some(at),
-                format!("point {} has a non-finite coordinate {}", bad / 3, values[bad]),
-            ));
+        let (values, at) = x.values(points, count)?;
+        let points = values.points().map_err(|bad| {
+            let message = format!("point {} has a non-finite coordinate {}", bad / 3, values.get(bad));
+            ReadError::new(x.name, Some(at), message)
+        })?;
+        if grid.points.is_empty() {
+            grid.points = points;
+        } else {
+            grid.points.extend_from_slice(&points);
         }
-        grid.points.extend(values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
     }
     let total_points = grid.points.len();
+    if total_points > u32::MAX as usize {
+        return Err(x.line_error(piece, format!("{total_points} points is too many (at most {})", u32::MAX)));
+    }
     if n_cells > 0 {
         let cells = child(piece, "Cells")
             .ok_or_else(|| x.line_error(piece, format!("expected <Cells> for {n_cells} cells")))?;
@@ -174,46 +190,53 @@ fn read_piece(
         if let Some(entry) = piece_types.last_mut() {
             entry.1 = line_of(x.file, types_node.range().start);
         }
-        let (raw_offsets, at) = x.array(offsets_node, n_cells)?;
+        let (raw_offsets, at) = x.values(offsets_node, n_cells)?;
         let start = grid.connectivity.len();
-        let mut previous = 0.0;
-        let mut offsets = Vec::with_capacity(raw_offsets.len());
-        for (i, &o) in raw_offsets.iter().enumerate() {
-            if o.fract() != 0.0 || o < previous || !o.is_finite() {
-                return Err(ReadError::new(
+        let mut previous = 0;
+        // Offsets as the grid's (after the pieces before), each checked not to decrease.
+        let offsets = raw_offsets
+            .map(|o| {
+                let o = o.whole_below(u64::MAX).filter(|&o| o >= previous)?;
+                previous = o;
+                Some(o)
+            })
+            .map_err(|i| {
+                let previous = if i == 0 { 0.0 } else { raw_offsets.get(i - 1) };
+                ReadError::new(
                     x.name,
                     Some(at),
                     format!(
-                        "offset {i}: expected an integer of at least {previous} (offsets never decrease), found {o}"
+                        "offset {i}: expected an integer of at least {previous} (offsets never decrease), found {}",
+                        raw_offsets.get(i)
                     ),
-                ));
-            }
-            previous = o;
-            offsets.push(o as u64);
-        }
+                )
+            })?;
+        drop(raw_offsets);
         let n_connectivity = offsets.last().copied().unwrap_or(0);
-        let (raw_connectivity, at) = x.array(connectivity_node, n_connectivity)?;
-        grid.connectivity.reserve(raw_connectivity.len());
-        for (j, &v) in raw_connectivity.iter().enumerate() {
-            let index = vertex_index(v, total_points - base)
-                .map_err(|e| ReadError::new(x.name, Some(at), format!("connectivity entry {j}: {e} in this piece")))?;
-            grid.connectivity.push(index + base as u32);
-        }
-        grid.cell_offsets.extend(offsets.iter().map(|&o| start + o as usize));
-        let (raw_types, at) = x.array(types_node, n_cells)?;
-        for (i, &t) in raw_types.iter().enumerate() {
-            if !(0.0..=255.0).contains(&t) || t.fract() != 0.0 {
-                return Err(ReadError::new(
-                    x.name,
-                    Some(at),
-                    format!("cell {i} has cell type {t}, which is not a VTK cell type"),
-                ));
-            }
-            grid.cell_types.push(t as u8);
-        }
-        let first_cell = grid.num_cells() - raw_types.len();
+        let (raw_connectivity, at) = x.values(connectivity_node, n_connectivity)?;
         let piece_points = total_points - base;
-        read_polyhedra(x, cells, &raw_types, (first_cell, base, piece_points), &mut grid.polyhedra)?;
+        let connectivity = raw_connectivity
+            .map_parallel(|v| v.whole_below(piece_points as u64).map(|i| i as u32 + base as u32))
+            .map_err(|j| {
+                let e = vertex_index(raw_connectivity.get(j), piece_points).err().unwrap_or_default();
+                ReadError::new(x.name, Some(at), format!("connectivity entry {j}: {e} in this piece"))
+            })?;
+        drop(raw_connectivity);
+        if grid.connectivity.is_empty() {
+            grid.connectivity = connectivity;
+        } else {
+            grid.connectivity.extend_from_slice(&connectivity);
+        }
+        // The offsets were checked against the connectivity's length by its size above.
+        grid.cell_offsets.extend(offsets.iter().map(|&o| start + o as usize));
+        let (raw_types, at) = x.values(types_node, n_cells)?;
+        let types = raw_types.map_parallel(|t| t.whole_below(256).map(|t| t as u8)).map_err(|i| {
+            let message = format!("cell {i} has cell type {}, which is not a VTK cell type", raw_types.get(i));
+            ReadError::new(x.name, Some(at), message)
+        })?;
+        grid.cell_types.extend_from_slice(&types);
+        let first_cell = grid.num_cells() - types.len();
+        read_polyhedra(x, cells, &types, (first_cell, base, piece_points), &mut grid.polyhedra)?;
     }
     read_point_and_cell_arrays(x, piece, n_points, n_cells, report)
 }
@@ -228,11 +251,11 @@ fn whole(v: f64) -> Option<usize> {
 fn read_polyhedra(
     x: &XmlFile,
     cells: Node,
-    types: &[f64],
+    types: &[u8],
     (first_cell, base, n_points): (usize, usize, usize),
     faces: &mut PolyhedronFaces,
 ) -> Result<(), ReadError> {
-    let polyhedron = |i: usize| types[i] == f64::from(vtk::POLYHEDRON);
+    let polyhedron = |i: usize| types[i] == vtk::POLYHEDRON;
     let Some(first) = (0..types.len()).find(|&i| polyhedron(i)) else { return Ok(()) };
     let named = |names: &[&str]| data_arrays(cells).find(|n| n.attribute("Name").is_some_and(|a| names.contains(&a)));
     let at = |location: Location, cell: usize, message: String| {
