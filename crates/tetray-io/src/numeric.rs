@@ -169,9 +169,20 @@ impl Values<'_> {
 
     /// Every value through `convert`, or the index of the first it refuses.
     pub(crate) fn map<T>(&self, convert: impl FnMut(Number) -> Option<T>) -> Result<Vec<T>, usize> {
+        let mut out = Vec::new();
+        self.map_extend(&mut out, convert)?;
+        Ok(out)
+    }
+
+    /// As [`Self::map`], appending to `out`; what was appended before a refused value stays.
+    pub(crate) fn map_extend<T>(
+        &self,
+        out: &mut Vec<T>,
+        convert: impl FnMut(Number) -> Option<T>,
+    ) -> Result<(), usize> {
         match self {
-            Values::Parsed(v) => map_numbers(v.iter().map(|&x| Number::Float(x)), v.len(), convert),
-            Values::Binary { bytes, ty, order } => decode_map(bytes, *ty, *order, convert),
+            Values::Parsed(v) => map_numbers(v.iter().map(|&x| Number::Float(x)), v.len(), out, convert),
+            Values::Binary { bytes, ty, order } => decode_map(bytes, *ty, *order, out, convert),
         }
     }
 
@@ -254,7 +265,7 @@ fn fill<T>(
 }
 
 /// [`fill`] from the bytes of values of `ty`, one type- and order-specific loop each.
-fn fill_decoded<T>(
+pub(crate) fn fill_decoded<T>(
     bytes: &[u8],
     ty: ScalarType,
     order: ByteOrder,
@@ -321,16 +332,17 @@ fn triples<const N: usize>(bytes: &[u8], value: impl Fn([u8; N]) -> f64) -> Vec<
 fn map_numbers<T>(
     numbers: impl Iterator<Item = Number>,
     len: usize,
+    out: &mut Vec<T>,
     mut convert: impl FnMut(Number) -> Option<T>,
-) -> Result<Vec<T>, usize> {
-    let mut out = Vec::with_capacity(len);
+) -> Result<(), usize> {
+    out.reserve(len);
     for (i, n) in numbers.enumerate() {
         match convert(n) {
             Some(v) => out.push(v),
             None => return Err(i),
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Decodes `bytes` as values of `ty` through `convert` (see [`Values::map`]), one type- and
@@ -339,8 +351,9 @@ fn decode_map<T>(
     bytes: &[u8],
     ty: ScalarType,
     order: ByteOrder,
+    out: &mut Vec<T>,
     convert: impl FnMut(Number) -> Option<T>,
-) -> Result<Vec<T>, usize> {
+) -> Result<(), usize> {
     macro_rules! run {
         ($t:ty, $n:expr, $variant:ident, $wide:ty) => {{
             let len = bytes.len() / $n;
@@ -350,11 +363,13 @@ fn decode_map<T>(
                 ByteOrder::Little => map_numbers(
                     bytes.chunks_exact($n).map(|c| Number::$variant(<$t>::from_le_bytes(chunk(c)) as $wide)),
                     len,
+                    out,
                     convert,
                 ),
                 ByteOrder::Big => map_numbers(
                     bytes.chunks_exact($n).map(|c| Number::$variant(<$t>::from_be_bytes(chunk(c)) as $wide)),
                     len,
+                    out,
                     convert,
                 ),
             }

@@ -9,7 +9,9 @@
 
 use crate::error::{Location, ReadError};
 use crate::grid::DataArray;
-use crate::numeric::{decode, decode_base64, parse_ascii, parse_count, ByteOrder, ScalarType, Values};
+use crate::numeric::{
+    decode, decode_base64, fill_decoded, parse_ascii, parse_count, ByteOrder, Number, ScalarType, Values,
+};
 use crate::text::{line_of, show};
 use crate::ReadReport;
 use flate2::{Decompress, FlushDecompress, Status};
@@ -256,6 +258,26 @@ impl<'a> XmlFile<'a> {
     }
 
     fn values_of(&self, node: Node, count: Option<u64>) -> Result<(Values<'a>, Location), ReadError> {
+        match self.lazy_values_of(node, count, false)? {
+            (LazyValues::Ready(values), at) => Ok((values, at)),
+            // Only a lazy read leaves blocks compressed.
+            (LazyValues::Compressed(_), _) => unreachable!("blocks left compressed by an eager read"),
+        }
+    }
+
+    /// As [`Self::values`], leaving raw appended zlib or LZ4 blocks compressed (once checked) for
+    /// [`LazyValues::map_parallel`] to inflate and convert together, block by block, without the array's
+    /// bytes in between.
+    pub(crate) fn lazy_values(&self, node: Node, count: u64) -> Result<(LazyValues<'a>, Location), ReadError> {
+        self.lazy_values_of(node, Some(count), true)
+    }
+
+    fn lazy_values_of(
+        &self,
+        node: Node,
+        count: Option<u64>,
+        lazy: bool,
+    ) -> Result<(LazyValues<'a>, Location), ReadError> {
         let label = match (node.attribute("Name"), node.parent_element()) {
             (Some(name), _) => format!("DataArray '{name}'"),
             (None, Some(parent)) => format!("the DataArray in <{}>", parent.tag_name().name()),
@@ -287,7 +309,7 @@ impl<'a> XmlFile<'a> {
             Some("ascii") => {
                 let (children, start) = text();
                 return Ok((
-                    Values::Parsed(self.ascii(node, &label, &children, count, ty)?),
+                    LazyValues::Ready(Values::Parsed(self.ascii(node, &label, &children, count, ty)?)),
                     Location::Line(line_of(self.file, start)),
                 ));
             }
@@ -318,7 +340,24 @@ impl<'a> XmlFile<'a> {
                             );
                         }
                         let at = at as usize;
-                        (self.unpack(&self.file[at..], expected, &label, at)?, at)
+                        let data = &self.file[at..];
+                        if !lazy {
+                            (self.unpack(data, expected, &label, at)?, at)
+                        } else {
+                            match self.unpack_lazily(data, expected, &label, at)? {
+                                Unpacked::Bytes(bytes) => (bytes, at),
+                                Unpacked::Blocks(spans) => match even_block_size(&spans, ty) {
+                                    Some(block_size) => {
+                                        let (codec, order, file) = (self.compressor, self.order, self.name);
+                                        let blocks =
+                                            Compressed { data, spans, block_size, codec, ty, order, file, label, at };
+                                        return Ok((LazyValues::Compressed(blocks), Location::Byte(at as u64)));
+                                    }
+                                    // Blocks of uneven sizes are inflated whole, as by an eager read.
+                                    None => (self.unpack(data, expected, &label, at)?, at),
+                                },
+                            }
+                        }
                     }
                     Appended::Base64 { start, end } => {
                         let at = (start as u64).saturating_add(offset);
@@ -349,7 +388,7 @@ impl<'a> XmlFile<'a> {
                 format!("{label}: {} bytes of data is not a whole number of {} values", raw.len(), ty.vtk_name());
             return Err(ReadError::at_byte(self.name, at as u64, message));
         }
-        Ok((Values::Binary { bytes: raw, ty, order: self.order }, Location::Byte(at as u64)))
+        Ok((LazyValues::Ready(Values::Binary { bytes: raw, ty, order: self.order }), Location::Byte(at as u64)))
     }
 
     fn ascii(
@@ -415,6 +454,28 @@ impl<'a> XmlFile<'a> {
         label: &str,
         at: usize,
     ) -> Result<Cow<'d, [u8]>, ReadError> {
+        match self.unpack_lazily(data, expected, label, at)? {
+            Unpacked::Bytes(bytes) => Ok(bytes),
+            Unpacked::Blocks(spans) => {
+                // Every block's size was checked against what its compressed bytes can give, so this is
+                // bounded by the file's size.
+                let mut out = vec![0u8; spans.iter().map(|s| s.2 as usize).sum()];
+                inflate_blocks(&spans, data, &mut out, self.compressor, self.name)
+                    .map_err(|e| in_file(e, label, at))?;
+                Ok(Cow::Owned(out))
+            }
+        }
+    }
+
+    /// As [`Self::unpack`], leaving compressed data as its checked blocks (start, end and inflated size
+    /// in `data`).
+    fn unpack_lazily<'d>(
+        &self,
+        data: &'d [u8],
+        expected: Option<u64>,
+        label: &str,
+        at: usize,
+    ) -> Result<Unpacked<'d>, ReadError> {
         let err = |message: String| ReadError::at_byte(self.name, at as u64, format!("{label}: {message}"));
         let h = self.header;
         if self.compressor == Compressor::None {
@@ -428,7 +489,7 @@ impl<'a> XmlFile<'a> {
             if (body.len() as u64) < size {
                 return Err(err(format!("expected {size} bytes of data, found only {}", body.len())));
             }
-            return Ok(Cow::Borrowed(&body[..size as usize]));
+            return Ok(Unpacked::Bytes(Cow::Borrowed(&body[..size as usize])));
         }
         let word =
             |i: usize| self.header_word(data, i).ok_or_else(|| err("the compression header is truncated".into()));
@@ -484,21 +545,152 @@ impl<'a> XmlFile<'a> {
             spans.push((position, end, size));
             position = end;
         }
-        // Every block's size was checked against what its compressed bytes can give, so this is bounded
-        // by the file's size.
-        let mut out = vec![0u8; spans.iter().map(|s| s.2 as usize).sum()];
-        inflate_blocks(&spans, data, &mut out, self.compressor, self.name).map_err(|mut e| {
-            // Block errors are placed in `data`; the file's offset of it is `at`.
-            if let Some(Location::Byte(b)) = &mut e.location {
-                *b += at as u64;
-            }
-            if !e.cancelled {
-                e.message = format!("{label}: {}", e.message);
-            }
-            e
-        })?;
-        Ok(Cow::Owned(out))
+        Ok(Unpacked::Blocks(spans))
     }
+}
+
+/// An array's values from [`XmlFile::lazy_values`]: decoded or in their binary bytes, or still in
+/// their compressed blocks.
+pub(crate) enum LazyValues<'a> {
+    Ready(Values<'a>),
+    Compressed(Compressed<'a>),
+}
+
+/// Why [`LazyValues::map_parallel`] failed: the index of the first value the conversion refused, or
+/// a block that would not inflate.
+pub(crate) enum MapError {
+    At(usize),
+    Read(ReadError),
+}
+
+impl MapError {
+    /// The error, with `refused` saying what is wrong with the value at an index.
+    pub(crate) fn or_value(self, refused: impl FnOnce(usize) -> ReadError) -> ReadError {
+        match self {
+            MapError::At(i) => refused(i),
+            MapError::Read(e) => e,
+        }
+    }
+}
+
+/// An array's compressed blocks, checked against the data and of even size (every block but the last
+/// holds `block_size` bytes, a whole number of values; the last no more), so that block `b` holds
+/// values `b * block_size / size ..`.
+pub(crate) struct Compressed<'a> {
+    data: &'a [u8],
+    spans: Vec<(usize, usize, u64)>,
+    block_size: usize,
+    codec: Compressor,
+    ty: ScalarType,
+    order: ByteOrder,
+    /// For errors: the file, the array and the file offset of `data`.
+    file: &'a str,
+    label: String,
+    at: usize,
+}
+
+/// The size of every block of `spans` but the last, if the blocks can be read as [`Compressed`] ones
+/// with values of `ty`.
+fn even_block_size(spans: &[(usize, usize, u64)], ty: ScalarType) -> Option<usize> {
+    let (last, before) = spans.split_last()?;
+    let block_size = spans[0].2 as usize;
+    let last = last.2 as usize;
+    let even = block_size > 0
+        && block_size % ty.size() == 0
+        && last % ty.size() == 0
+        && last <= block_size
+        && before.iter().all(|s| s.2 as usize == block_size);
+    even.then_some(block_size)
+}
+
+impl LazyValues<'_> {
+    /// As [`Values::map_parallel`]; compressed blocks are inflated and converted together, on all cores,
+    /// each block's values straight into their place, batch after batch (the read's cancel flag is looked
+    /// at between batches). The first failing block (a corrupt one, or one with a value the conversion
+    /// refuses) is reported.
+    pub(crate) fn map_parallel<T: Copy + Default + Send>(
+        &self,
+        convert: impl Fn(Number) -> Option<T> + Sync,
+    ) -> Result<Vec<T>, MapError> {
+        let c = match self {
+            LazyValues::Ready(values) => return values.map_parallel(convert).map_err(MapError::At),
+            LazyValues::Compressed(c) => c,
+        };
+        let size = c.ty.size();
+        let per_block = c.block_size / size;
+        let n: usize = c.spans.iter().map(|s| s.2 as usize / size).sum();
+        let mut out = vec![T::default(); n];
+        let batches = out.chunks_mut(per_block * BLOCKS_PER_BATCH).zip(c.spans.chunks(BLOCKS_PER_BATCH));
+        for (batch, (values, spans)) in batches.enumerate() {
+            let first = batch * BLOCKS_PER_BATCH;
+            let failed = values
+                .par_chunks_mut(per_block)
+                .zip(spans)
+                .enumerate()
+                .map_init(
+                    || vec![0u8; c.block_size],
+                    |scratch, (k, (dst, &(start, end, bytes)))| {
+                        let (b, bytes) = (first + k, &mut scratch[..bytes as usize]);
+                        if let Err(e) = inflate_block(&c.data[start..end], bytes, c.codec) {
+                            return Some((b, MapError::Read(block_error(e, b, start, bytes.len(), c))));
+                        }
+                        fill_decoded(bytes, c.ty, c.order, dst, &convert)
+                            .err()
+                            .map(|i| (b, MapError::At(b * per_block + i)))
+                    },
+                )
+                .flatten()
+                .min_by_key(|(b, _)| *b);
+            if let Some((_, e)) = failed {
+                return Err(e);
+            }
+            crate::cancel::check(c.file).map_err(MapError::Read)?;
+        }
+        Ok(out)
+    }
+
+    /// Value `i` as an `f64` (for messages), or NaN past the end or in a block that does not inflate.
+    pub(crate) fn get(&self, i: usize) -> f64 {
+        let c = match self {
+            LazyValues::Ready(values) => return values.get(i),
+            LazyValues::Compressed(c) => c,
+        };
+        let size = c.ty.size();
+        let (b, k) = (i / (c.block_size / size), i % (c.block_size / size));
+        let Some(&(start, end, bytes)) = c.spans.get(b) else { return f64::NAN };
+        let mut block = vec![0u8; bytes as usize];
+        match inflate_block(&c.data[start..end], &mut block, c.codec) {
+            Ok(()) => crate::numeric::value_at(&block, k * size, c.ty, c.order).unwrap_or(f64::NAN),
+            Err(_) => f64::NAN,
+        }
+    }
+}
+
+/// The error of block `b` (at `start` in the data, `size` bytes inflated) of a compressed array.
+fn block_error(e: BlockError, b: usize, start: usize, size: usize, c: &Compressed) -> ReadError {
+    let message = match e {
+        BlockError::Corrupt(e) => format!("corrupt {} data in block {b}: {e}", c.codec.name()),
+        BlockError::Size(found) => format!("block {b} expands to {found}, expected {size} bytes"),
+    };
+    in_file(ReadError::at_byte(c.file, start as u64, message), &c.label, c.at)
+}
+
+/// An array's data after its size or compression header.
+enum Unpacked<'d> {
+    Bytes(Cow<'d, [u8]>),
+    /// Compressed blocks: start and end in the data, inflated size; checked against the data.
+    Blocks(Vec<(usize, usize, u64)>),
+}
+
+/// A block error placed in an array's data (`label`, at file offset `at`), placed in the file.
+fn in_file(mut e: ReadError, label: &str, at: usize) -> ReadError {
+    if let Some(Location::Byte(b)) = &mut e.location {
+        *b += at as u64;
+    }
+    if !e.cancelled {
+        e.message = format!("{label}: {}", e.message);
+    }
+    e
 }
 
 /// Blocks inflated by one parallel batch: enough work to share out, small enough that a cancelled read
@@ -696,5 +888,47 @@ mod tests {
         // The first batch was inflated, the second was not.
         assert_eq!(out[..BLOCKS_PER_BATCH * 64], data[..BLOCKS_PER_BATCH * 64]);
         assert!(out[BLOCKS_PER_BATCH * 64..].iter().all(|&b| b == 0));
+    }
+
+    #[test]
+    fn compressed_values_convert_block_by_block_as_the_inflated_bytes_do() {
+        // Int64 values 0, 1, 2, ... in blocks of 64 values, the last one partial.
+        let values: Vec<u8> =
+            (0..(3 * BLOCKS_PER_BATCH * 64 + 10) as i64).flat_map(|v| (v % 5000).to_le_bytes()).collect();
+        let (stream, spans) = compress(&values, 512, Compressor::Zlib);
+        assert_eq!(even_block_size(&spans, ScalarType::I64), Some(512));
+        assert_eq!(even_block_size(&spans, ScalarType::F32), Some(512));
+        fn lazy<'d>(data: &'d [u8], spans: &[(usize, usize, u64)]) -> LazyValues<'d> {
+            let (ty, codec, order) = (ScalarType::I64, Compressor::Zlib, ByteOrder::Little);
+            let (spans, label) = (spans.to_vec(), "DataArray 'c'".to_string());
+            let c = Compressed { data, spans, block_size: 512, codec, ty, order, file: "t.vtu", label, at: 100 };
+            LazyValues::Compressed(c)
+        }
+        let convert = |v: Number| v.whole_below(5000).map(|i| i as u32);
+        let ready = Values::Binary { bytes: values.clone().into(), ty: ScalarType::I64, order: ByteOrder::Little };
+        let expected = ready.map_parallel(convert).unwrap();
+        let compressed = lazy(&stream, &spans);
+        assert_eq!(compressed.map_parallel(convert).ok(), Some(expected));
+        assert_eq!(compressed.get(64 * 500 + 7), ((64 * 500 + 7) % 5000) as f64);
+        // A value the conversion refuses is named by its index in the array.
+        let strict = |v: Number| v.whole_below(4000).map(|i| i as u32);
+        let Err(MapError::At(i)) = compressed.map_parallel(strict) else { panic!("expected a refused value") };
+        assert_eq!(i, 4000);
+        // A corrupt block is named, with its offset in the file.
+        let mut corrupt = stream.clone();
+        corrupt[spans[400].0 + 2..spans[400].1].fill(0xFF);
+        let Err(MapError::Read(e)) = lazy(&corrupt, &spans).map_parallel(convert) else {
+            panic!("expected a corrupt block")
+        };
+        assert_eq!(e.location, Some(Location::Byte(100 + spans[400].0 as u64)), "{e}");
+        assert!(e.message.starts_with("DataArray 'c': corrupt zlib data in block 400"), "{e}");
+        assert!(lazy(&corrupt, &spans).get(400 * 64).is_nan());
+        // Blocks of other sizes are not read this way.
+        let mut uneven = spans.clone();
+        uneven[3].2 = 256;
+        assert_eq!(even_block_size(&uneven, ScalarType::I64), None);
+        let (_, odd) = compress(&values, 500, Compressor::Zlib);
+        assert_eq!(even_block_size(&odd, ScalarType::I64), None);
+        assert_eq!(even_block_size(&[], ScalarType::I64), None);
     }
 }

@@ -10,6 +10,12 @@
 //!
 //! The header and the arrays are decoded by [`crate::vtk_xml`], which the structured datasets share.
 //!
+//! **Speed.** A compressed array's blocks are independent streams: they are inflated in parallel (rayon),
+//! each straight into its place. The connectivity and the cell types of raw appended data are inflated and
+//! converted block by block, without the array's bytes in between; raw uncompressed data is converted
+//! from the file's bytes where they lie. Binary arrays are converted in one pass to what the grid holds
+//! (`[f64; 3]` points, `u32` connectivity, offsets, `u8` types), the connectivity on every core.
+//!
 //! **Polyhedra** (VTK type 42) take their faces from the `<Cells>` section, in either layout VTK writes:
 //! `faces` and `faceoffsets` (up to VTK 9.3: per polyhedron, its face count and then each face as its
 //! vertex count and vertices; `faceoffsets` is the end of each cell's stream, -1 for other cells), or VTK
@@ -193,12 +199,13 @@ fn read_piece(
         let (raw_offsets, at) = x.values(offsets_node, n_cells)?;
         let start = grid.connectivity.len();
         let mut previous = 0;
-        // Offsets as the grid's (after the pieces before), each checked not to decrease.
-        let offsets = raw_offsets
-            .map(|o| {
+        // Straight into the grid's offsets, as the grid's (after the pieces before), each checked not to
+        // decrease.
+        raw_offsets
+            .map_extend(&mut grid.cell_offsets, |o| {
                 let o = o.whole_below(u64::MAX).filter(|&o| o >= previous)?;
                 previous = o;
-                Some(o)
+                usize::try_from(o).ok()?.checked_add(start)
             })
             .map_err(|i| {
                 let previous = if i == 0 { 0.0 } else { raw_offsets.get(i - 1) };
@@ -212,14 +219,16 @@ fn read_piece(
                 )
             })?;
         drop(raw_offsets);
-        let n_connectivity = offsets.last().copied().unwrap_or(0);
-        let (raw_connectivity, at) = x.values(connectivity_node, n_connectivity)?;
+        let n_connectivity = previous;
+        let (raw_connectivity, at) = x.lazy_values(connectivity_node, n_connectivity)?;
         let piece_points = total_points - base;
         let connectivity = raw_connectivity
             .map_parallel(|v| v.whole_below(piece_points as u64).map(|i| i as u32 + base as u32))
-            .map_err(|j| {
-                let e = vertex_index(raw_connectivity.get(j), piece_points).err().unwrap_or_default();
-                ReadError::new(x.name, Some(at), format!("connectivity entry {j}: {e} in this piece"))
+            .map_err(|e| {
+                e.or_value(|j| {
+                    let e = vertex_index(raw_connectivity.get(j), piece_points).err().unwrap_or_default();
+                    ReadError::new(x.name, Some(at), format!("connectivity entry {j}: {e} in this piece"))
+                })
             })?;
         drop(raw_connectivity);
         if grid.connectivity.is_empty() {
@@ -228,11 +237,12 @@ fn read_piece(
             grid.connectivity.extend_from_slice(&connectivity);
         }
         // The offsets were checked against the connectivity's length by its size above.
-        grid.cell_offsets.extend(offsets.iter().map(|&o| start + o as usize));
-        let (raw_types, at) = x.values(types_node, n_cells)?;
-        let types = raw_types.map_parallel(|t| t.whole_below(256).map(|t| t as u8)).map_err(|i| {
-            let message = format!("cell {i} has cell type {}, which is not a VTK cell type", raw_types.get(i));
-            ReadError::new(x.name, Some(at), message)
+        let (raw_types, at) = x.lazy_values(types_node, n_cells)?;
+        let types = raw_types.map_parallel(|t| t.whole_below(256).map(|t| t as u8)).map_err(|e| {
+            e.or_value(|i| {
+                let message = format!("cell {i} has cell type {}, which is not a VTK cell type", raw_types.get(i));
+                ReadError::new(x.name, Some(at), message)
+            })
         })?;
         grid.cell_types.extend_from_slice(&types);
         let first_cell = grid.num_cells() - types.len();
