@@ -596,8 +596,8 @@ fn even_block_size(spans: &[(usize, usize, u64)], ty: ScalarType) -> Option<usiz
     let block_size = spans[0].2 as usize;
     let last = last.2 as usize;
     let even = block_size > 0
-        && block_size % ty.size() == 0
-        && last % ty.size() == 0
+        && block_size.is_multiple_of(ty.size())
+        && last.is_multiple_of(ty.size())
         && last <= block_size
         && before.iter().all(|s| s.2 as usize == block_size);
     even.then_some(block_size)
