@@ -24,7 +24,7 @@
 //!
 //! Not supported: the LZMA compressor, `String` arrays (skipped with a warning), other dataset types
 //! (`PolyData` is refused: it has no volume cells; `ImageData`, `RectilinearGrid` and `StructuredGrid` are
-//! [`crate::structured`]'s; the parallel `P*` files are not read).
+//! [`crate::structured`]'s; the parallel `P*` files and `.vtm` blocks are [`crate::collections`]', which read their pieces here).
 
 use crate::error::{Location, ReadError};
 use crate::grid::{print_warnings, DataArray, PolyhedronFaces, UnstructuredGrid};
