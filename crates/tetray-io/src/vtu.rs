@@ -24,7 +24,8 @@
 //!
 //! Not supported: the LZMA compressor, `String` arrays (skipped with a warning), other dataset types
 //! (`PolyData` is refused: it has no volume cells; `ImageData`, `RectilinearGrid` and `StructuredGrid` are
-//! [`crate::structured`]'s; the parallel `P*` files and `.vtm` blocks are [`crate::collections`]', which read their pieces here).
+//! [`crate::structured`]'s; the parallel `P*` files and `.vtm` blocks are [`crate::collections`]'s, whose
+//! pieces are read here).
 
 use crate::error::{Location, ReadError};
 use crate::grid::{print_warnings, DataArray, PolyhedronFaces, UnstructuredGrid};
