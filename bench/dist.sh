@@ -34,7 +34,7 @@ job() {
     local render
     render=$(python3 -c "
 import re
-r=[float(m) for m in re.findall(r'render ([0-9.]+) s', open('/tmp/tetray-dist-bench.log').read())]
+r=[float(m) for m in re.findall(r'render_s ([0-9.]+)', open('/tmp/tetray-dist-bench.log').read())]
 print(f'{max(r):.3f}' if r else 'failed')")
     printf '%s %s\n' "$best" "$render"
 }

@@ -7,6 +7,7 @@
 mod reference;
 
 use reference::meshes::{grid_points, with_fields};
+use reference::transfers::{tf_spread, tf_steps};
 use reference::{compare, engine_light, Reference, V3};
 use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::ImageSize;
@@ -14,7 +15,7 @@ use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting, Normals};
 use tetray::integrate::IntegratorKind;
 use tetray::render::RenderOptions;
 use tetray::structured::structured_tets;
-use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
+use tetray::transfer::TransferFunction;
 use tetray::{Mesh, RenderSettings, Scene};
 
 /// Per pixel and channel, engine (f32) against reference (f64), as in `reference_compare.rs`.
@@ -52,30 +53,6 @@ fn corner_and_box() -> Mesh {
         ([5, 5, 5], [0.0, 0.0, 0.0], [0.25, 0.25, 0.25], 0.0, 0.0, Box::new(|i, j, k| i + j + k <= 3)),
         ([3, 3, 3], [0.76, 0.77, 0.78], [0.1, 0.1, 0.1], 0.0, 0.0, Box::new(|_, _, _| true)),
     ])
-}
-
-fn tf(color: &[(f64, [f64; 3])], opacity: &[(f64, f64)]) -> TransferFunction {
-    TransferFunction::new(
-        color.iter().map(|&(u, rgb)| ColorNode { u, rgb }).collect(),
-        opacity.iter().map(|&(u, opacity)| OpacityNode { u, opacity }).collect(),
-    )
-    .expect("valid transfer function")
-}
-
-/// Colour and opacity nodes at different positions.
-fn tf_spread() -> TransferFunction {
-    tf(
-        &[(0.0, [0.1, 0.2, 0.9]), (0.35, [0.9, 0.3, 0.1]), (0.8, [0.2, 0.9, 0.3]), (1.0, [1.0, 1.0, 0.5])],
-        &[(0.1, 0.2), (0.5, 2.0), (0.65, 0.5), (0.95, 3.0)],
-    )
-}
-
-/// Steps in colour (at 0.45) and in opacity (at 0.6).
-fn tf_steps() -> TransferFunction {
-    tf(
-        &[(0.0, [0.2, 0.6, 0.9]), (0.45, [0.3, 0.5, 0.8]), (0.45, [1.0, 0.4, 0.1]), (1.0, [0.9, 0.9, 0.2])],
-        &[(0.0, 0.1), (0.6, 0.8), (0.6, 2.5), (1.0, 1.5)],
-    )
 }
 
 fn settings(camera: Camera, field: &str, transfer: TransferFunction, kind: IntegratorKind) -> RenderSettings {

@@ -7,12 +7,13 @@
 mod reference;
 
 use reference::meshes;
+use reference::transfers::{tf, tf_spread, tf_steps};
 use reference::{compare, engine_light, Diff, Reference, V3};
 use tetray::camera::{Camera, Orbit, Projection};
 use tetray::frame::ImageSize;
 use tetray::integrate::IntegratorKind;
 use tetray::render::RenderOptions;
-use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
+use tetray::transfer::TransferFunction;
 use tetray::{Mesh, RenderSettings, Scene};
 
 /// Per pixel and channel, engine (f32) against reference (f64).
@@ -20,30 +21,6 @@ const TOLERANCE: f64 = 1e-5;
 /// Per pixel and channel, the engine's f64 light (walk and integrator, before rounding) against the
 /// reference; both are accurate to about 1e-13.
 const TOLERANCE_F64: f64 = 1e-9;
-
-fn tf(color: &[(f64, [f64; 3])], opacity: &[(f64, f64)]) -> TransferFunction {
-    TransferFunction::new(
-        color.iter().map(|&(u, rgb)| ColorNode { u, rgb }).collect(),
-        opacity.iter().map(|&(u, opacity)| OpacityNode { u, opacity }).collect(),
-    )
-    .expect("valid transfer function")
-}
-
-/// Colour and opacity nodes at different positions, end values held outside them.
-fn tf_spread() -> TransferFunction {
-    tf(
-        &[(0.0, [0.1, 0.2, 0.9]), (0.35, [0.9, 0.3, 0.1]), (0.8, [0.2, 0.9, 0.3]), (1.0, [1.0, 1.0, 0.5])],
-        &[(0.1, 0.2), (0.5, 2.0), (0.65, 0.5), (0.95, 3.0)],
-    )
-}
-
-/// Steps in colour (at 0.45) and in opacity (at 0.6).
-fn tf_steps() -> TransferFunction {
-    tf(
-        &[(0.0, [0.2, 0.6, 0.9]), (0.45, [0.3, 0.5, 0.8]), (0.45, [1.0, 0.4, 0.1]), (1.0, [0.9, 0.9, 0.2])],
-        &[(0.0, 0.1), (0.6, 0.8), (0.6, 2.5), (1.0, 1.5)],
-    )
-}
 
 /// Nodes outside [0, 1] and a single (constant) opacity node.
 fn tf_outside() -> TransferFunction {

@@ -120,43 +120,29 @@ fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
         settings.options.integrator = IntegratorKind::Mip;
     }
     let (image, stats) = tetray_dist::render(comm, &scene, &settings).map_err(|e| e.to_string())?;
+    // This rank's figures: a line on stderr for --stats, and JSON gathered on rank 0 for --stats-json.
+    let figures: [(&str, String); 12] = [
+        ("rank", stats.rank.to_string()),
+        ("cells", scene.mesh.tets().len().to_string()),
+        ("render_s", format!("{:.6}", stats.render.as_secs_f64())),
+        ("pack_s", format!("{:.6}", stats.pack.as_secs_f64())),
+        ("exchange_s", format!("{:.6}", stats.exchange.as_secs_f64())),
+        ("composite_s", format!("{:.6}", stats.composite.as_secs_f64())),
+        ("gather_s", format!("{:.6}", stats.gather.as_secs_f64())),
+        ("fragments", stats.fragments.to_string()),
+        ("bytes_sent", stats.bytes_sent.to_string()),
+        ("cell_steps", stats.cell_steps.to_string()),
+        ("failed_rays", stats.failed_rays.to_string()),
+        ("fragments_per_pixel", format!("{:?}", stats.fragments_per_pixel)),
+    ];
     if a.stats {
+        let line: Vec<String> = figures.iter().map(|(k, v)| format!("{k} {v}")).collect();
         // One write per line, so that the ranks' lines do not interleave.
-        let line = format!(
-            "rank {}: {} cells, render {:.3} s, pack {:.3} s, exchange {:.3} s, composite {:.3} s, gather {:.3} s, \
-             {} fragments, {} bytes sent, fragments per pixel {:?}",
-            stats.rank,
-            scene.mesh.tets().len(),
-            stats.render.as_secs_f64(),
-            stats.pack.as_secs_f64(),
-            stats.exchange.as_secs_f64(),
-            stats.composite.as_secs_f64(),
-            stats.gather.as_secs_f64(),
-            stats.fragments,
-            stats.bytes_sent,
-            stats.fragments_per_pixel
-        );
         use std::io::Write;
-        std::io::stderr().write_all(format!("{line}\n").as_bytes()).ok();
+        std::io::stderr().write_all(format!("{}\n", line.join(", ")).as_bytes()).ok();
     }
-    // Every rank's figures, gathered on rank 0 for --stats-json.
-    let json = format!(
-        "{{\"rank\": {}, \"cells\": {}, \"render_s\": {}, \"pack_s\": {}, \"exchange_s\": {}, \"composite_s\": {}, \
-         \"gather_s\": {}, \"fragments\": {}, \"bytes_sent\": {}, \"cell_steps\": {}, \"failed_rays\": {}, \
-         \"fragments_per_pixel\": {:?}}}",
-        stats.rank,
-        scene.mesh.tets().len(),
-        stats.render.as_secs_f64(),
-        stats.pack.as_secs_f64(),
-        stats.exchange.as_secs_f64(),
-        stats.composite.as_secs_f64(),
-        stats.gather.as_secs_f64(),
-        stats.fragments,
-        stats.bytes_sent,
-        stats.cell_steps,
-        stats.failed_rays,
-        stats.fragments_per_pixel
-    );
+    let json: Vec<String> = figures.iter().map(|(k, v)| format!("\"{k}\": {v}")).collect();
+    let json = format!("{{{}}}", json.join(", "));
     if let Some(all) = comm.gather(json.into_bytes()) {
         if let Some(path) = &a.stats_json {
             let ranks: Vec<String> = all.iter().map(|b| String::from_utf8_lossy(b).into_owned()).collect();

@@ -29,6 +29,7 @@
 
 pub mod files;
 pub mod meshes;
+pub mod transfers;
 
 use tetray::camera::{Camera, Projection};
 use tetray::integrate::surfaces::{Lighting, Normals};
