@@ -99,3 +99,92 @@ fn a_failing_rank_ends_the_job_with_a_message() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("tetray-mpi: rank") && stderr.contains("/nonexistent/mesh.vtu"), "{stderr}");
 }
+
+/// Writes `mesh` (its tets and point field `density`) as an ASCII `.vtu` file.
+fn write_vtu(path: &std::path::Path, mesh: &tetray::Mesh) {
+    let join = |v: Vec<String>| v.join(" ");
+    let density = &mesh.field("density").expect("density").values;
+    let points = join(mesh.points().iter().flatten().map(|x| format!("{x:?}")).collect());
+    let connectivity = join(mesh.tets().iter().flatten().map(|v| v.to_string()).collect());
+    let offsets = join((1..=mesh.tets().len()).map(|c| (4 * c).to_string()).collect());
+    let types = join(vec!["10".to_string(); mesh.tets().len()]);
+    let text = format!(
+        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n\
+         <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">\n\
+         <PointData><DataArray type=\"Float64\" Name=\"density\" format=\"ascii\">{}</DataArray></PointData>\n\
+         <Points><DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">{points}</DataArray></Points>\n\
+         <Cells><DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">{connectivity}</DataArray>\n\
+         <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">{offsets}</DataArray>\n\
+         <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">{types}</DataArray></Cells>\n\
+         </Piece>\n</UnstructuredGrid>\n</VTKFile>\n",
+        mesh.points().len(),
+        mesh.tets().len(),
+        join(density.iter().map(|x| format!("{x:?}")).collect()),
+    );
+    std::fs::write(path, text).expect("write piece");
+}
+
+#[test]
+fn each_rank_reads_its_own_piece_of_a_pvtu() {
+    let mesh = tetray::structured::default_dataset_with_size([16, 13, 11]);
+    let dir = std::env::temp_dir().join(format!("tetray-mpi-pvtu-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let settings = {
+        let camera =
+            Camera::orbit(&mesh.bounds(), &Orbit { azimuth_deg: 40.0, elevation_deg: 25.0, ..Orbit::default() })
+                .expect("camera");
+        let mut s = RenderSettings::new(camera, ImageSize { width: 48, height: 40 });
+        s.field = Some("density".into());
+        s
+    };
+    let whole = Scene::new(mesh.clone()).expect("scene").render(&settings, Default::default()).expect("render").image;
+    for ranks in [2, 3] {
+        // The pieces a solver on `ranks` ranks would write: a striped partition, so that rays cross them often.
+        let owner = partition(&mesh, ranks, Scheme::Striped { stripes: 2 });
+        let mut sources = String::new();
+        for r in 0..ranks {
+            write_vtu(&dir.join(format!("part_{ranks}_{r}.vtu")), &extract(&mesh, &owner, r as u32).expect("part"));
+            sources.push_str(&format!("<Piece Source=\"part_{ranks}_{r}.vtu\"/>\n"));
+        }
+        let pvtu = dir.join(format!("whole_{ranks}.pvtu"));
+        std::fs::write(
+            &pvtu,
+            format!(
+                "<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\">\n<PUnstructuredGrid GhostLevel=\"0\">\n\
+                 <PPointData><PDataArray type=\"Float64\" Name=\"density\"/></PPointData>\n\
+                 <PPoints><PDataArray type=\"Float64\" NumberOfComponents=\"3\"/></PPoints>\n{sources}\
+                 </PUnstructuredGrid>\n</VTKFile>\n"
+            ),
+        )
+        .expect("pvtu");
+        let raw = dir.join(format!("pvtu_{ranks}.f32"));
+        let out = mpiexec(
+            ranks,
+            &[
+                &pvtu.display().to_string(),
+                "--size",
+                "48x40",
+                "--azimuth",
+                "40",
+                "--elevation",
+                "25",
+                "--stats",
+                "--raw",
+                &raw.display().to_string(),
+            ],
+        );
+        assert!(out.status.success(), "{ranks} ranks: {}", String::from_utf8_lossy(&out.stderr));
+        // Each rank held its piece only, not the whole mesh.
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        for r in 0..ranks {
+            let cells = owner.iter().filter(|&&o| o == r as u32).count();
+            assert!(stderr.contains(&format!("rank {r}, cells {cells},")), "rank {r} of {ranks}: {stderr}");
+        }
+        let bytes = std::fs::read(&raw).expect("raw image");
+        let got: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+        let e = whole.pixels.iter().flatten().zip(&got).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert_eq!(got.len(), whole.pixels.len() * 4);
+        assert!(e <= 1e-6, "{ranks} ranks: {e:.3e} from the single-process image");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

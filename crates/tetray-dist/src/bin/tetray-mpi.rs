@@ -1,6 +1,6 @@
-//! `mpiexec -n N tetray-mpi [MESH] [options]`: one image of a mesh rendered by N MPI ranks. Every rank
-//! reads the mesh (or builds the default dataset) and keeps the cells a partition gives it; rank 0 writes
-//! the image. For the tests and benchmarks of distributed rendering; the `tetray` command line will take
+//! `mpiexec -n N tetray-mpi [MESH] [options]`: one image of a mesh rendered by N MPI ranks. A file in
+//! N pieces (a `.pvtu` of N pieces, for one) gives each rank its own piece; otherwise every rank reads the
+//! mesh (or builds the default dataset) and keeps the cells a partition gives it. Rank 0 writes the image. For the tests and benchmarks of distributed rendering; the `tetray` command line will take
 //! this over.
 
 use std::path::PathBuf;
@@ -93,24 +93,64 @@ fn parse() -> Result<Args, String> {
     Ok(a)
 }
 
+/// A file in pieces with one piece per rank (the `.pvtu` of a solver run on as many ranks): each rank
+/// reads its own piece. `None` for anything else.
+fn own_piece(comm: &Mpi, a: &Args) -> Result<Option<tetray::Mesh>, String> {
+    let Some(path) = &a.mesh else { return Ok(None) };
+    let options = tetray_io::SeriesOptions { piece: None, q_file: a.q.clone() };
+    let pieces = tetray_io::Series::open(path, &options).map_err(|e| e.to_string())?.pieces();
+    if pieces < 2 || pieces != comm.size() {
+        return Ok(None);
+    }
+    let options = tetray_io::SeriesOptions { piece: Some(comm.rank()), q_file: a.q.clone() };
+    let series = tetray_io::Series::open(path, &options).map_err(|e| e.to_string())?;
+    let cancel = std::sync::atomic::AtomicBool::new(false);
+    Ok(Some(series.read_step(0, &cancel).map_err(|e| e.to_string())?.0))
+}
+
+/// The bounding box of all ranks' meshes together.
+fn global_bounds(comm: &Mpi, mine: tetray::mesh::Bounds) -> tetray::mesh::Bounds {
+    let bytes: Vec<u8> = mine.min.iter().chain(&mine.max).flat_map(|x| x.to_le_bytes()).collect();
+    let mut all = tetray::mesh::Bounds { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
+    for b in comm.all_gather(bytes) {
+        let v = |k: usize| f64::from_le_bytes(b[8 * k..8 * k + 8].try_into().expect("8 bytes"));
+        for k in 0..3 {
+            all.min[k] = all.min[k].min(v(k));
+            all.max[k] = all.max[k].max(v(3 + k));
+        }
+    }
+    all
+}
+
 fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
-    let mesh = match &a.mesh {
-        None => match a.grid {
-            Some(dims) => tetray::structured::default_dataset_with_size(dims),
-            None => tetray::structured::default_dataset(),
-        },
-        Some(path) => {
-            let options = tetray_io::ReadOptions { q_file: a.q.clone() };
-            tetray_io::read(path, &options).map_err(|e| e.to_string())?
+    let (part, bounds, field) = match own_piece(comm, a)? {
+        Some(piece) => {
+            // Rank 0's choice of field, for every rank.
+            let choice = tetray::defaults::choose_field(&piece, a.field.as_deref()).map_err(|e| e.to_string())?;
+            let names = comm.all_gather(choice.field().as_bytes().to_vec());
+            let field = String::from_utf8_lossy(&names[0]).into_owned();
+            let bounds = global_bounds(comm, piece.bounds());
+            (piece, bounds, field)
+        }
+        None => {
+            let mesh = match &a.mesh {
+                None => match a.grid {
+                    Some(dims) => tetray::structured::default_dataset_with_size(dims),
+                    None => tetray::structured::default_dataset(),
+                },
+                Some(path) => {
+                    let options = tetray_io::ReadOptions { q_file: a.q.clone() };
+                    tetray_io::read(path, &options).map_err(|e| e.to_string())?
+                }
+            };
+            // The field tetray's defaults choose (density when it varies, else the first that varies).
+            let field = tetray::defaults::choose_field(&mesh, a.field.as_deref()).map_err(|e| e.to_string())?;
+            let field = field.field().to_string();
+            let owner = partition(&mesh, comm.size(), a.scheme);
+            let part = extract(&mesh, &owner, comm.rank() as u32).map_err(|e| e.to_string())?;
+            (part, mesh.bounds(), field)
         }
     };
-    // The field tetray's defaults choose (density when it varies, else the first that varies).
-    let field = tetray::defaults::choose_field(&mesh, a.field.as_deref()).map_err(|e| e.to_string())?;
-    let field = field.field().to_string();
-    let owner = partition(&mesh, comm.size(), a.scheme);
-    let part = extract(&mesh, &owner, comm.rank() as u32).map_err(|e| e.to_string())?;
-    let bounds = mesh.bounds();
-    drop(mesh);
     let scene = Scene::new(part).map_err(|e| format!("rank {}: {e}", comm.rank()))?;
     let orbit = Orbit { azimuth_deg: a.azimuth, elevation_deg: a.elevation, ..Orbit::default() };
     let camera = Camera::orbit(&bounds, &orbit).map_err(|e| e.to_string())?;
