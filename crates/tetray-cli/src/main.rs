@@ -55,6 +55,20 @@ fn release_large_blocks() {
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
 fn release_large_blocks() {}
 
+/// `tetray info | head` closes the pipe early: end quietly as other Unix tools do, on SIGPIPE, rather than
+/// panic on the failed print (Rust ignores SIGPIPE by default). Only for the commands that just print: the
+/// viewer's server must outlive a closed socket.
+#[cfg(unix)]
+fn end_quietly_on_closed_pipe() {
+    // SAFETY: restores the default action of one signal, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn end_quietly_on_closed_pipe() {}
+
 fn main() -> ExitCode {
     release_large_blocks();
     let cli = Cli::parse();
@@ -65,6 +79,7 @@ fn main() -> ExitCode {
             fetch::resolve_mesh(&mut args.mesh, &mut args.q, scalar, args.quiet).and_then(|()| render::run(&args))
         }
         Command::Info(mut args) => {
+            end_quietly_on_closed_pipe();
             fetch::resolve_mesh(&mut args.mesh, &mut args.q, None, false).and_then(|()| info::run(&args))
         }
         Command::Tf(args) => tf::run(&args),

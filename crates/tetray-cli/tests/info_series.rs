@@ -96,3 +96,27 @@ fn info_shows_steps_times_parts_and_what_they_share() {
     let out = tetray(&["info", "nothing_*.vtu"], d);
     assert!(!out.status.success() && stderr(&out).contains("the pattern matches no file"), "{}", stderr(&out));
 }
+
+#[cfg(unix)]
+#[test]
+fn info_into_a_closed_pipe_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    // The reader goes away before tetray prints (as `tetray info ... | head -0` does).
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tetray"))
+        .arg("info")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run tetray");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.signal(), Some(libc_sigpipe()), "{:?}: {err}", out.status);
+}
+
+/// SIGPIPE's number (13 on Linux and the BSDs).
+#[cfg(unix)]
+fn libc_sigpipe() -> i32 {
+    13
+}
