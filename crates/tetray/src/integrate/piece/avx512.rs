@@ -178,7 +178,8 @@ mod tests {
         for round in 0..20_000 {
             // Depths over all three rules, their edges and tiny values; b0 and b1 apart or equal.
             let pair = |u: f64, v: f64, round: usize| -> (f64, f64) {
-                let top = [2e-2, 2e-1, 1.0][round % 3] * 1.0000001;
+                // Just past the first two rules' edges, and up to the last one's, the domain's end.
+                let top = [2e-2 * 1.0000001, 2e-1 * 1.0000001, 1.0][round % 3];
                 let scale = if round.is_multiple_of(7) { 10f64.powf(-30.0 * u) } else { 1.0 };
                 let b0 = 2.0 * top * u * scale;
                 let b1 = if round.is_multiple_of(5) { b0 } else { (2.0 * top - b0).max(0.0) * v };
@@ -189,7 +190,8 @@ mod tests {
             for l in 0..8 {
                 (b0[l], b1[l]) = pair(uniform(), uniform(), round + l);
             }
-            let depth: [f64; 8] = std::array::from_fn(|l| 0.5 * b0[l] + 0.5 * b1[l]);
+            // Rounding can take the sum an ulp past the domain's end, which both kernels assume it is not.
+            let depth: [f64; 8] = std::array::from_fn(|l| (0.5 * b0[l] + 0.5 * b1[l]).min(1.0));
             let mut got = [[0.0; 8]; 3];
             // SAFETY: AVX-512 F and DQ were detected above.
             unsafe {
