@@ -59,7 +59,7 @@
 mod unstructured;
 
 pub use unstructured::{
-    add_array, count_name, mesh_from_cells, unique_name, CellMesh, CellMeshError, DataArray, VtkCells,
+    add_array, count_name, mesh_from_cells, mesh_from_tets, unique_name, CellMesh, CellMeshError, DataArray, VtkCells,
 };
 
 use crate::mesh::VertexId;

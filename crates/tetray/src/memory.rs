@@ -191,6 +191,33 @@ pub fn try_zeroed<T: Clone + Default>(what: &str, len: usize) -> Result<Vec<T>, 
     try_filled(what, len, T::default())
 }
 
+/// `len` zeros (`Default`) for a large array about to be filled: as `vec![T::default(); len]` (whose
+/// pages the kernel supplies zeroed on first touch), and on Linux advised as transparent huge pages
+/// (`MADV_HUGEPAGE`) where the system allows them on request, so that filling it takes one page fault per
+/// 2 MiB instead of per 4 KiB. Reading a 5 M-tet mesh spent most of its time in such faults.
+pub fn zeroed_for_filling<T: Clone + Default>(len: usize) -> Vec<T> {
+    let v = vec![T::default(); len];
+    advise_huge_pages(&v);
+    v
+}
+
+/// Asks for the 2 MiB-aligned part of `v`'s memory to be backed by huge pages (Linux; a no-op
+/// elsewhere, for small arrays, or where the system refuses).
+fn advise_huge_pages<T>(v: &[T]) {
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let start = v.as_ptr() as usize;
+        let end = start + std::mem::size_of_val(v);
+        let (from, to) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
+        if to > from {
+            // SAFETY: the range lies inside `v`'s allocation, and MADV_HUGEPAGE is advice that changes
+            // how pages are supplied, never their contents.
+            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_HUGEPAGE) };
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -208,6 +235,9 @@ mod tests {
         let e = try_zeroed::<[f32; 4]>("a float image", usize::MAX / 32).unwrap_err();
         assert!(e.to_string().starts_with("a float image needs "), "{e}");
         assert_eq!(try_zeroed::<u32>("x", 3).unwrap(), vec![0, 0, 0]);
+        // Large enough for the huge-page advice; zeros either way.
+        let big = zeroed_for_filling::<[f64; 3]>(1 << 20);
+        assert!(big.len() == 1 << 20 && big.iter().all(|p| *p == [0.0; 3]));
         assert_eq!(format_bytes(17_300_000_000), "17.3 GB");
         assert_eq!(format_bytes(52_800_000), "52.8 MB");
     }

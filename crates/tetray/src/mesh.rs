@@ -6,6 +6,8 @@
 //! tet), which is dominated by the cell and adjacency arrays (32 bytes per tet).
 
 use crate::error::MeshError;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A vertex index. `u32` halves the memory of the cell arrays; meshes are limited to 2^31 cells and
 /// 2^32 - 1 points (checked on construction).
@@ -99,23 +101,32 @@ impl Mesh {
         if tets.is_empty() {
             return Err(MeshError::Empty);
         }
-        if let Some((i, p)) = points.iter().enumerate().find(|(_, p)| p.iter().any(|c| !c.is_finite())) {
-            return Err(MeshError::NonFinitePoint { point: i, coords: *p });
+        // The checks run on all cores (a file reader's mesh has millions of cells); each finds the first
+        // offender, as a sequential scan would.
+        if let Some(i) = points.par_iter().position_first(|p| p.iter().any(|c| !c.is_finite())) {
+            return Err(MeshError::NonFinitePoint { point: i, coords: points[i] });
         }
+        // One pass over the cells checks them and marks the points they use, for the bounds.
         let n = points.len() as u64;
-        for (c, tet) in tets.iter().enumerate() {
-            if let Some(&v) = tet.iter().find(|&&v| v as u64 >= n) {
-                return Err(MeshError::IndexOutOfRange { cell: c, index: v as u64, points: points.len() });
-            }
-            for a in 0..4 {
-                for b in a + 1..4 {
-                    if tet[a] == tet[b] {
-                        return Err(MeshError::RepeatedVertex { cell: c, vertices: *tet });
-                    }
+        let bad = |t: &[VertexId; 4]| {
+            t.iter().any(|&v| v as u64 >= n)
+                || t[0] == t[1]
+                || t[0] == t[2]
+                || t[0] == t[3]
+                || t[1] == t[2]
+                || t[1] == t[3]
+                || t[2] == t[3]
+        };
+        let bounds = match used_points(points.len(), &tets, bad) {
+            Ok(used) => bounds_of_used(&points, &used),
+            Err(c) => {
+                let tet = tets[c];
+                if let Some(&v) = tet.iter().find(|&&v| v as u64 >= n) {
+                    return Err(MeshError::IndexOutOfRange { cell: c, index: v as u64, points: points.len() });
                 }
+                return Err(MeshError::RepeatedVertex { cell: c, vertices: tet });
             }
-        }
-        let bounds = used_bounds(&points, &tets);
+        };
         Ok(Mesh { points, tets, fields: Vec::new(), bounds, revision: next_revision() })
     }
 
@@ -251,18 +262,62 @@ impl Mesh {
 /// Bounds of the points used by cells (unused points do not count). Marking used points first keeps the
 /// pass over points sequential, which matters when the cells number their vertices at random.
 fn used_bounds(points: &[[f64; 3]], tets: &[[VertexId; 4]]) -> Bounds {
-    let mut used = vec![false; points.len()];
-    for tet in tets {
-        for &v in tet {
-            used[v as usize] = true;
-        }
-    }
-    let mut b = Bounds { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
-    for (p, _) in points.iter().zip(&used).filter(|(_, &u)| u) {
-        for i in 0..3 {
-            b.min[i] = b.min[i].min(p[i]);
-            b.max[i] = b.max[i].max(p[i]);
-        }
-    }
-    b
+    let used = used_points(points.len(), tets, |_| false).expect("no cell is refused");
+    bounds_of_used(points, &used)
 }
+
+/// Which of `n_points` points the cells use, marked on all cores; or the first cell that `refuse`s
+/// (looked at before it is marked: a refused cell may point past the points).
+fn used_points(
+    n_points: usize,
+    tets: &[[VertexId; 4]],
+    refuse: impl Fn(&[VertexId; 4]) -> bool + Sync,
+) -> Result<Vec<AtomicBool>, usize> {
+    let used: Vec<AtomicBool> = (0..n_points).map(|_| AtomicBool::new(false)).collect();
+    // Every write stores `true`, so plain relaxed stores suffice.
+    let refused = tets.par_chunks(CHECK_CHUNK).enumerate().find_map_first(|(k, chunk)| {
+        for (i, tet) in chunk.iter().enumerate() {
+            if refuse(tet) {
+                return Some(k * CHECK_CHUNK + i);
+            }
+            tet.iter().for_each(|&v| used[v as usize].store(true, Ordering::Relaxed));
+        }
+        None
+    });
+    match refused {
+        Some(c) => Err(c),
+        None => Ok(used),
+    }
+}
+
+/// The bounds of the points marked `used`. min and max are exact, so they do not depend on how the
+/// points are shared out among the cores.
+fn bounds_of_used(points: &[[f64; 3]], used: &[AtomicBool]) -> Bounds {
+    let empty = Bounds { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
+    let grow = |b: &mut Bounds, min: &[f64; 3], max: &[f64; 3]| {
+        for i in 0..3 {
+            b.min[i] = b.min[i].min(min[i]);
+            b.max[i] = b.max[i].max(max[i]);
+        }
+    };
+    points
+        .par_chunks(CHECK_CHUNK)
+        .zip(used.par_chunks(CHECK_CHUNK))
+        .map(|(points, used)| {
+            let mut b = empty;
+            for (p, _) in points.iter().zip(used).filter(|(_, u)| u.load(Ordering::Relaxed)) {
+                grow(&mut b, p, p);
+            }
+            b
+        })
+        .reduce(
+            || empty,
+            |mut a, b| {
+                grow(&mut a, &b.min, &b.max);
+                a
+            },
+        )
+}
+
+/// Cells or points per task of the checks above: enough to outweigh handing them out.
+const CHECK_CHUNK: usize = 1 << 14;

@@ -30,13 +30,21 @@ pub struct VtkCells<'a> {
 pub struct CellMesh {
     /// The split cells with the arrays as fields; cell fields hold each cell's value on each of its tets.
     pub mesh: Mesh,
-    /// The cell each of the mesh's tets comes from (an index into the input cells).
+    /// The cell each of the mesh's tets comes from (an index into the input cells); empty when tet `t`
+    /// is input cell `t` for every `t` (every cell a tetrahedron): [`CellMesh::cell_of`] reads it either way.
     pub cell_of_tet: Vec<u32>,
     /// Cells of each VTK type in the input, by ascending type.
     pub cell_counts: Vec<(u8, usize)>,
     /// What was skipped or approximated, one sentence each: lower-dimensional cells, higher-order cells
     /// taken through their corners, collapsed cells, arrays that are neither scalars nor vectors.
     pub warnings: Vec<String>,
+}
+
+impl CellMesh {
+    /// The input cell that tet `t` comes from.
+    pub fn cell_of(&self, t: usize) -> usize {
+        self.cell_of_tet.get(t).map_or(t, |&c| c as usize)
+    }
 }
 
 /// Why cells and arrays could not become a mesh.
@@ -107,14 +115,68 @@ pub fn mesh_from_cells(
     let mut warnings = Vec::new();
     check_volume(&split, n_cells)?;
     warn_cells(&split, &mut warnings);
-    let Split { tets, cell_of_tet, cell_counts, .. } = split;
+    let Split { tets, mut cell_of_tet, cell_counts, .. } = split;
+    if cell_of_tet.len() == n_cells && cell_of_tet.iter().enumerate().all(|(t, &c)| c as usize == t) {
+        cell_of_tet = Vec::new();
+    }
+    let mesh = Mesh::new(points, tets)?;
+    let mesh = with_arrays(mesh, point_data, cell_data, &cell_of_tet, n_cells, &mut warnings)?;
+    Ok(CellMesh { mesh, cell_of_tet, cell_counts, warnings })
+}
 
-    let mut mesh = Mesh::new(points, tets)?;
+/// As [`mesh_from_cells`] for cells that are all linear tetrahedra (VTK type 10), given as such: what a
+/// reader builds when a file's cells are all tetrahedra, without the offsets and types a mixed grid needs.
+/// Cell arrays have one tuple per tet; `cell_of_tet` is empty.
+///
+/// ```
+/// use tetray::cells::{mesh_from_tets, DataArray};
+///
+/// let points = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// let density = DataArray { name: "density".into(), components: 1, values: vec![1.0, 2.0, 3.0, 4.0] };
+/// let built = mesh_from_tets(points, vec![[0, 1, 2, 3]], vec![density], vec![]).unwrap();
+/// assert_eq!(built.mesh.tets().len(), 1);
+/// assert_eq!(built.cell_of(0), 0);
+/// assert_eq!(built.cell_counts, [(10, 1)]);
+/// ```
+pub fn mesh_from_tets(
+    points: Vec<[f64; 3]>,
+    tets: Vec<[VertexId; 4]>,
+    point_data: Vec<DataArray>,
+    cell_data: Vec<DataArray>,
+) -> Result<CellMesh, CellMeshError> {
+    let n_cells = tets.len();
+    if n_cells >= u32::MAX as usize {
+        return Err(CellError::TooManyCells(n_cells).into());
+    }
+    if n_cells == 0 {
+        return Err(CellMeshError::NoVolume { found: "found no cells".to_string() });
+    }
+    // `Mesh::new` checks what `tetrahedralize` would (indices, repeated points), naming the same cell.
+    let mesh = Mesh::new(points, tets).map_err(|e| match e {
+        MeshError::RepeatedVertex { cell, vertices } => {
+            CellMeshError::Cells(CellError::RepeatedVertex { cell, name: "tetrahedron", vertices })
+        }
+        other => other.into(),
+    })?;
+    let mut warnings = Vec::new();
+    let mesh = with_arrays(mesh, point_data, cell_data, &[], n_cells, &mut warnings)?;
+    Ok(CellMesh { mesh, cell_of_tet: Vec::new(), cell_counts: vec![(super::vtk::TETRA, n_cells)], warnings })
+}
+
+/// The mesh with the arrays as fields ([`add_array`]); a cell array has one tuple per input cell and is
+/// copied to every tet of its cell (`cell_of_tet`, empty for one tet per cell).
+fn with_arrays(
+    mut mesh: Mesh,
+    point_data: Vec<DataArray>,
+    cell_data: Vec<DataArray>,
+    cell_of_tet: &[u32],
+    n_cells: usize,
+    warnings: &mut Vec<String>,
+) -> Result<Mesh, CellMeshError> {
     let mut names = HashSet::new();
     for array in point_data {
-        add_array(&mut mesh, array, Association::Point, &mut names, &mut warnings)?;
+        add_array(&mut mesh, array, Association::Point, &mut names, warnings)?;
     }
-    let identity = cell_of_tet.len() == n_cells && cell_of_tet.iter().enumerate().all(|(t, &c)| c as usize == t);
     for mut array in cell_data {
         let c = array.components;
         if matches!(c, 1 | 3) && array.values.len() != n_cells * c {
@@ -127,15 +189,15 @@ pub fn mesh_from_cells(
             }
             .into());
         }
-        if !identity && array.values.len() == n_cells * c {
+        if !cell_of_tet.is_empty() && array.values.len() == n_cells * c {
             array.values = cell_of_tet
                 .iter()
                 .flat_map(|&i| array.values[i as usize * c..(i as usize + 1) * c].iter().copied())
                 .collect();
         }
-        add_array(&mut mesh, array, Association::Cell, &mut names, &mut warnings)?;
+        add_array(&mut mesh, array, Association::Cell, &mut names, warnings)?;
     }
-    Ok(CellMesh { mesh, cell_of_tet, cell_counts, warnings })
+    Ok(mesh)
 }
 
 /// An error when the split has no tetrahedron, saying what the cells were instead.
@@ -226,11 +288,20 @@ pub fn add_array(
     match array.components {
         1 => mesh.add_field(make(unique_name(&array.name, association, names), array.values)),
         3 => {
-            let magnitude =
-                array.values.chunks_exact(3).map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).collect();
+            // On all cores: a file's vector field has millions of values.
+            use rayon::prelude::*;
+            let of_tuples = |f: &(dyn Fn(&[f64]) -> f64 + Sync)| {
+                const RUN: usize = 1 << 14;
+                let mut out = crate::memory::zeroed_for_filling(array.values.len() / 3);
+                out.par_chunks_mut(RUN).zip(array.values.par_chunks(3 * RUN)).for_each(|(dst, src)| {
+                    dst.iter_mut().zip(src.chunks_exact(3)).for_each(|(d, v)| *d = f(v));
+                });
+                out
+            };
+            let magnitude = of_tuples(&|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
             mesh.add_field(make(unique_name(&array.name, association, names), magnitude))?;
             for (axis, suffix) in ["x", "y", "z"].iter().enumerate() {
-                let values = array.values.iter().skip(axis).step_by(3).copied().collect();
+                let values = of_tuples(&|v| v[axis]);
                 mesh.add_field(make(unique_name(&format!("{}_{suffix}", array.name), association, names), values))?;
             }
             Ok(())
