@@ -41,15 +41,84 @@ pub const VTK_QUADRATIC_TETRA: u8 = tetray::cells::vtk::QUADRATIC_TETRA;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct UnstructuredGrid {
     pub points: Vec<[f64; 3]>,
-    /// `cell_offsets[i]..cell_offsets[i + 1]` is cell `i`'s range in `connectivity`; one more entry than
-    /// there are cells, starting at 0.
-    pub cell_offsets: Vec<usize>,
+    /// Where each cell's nodes lie in `connectivity`.
+    pub cell_offsets: CellOffsets,
     pub connectivity: Vec<u32>,
     pub cell_types: Vec<u8>,
     pub point_data: Vec<DataArray>,
     pub cell_data: Vec<DataArray>,
     /// The faces of the polyhedra (VTK type 42) among the cells.
     pub polyhedra: PolyhedronFaces,
+}
+
+/// Where each cell's nodes lie in an [`UnstructuredGrid`]'s `connectivity`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CellOffsets {
+    /// Cell `i` is `connectivity[k * i..k * (i + 1)]`: every cell has `k` nodes, as in a file of
+    /// tetrahedra only, and no list is held (a reader finds this while it checks the file's offsets).
+    Uniform(usize),
+    /// Cell `i` is `connectivity[offsets[i]..offsets[i + 1]]`: one more entry than there are cells,
+    /// starting at 0.
+    Listed(Vec<usize>),
+}
+
+impl Default for CellOffsets {
+    /// No cells.
+    fn default() -> Self {
+        CellOffsets::Listed(vec![0])
+    }
+}
+
+impl CellOffsets {
+    /// Cell `i`'s range in the connectivity.
+    pub fn range(&self, i: usize) -> std::ops::Range<usize> {
+        match self {
+            CellOffsets::Uniform(k) => k * i..k * (i + 1),
+            CellOffsets::Listed(offsets) => offsets[i]..offsets[i + 1],
+        }
+    }
+
+    /// How many cells there are, given the connectivity's length.
+    pub fn cells(&self, connectivity_len: usize) -> usize {
+        match self {
+            CellOffsets::Uniform(k) => connectivity_len / k,
+            CellOffsets::Listed(offsets) => offsets.len().saturating_sub(1),
+        }
+    }
+
+    /// The offsets of `n_cells` cells as a list (written out for uniform ones).
+    pub fn listed(&self, n_cells: usize) -> std::borrow::Cow<'_, [usize]> {
+        match self {
+            CellOffsets::Uniform(k) => (0..=n_cells).map(|i| k * i).collect::<Vec<_>>().into(),
+            CellOffsets::Listed(offsets) => offsets.as_slice().into(),
+        }
+    }
+
+    /// Appends `n_cells` cells of `k` nodes each, after `n_before` cells (whose nodes end at
+    /// `connectivity_before`), staying uniform where both are.
+    pub(crate) fn push_uniform(&mut self, k: usize, n_before: usize, n_cells: usize) {
+        match self {
+            CellOffsets::Uniform(j) if *j == k || n_before == 0 => *j = k,
+            CellOffsets::Listed(_) if n_before == 0 => *self = CellOffsets::Uniform(k),
+            _ => {
+                let mut offsets = self.listed(n_before).into_owned();
+                let end = *offsets.last().expect("a list of offsets starts at 0");
+                offsets.extend((1..=n_cells).map(|i| end + k * i));
+                *self = CellOffsets::Listed(offsets);
+            }
+        }
+    }
+
+    /// The list of offsets to append to (written out for uniform ones), for `n_cells` cells so far.
+    pub(crate) fn as_listed_mut(&mut self, n_cells: usize) -> &mut Vec<usize> {
+        if let CellOffsets::Uniform(_) = self {
+            *self = CellOffsets::Listed(self.listed(n_cells).into_owned());
+        }
+        match self {
+            CellOffsets::Listed(offsets) => offsets,
+            CellOffsets::Uniform(_) => unreachable!("written out above"),
+        }
+    }
 }
 
 /// The faces of a grid's polyhedra: polyhedron `p` is cell `cells[p]`, and its faces are faces
@@ -112,7 +181,7 @@ impl UnstructuredGrid {
 
     /// Cell `i`'s type and point indices.
     pub fn cell(&self, i: usize) -> (u8, &[u32]) {
-        (self.cell_types[i], &self.connectivity[self.cell_offsets[i]..self.cell_offsets[i + 1]])
+        (self.cell_types[i], &self.connectivity[self.cell_offsets.range(i)])
     }
 
     /// Converts to a tetrahedral mesh (see [`crate`] for which cells are kept and how they are split);
@@ -161,19 +230,23 @@ impl UnstructuredGrid {
         } else {
             Vec::new()
         };
-        let cells = VtkCells { types: &self.cell_types, offsets: &self.cell_offsets, connectivity: &self.connectivity };
-        let built = mesh_from_cells(self.points, cells, self.point_data, self.cell_data).map_err(|e| {
+        let mut built = self.cells_into_mesh().map_err(|e| {
             let e = renumber(e, &origin);
             ReadError::new(file, e.cell().and_then(locate), e.to_string())
         })?;
         crate::cancel::check(file)?;
-        report.warnings.extend(built.warnings);
+        report.warnings.extend(std::mem::take(&mut built.warnings));
         let Some(dropped) = dropped else { return Ok(built.mesh) };
         // Drop the ghosts' tetrahedra after the split, so that the other cells are split as they would be.
         let keep: Vec<bool> = built
-            .cell_of_tet
+            .mesh
+            .tets()
             .iter()
-            .map(|&c| !dropped[origin.get(c as usize).map_or(c as usize, |&o| o as usize)])
+            .enumerate()
+            .map(|(t, _)| {
+                let c = built.cell_of(t);
+                !dropped[origin.get(c).map_or(c, |&o| o as usize)]
+            })
             .collect();
         let n_dropped = dropped.iter().filter(|&&d| d).count();
         if keep.iter().all(|&k| !k) {
@@ -201,6 +274,26 @@ impl UnstructuredGrid {
                 .map_err(|e| ReadError::new(file, None, e.to_string()))?;
         }
         Ok(kept)
+    }
+
+    /// The cells as a tetrahedral mesh: straight from the connectivity when every cell is a linear
+    /// tetrahedron of 4 nodes (most large files), through [`mesh_from_cells`]'s split otherwise.
+    fn cells_into_mesh(self) -> Result<tetray::cells::CellMesh, CellMeshError> {
+        let n_cells = self.num_cells();
+        let all_tets = self.cell_offsets == CellOffsets::Uniform(4)
+            && self.connectivity.len() == 4 * n_cells
+            && self.cell_types.iter().all(|&t| t == vtk::TETRA);
+        if all_tets {
+            return tetray::cells::mesh_from_tets(
+                self.points,
+                tets_of(self.connectivity),
+                self.point_data,
+                self.cell_data,
+            );
+        }
+        let offsets = self.cell_offsets.listed(n_cells);
+        let cells = VtkCells { types: &self.cell_types, offsets: &offsets, connectivity: &self.connectivity };
+        mesh_from_cells(self.points, cells, self.point_data, self.cell_data)
     }
 
     /// Takes the `vtkGhostType` arrays out of the data and returns which cells they drop, if any.
@@ -327,8 +420,17 @@ impl UnstructuredGrid {
                     origin.iter().flat_map(|&c| array.values[c as usize * k..(c as usize + 1) * k].to_vec()).collect();
             }
         }
-        (self.cell_types, self.cell_offsets, self.connectivity) = (types, offsets, connectivity);
+        (self.cell_types, self.cell_offsets, self.connectivity) = (types, CellOffsets::Listed(offsets), connectivity);
         Ok((origin, flat))
+    }
+}
+
+/// A connectivity of 4 nodes per cell as tetrahedra: the same allocation where its capacity allows
+/// (the readers size it exactly), a copy otherwise.
+fn tets_of(connectivity: Vec<u32>) -> Vec<[u32; 4]> {
+    match bytemuck::allocation::try_cast_vec(connectivity) {
+        Ok(tets) => tets,
+        Err((_, connectivity)) => connectivity.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
     }
 }
 
@@ -375,13 +477,56 @@ mod tests {
     fn two_tets() -> UnstructuredGrid {
         UnstructuredGrid {
             points: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0]],
-            cell_offsets: vec![0, 4, 7, 11],
+            cell_offsets: CellOffsets::Listed(vec![0, 4, 7, 11]),
             connectivity: vec![0, 1, 2, 3, 0, 1, 2, 1, 2, 3, 4],
             cell_types: vec![VTK_TETRA, 5, VTK_TETRA],
             point_data: vec![DataArray { name: "v".into(), components: 3, values: (0..15).map(f64::from).collect() }],
             cell_data: vec![DataArray { name: "v".into(), components: 1, values: vec![10.0, 20.0, 30.0] }],
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn uniform_offsets_stay_uniform_until_a_piece_is_not() {
+        let mut offsets = CellOffsets::default();
+        offsets.push_uniform(4, 0, 2);
+        assert_eq!(offsets, CellOffsets::Uniform(4));
+        offsets.push_uniform(4, 2, 3);
+        assert_eq!(offsets, CellOffsets::Uniform(4));
+        assert_eq!((offsets.range(4), offsets.cells(20)), (16..20, 5));
+        // A piece of 8-node cells after 5 tets: the list is written out and goes on.
+        offsets.push_uniform(8, 5, 2);
+        assert_eq!(offsets, CellOffsets::Listed(vec![0, 4, 8, 12, 16, 20, 28, 36]));
+        assert_eq!((offsets.range(6), offsets.cells(36)), (28..36, 7));
+        let mut offsets = CellOffsets::Uniform(4);
+        offsets.as_listed_mut(2).push(11);
+        assert_eq!(offsets, CellOffsets::Listed(vec![0, 4, 8, 11]));
+        assert_eq!(CellOffsets::Uniform(4).listed(3).as_ref(), [0, 4, 8, 12]);
+    }
+
+    #[test]
+    fn all_tetrahedra_take_the_straight_path_with_the_same_result() {
+        let points = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0]];
+        let grid = |cell_offsets| UnstructuredGrid {
+            points: points.clone(),
+            cell_offsets,
+            connectivity: vec![0, 1, 2, 3, 1, 2, 3, 4],
+            cell_types: vec![VTK_TETRA, VTK_TETRA],
+            cell_data: vec![DataArray { name: "c".into(), components: 1, values: vec![1.0, 2.0] }],
+            ..Default::default()
+        };
+        let straight = grid(CellOffsets::Uniform(4)).into_mesh("t").unwrap();
+        let split = grid(CellOffsets::Listed(vec![0, 4, 8])).into_mesh("t").unwrap();
+        assert_eq!((straight.points(), straight.tets()), (split.points(), split.tets()));
+        assert_eq!((straight.fields(), straight.bounds()), (split.fields(), split.bounds()));
+        // Errors name the same cell either way.
+        let mut bad = grid(CellOffsets::Uniform(4));
+        bad.connectivity[7] = 2;
+        let e = bad.into_mesh("t").unwrap_err();
+        let mut bad = grid(CellOffsets::Listed(vec![0, 4, 8]));
+        bad.connectivity[7] = 2;
+        assert_eq!(e.message, bad.into_mesh("t").unwrap_err().message);
+        assert!(e.message.contains("cell 1 (tetrahedron) uses the same point twice"), "{e}");
     }
 
     #[test]
@@ -400,7 +545,7 @@ mod tests {
         let mut grid = two_tets();
         grid.points.extend([[0.5, 0.0, 0.0]; 6]);
         grid.connectivity.splice(7..11, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]);
-        grid.cell_offsets[3] = 17;
+        grid.cell_offsets.as_listed_mut(3)[3] = 17;
         grid.cell_types[2] = VTK_QUADRATIC_TETRA;
         grid.point_data.clear();
         let mesh = grid.into_mesh("t").unwrap();
@@ -449,7 +594,7 @@ mod tests {
         let collapsed = [4, 7, 6, 6, 8, 11, 10, 10];
         let grid = UnstructuredGrid {
             points,
-            cell_offsets: vec![0, 8, 14, 22, 25],
+            cell_offsets: CellOffsets::Listed(vec![0, 8, 14, 22, 25]),
             connectivity: hex.iter().chain(&wedge).chain(&collapsed).chain(&[0, 1, 2]).copied().collect(),
             cell_types: vec![12, 13, 12, 5],
             point_data: vec![],

@@ -68,8 +68,10 @@
 //! and [`tetray::Mesh::add_field`] are passed on inside a `ReadError` with the file's name.
 
 mod cancel;
+pub(crate) use file::read_file;
 pub mod collections;
 pub mod error;
+mod file;
 pub mod grid;
 pub mod msh;
 mod numeric;
@@ -86,7 +88,7 @@ mod vtk_xml;
 pub mod vtu;
 
 pub use error::{Location, ReadError};
-pub use grid::{DataArray, PolyhedronFaces, UnstructuredGrid};
+pub use grid::{CellOffsets, DataArray, PolyhedronFaces, UnstructuredGrid};
 pub use plot3d::read_plot3d;
 pub use series::{same_geometry, GeometryKey, Series, SeriesOptions, StepInfo};
 
@@ -188,25 +190,6 @@ fn vtk_xml_dataset(bytes: &[u8]) -> Option<&str> {
     let quote = *tag.get(at)?;
     let value = &tag[at + 1..];
     std::str::from_utf8(&value[..value.iter().position(|&b| b == quote)?]).ok()
-}
-
-pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
-    // The whole file is read into memory: refuse with the figures, not the allocator's abort.
-    let len = std::fs::metadata(path).map_or(0, |m| m.len());
-    tetray::memory::Estimate::new("reading the file")
-        .with("its bytes", len)
-        .check()
-        .map_err(|e| ReadError::new(path.display().to_string(), None, e.to_string()))?;
-    // In chunks, so that a cancelled read stops here too.
-    use std::io::Read;
-    let name = path.display().to_string();
-    let fail = |e: std::io::Error| ReadError::new(&name, None, format!("cannot read the file: {e}"));
-    let mut file = std::fs::File::open(path).map_err(fail)?;
-    let mut bytes = Vec::with_capacity(len as usize);
-    while (&mut file).take(16 << 20).read_to_end(&mut bytes).map_err(fail)? > 0 {
-        cancel::check(&name)?;
-    }
-    Ok(bytes)
 }
 
 /// Reads a mesh file (see the crate documentation for the formats). `options.q_file` is the solution of a

@@ -23,7 +23,7 @@
 //! below. Errors give lines in ASCII files and byte offsets in binary ones.
 
 use crate::error::{Location, ReadError};
-use crate::grid::{count_name, print_warnings, DataArray, UnstructuredGrid};
+use crate::grid::{count_name, print_warnings, CellOffsets, DataArray, UnstructuredGrid};
 use crate::numeric::{decode, parse_ascii, parse_count, ByteOrder, ScalarType};
 use crate::text::{line_of, show, tokens, Cursor};
 use crate::ReadReport;
@@ -593,7 +593,7 @@ fn parse(bytes: &[u8], name: &str, report: &mut ReadReport, choice: StepChoice) 
 
     let grid = UnstructuredGrid {
         points: nodes.points,
-        cell_offsets: elements.offsets,
+        cell_offsets: CellOffsets::Listed(elements.offsets),
         connectivity: elements.connectivity,
         cell_types: elements.cell_types,
         point_data,

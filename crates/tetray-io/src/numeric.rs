@@ -89,24 +89,33 @@ impl ScalarType {
 /// Decodes `bytes` (a whole number of values; any remainder is ignored) into `f64`s. Integers above 2^53
 /// lose precision, which no index or scalar this crate reads can reach without being rejected anyway.
 pub(crate) fn decode(bytes: &[u8], ty: ScalarType, order: ByteOrder) -> Vec<f64> {
+    use rayon::prelude::*;
+    let size = ty.size();
+    let mut out = tetray::memory::zeroed_for_filling(bytes.len() / size);
+    // On all cores, each run of values straight into its place.
+    out.par_chunks_mut(VALUES_PER_TASK).enumerate().for_each(|(task, dst)| {
+        let first = task * VALUES_PER_TASK * size;
+        decode_into(&bytes[first..first + dst.len() * size], ty, order, dst);
+    });
+    out
+}
+
+/// [`decode`] of `dst.len()` values into `dst`, one type- and order-specific loop each.
+fn decode_into(bytes: &[u8], ty: ScalarType, order: ByteOrder, dst: &mut [f64]) {
     macro_rules! run {
-        ($t:ty, $n:expr) => {
-            bytes
-                .chunks_exact($n)
-                .map(|c| {
-                    // The chunk has exactly $n bytes by chunks_exact, so the conversion cannot fail.
-                    let a: [u8; $n] = c.try_into().expect("chunk of the type's size");
-                    (match order {
-                        ByteOrder::Little => <$t>::from_le_bytes(a),
-                        ByteOrder::Big => <$t>::from_be_bytes(a),
-                    }) as f64
-                })
-                .collect()
-        };
+        ($t:ty, $n:expr) => {{
+            // The chunk has exactly $n bytes by chunks_exact, so the conversion cannot fail.
+            let chunk = |c: &[u8]| -> [u8; $n] { c.try_into().expect("chunk of the type's size") };
+            let values = bytes.chunks_exact($n).zip(dst.iter_mut());
+            match order {
+                ByteOrder::Little => values.for_each(|(c, d)| *d = <$t>::from_le_bytes(chunk(c)) as f64),
+                ByteOrder::Big => values.for_each(|(c, d)| *d = <$t>::from_be_bytes(chunk(c)) as f64),
+            }
+        }};
     }
     match ty {
-        ScalarType::I8 => bytes.iter().map(|&b| b as i8 as f64).collect(),
-        ScalarType::U8 => bytes.iter().map(|&b| b as f64).collect(),
+        ScalarType::I8 => run!(i8, 1),
+        ScalarType::U8 => run!(u8, 1),
         ScalarType::I16 => run!(i16, 2),
         ScalarType::U16 => run!(u16, 2),
         ScalarType::I32 => run!(i32, 4),
@@ -189,7 +198,10 @@ impl Values<'_> {
     /// The values as points (3 each), or the index of the first value that is not finite.
     pub(crate) fn points(&self) -> Result<Vec<[f64; 3]>, usize> {
         let finite = |p: [f64; 3]| p.iter().all(|c| c.is_finite());
-        let bad = |points: &[[f64; 3]]| points.iter().position(|&p| !finite(p));
+        let bad = |points: &[[f64; 3]]| {
+            use rayon::prelude::*;
+            points.par_iter().with_min_len(VALUES_PER_TASK).position_first(|&p| !finite(p))
+        };
         let points = match self {
             Values::Binary { bytes, ty: ScalarType::F32, order } => triples::<4>(bytes, |a| f32_of(a, *order) as f64),
             Values::Binary { bytes, ty: ScalarType::F64, order } => triples::<8>(bytes, |a| f64_of(a, *order)),
@@ -218,12 +230,20 @@ impl Values<'_> {
         &self,
         convert: impl Fn(Number) -> Option<T> + Sync,
     ) -> Result<Vec<T>, usize> {
+        self.map_parallel_indexed(|_, n| convert(n))
+    }
+
+    /// As [`Self::map_parallel`], `convert` given each value's index too.
+    pub(crate) fn map_parallel_indexed<T: Copy + Default + Send>(
+        &self,
+        convert: impl Fn(usize, Number) -> Option<T> + Sync,
+    ) -> Result<Vec<T>, usize> {
         use rayon::prelude::*;
         let (n, size) = match self {
             Values::Parsed(v) => (v.len(), 8),
             Values::Binary { bytes, ty, .. } => (bytes.len() / ty.size(), ty.size()),
         };
-        let mut out = vec![T::default(); n];
+        let mut out = tetray::memory::zeroed_for_filling::<T>(n);
         let failed = out
             .par_chunks_mut(VALUES_PER_TASK)
             .enumerate()
@@ -231,11 +251,16 @@ impl Values<'_> {
                 let first = task * VALUES_PER_TASK;
                 let result = match self {
                     Values::Parsed(v) => {
-                        fill(v[first..first + dst.len()].iter().map(|&x| Number::Float(x)), dst, &convert)
+                        fill(v[first..first + dst.len()].iter().map(|&x| Number::Float(x)), first, dst, &convert)
                     }
-                    Values::Binary { bytes, ty, order } => {
-                        fill_decoded(&bytes[first * size..(first + dst.len()) * size], *ty, *order, dst, &convert)
-                    }
+                    Values::Binary { bytes, ty, order } => fill_decoded(
+                        &bytes[first * size..(first + dst.len()) * size],
+                        *ty,
+                        *order,
+                        first,
+                        dst,
+                        &convert,
+                    ),
                 };
                 result.err().map(|i| first + i)
             })
@@ -247,16 +272,17 @@ impl Values<'_> {
     }
 }
 
-/// Writes `convert` of each number into `dst` (as long as each other), or returns the index of the
-/// first it refuses.
+/// Writes `convert` of each number into `dst` (as long as each other), or returns the index (from 0 in
+/// `dst`) of the first it refuses; `convert` is given each number's index counted from `first`.
 #[inline(always)]
 fn fill<T>(
     numbers: impl Iterator<Item = Number>,
+    first: usize,
     dst: &mut [T],
-    convert: impl Fn(Number) -> Option<T>,
+    convert: impl Fn(usize, Number) -> Option<T>,
 ) -> Result<(), usize> {
     for (i, (n, d)) in numbers.zip(dst.iter_mut()).enumerate() {
-        match convert(n) {
+        match convert(first + i, n) {
             Some(v) => *d = v,
             None => return Err(i),
         }
@@ -269,8 +295,9 @@ pub(crate) fn fill_decoded<T>(
     bytes: &[u8],
     ty: ScalarType,
     order: ByteOrder,
+    first: usize,
     dst: &mut [T],
-    convert: impl Fn(Number) -> Option<T>,
+    convert: impl Fn(usize, Number) -> Option<T>,
 ) -> Result<(), usize> {
     macro_rules! run {
         ($t:ty, $n:expr, $variant:ident, $wide:ty) => {{
@@ -279,11 +306,13 @@ pub(crate) fn fill_decoded<T>(
             match order {
                 ByteOrder::Little => fill(
                     bytes.chunks_exact($n).map(|c| Number::$variant(<$t>::from_le_bytes(chunk(c)) as $wide)),
+                    first,
                     dst,
                     convert,
                 ),
                 ByteOrder::Big => fill(
                     bytes.chunks_exact($n).map(|c| Number::$variant(<$t>::from_be_bytes(chunk(c)) as $wide)),
+                    first,
                     dst,
                     convert,
                 ),
@@ -320,13 +349,20 @@ fn f64_of(a: [u8; 8], order: ByteOrder) -> f64 {
     }
 }
 
-/// `bytes` as triples of `N`-byte values, each converted by `value`.
-fn triples<const N: usize>(bytes: &[u8], value: impl Fn([u8; N]) -> f64) -> Vec<[f64; 3]> {
+/// `bytes` as triples of `N`-byte values, each converted by `value` (on all cores).
+fn triples<const N: usize>(bytes: &[u8], value: impl Fn([u8; N]) -> f64 + Sync) -> Vec<[f64; 3]> {
+    use rayon::prelude::*;
     let at = |c: &[u8], k: usize| -> [u8; N] {
         // `c` has 3 N bytes by chunks_exact, so each N-byte piece converts.
         c[k * N..(k + 1) * N].try_into().expect("a value's bytes")
     };
-    bytes.chunks_exact(3 * N).map(|c| [value(at(c, 0)), value(at(c, 1)), value(at(c, 2))]).collect()
+    let mut out = tetray::memory::zeroed_for_filling(bytes.len() / (3 * N));
+    out.par_chunks_mut(VALUES_PER_TASK).zip(bytes.par_chunks(3 * N * VALUES_PER_TASK)).for_each(|(dst, src)| {
+        for (d, c) in dst.iter_mut().zip(src.chunks_exact(3 * N)) {
+            *d = [value(at(c, 0)), value(at(c, 1)), value(at(c, 2))];
+        }
+    });
+    out
 }
 
 fn map_numbers<T>(

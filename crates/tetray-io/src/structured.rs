@@ -20,7 +20,7 @@
 //! Not supported: files of several pieces (refused).
 
 use crate::error::{Location, ReadError};
-use crate::grid::{print_warnings, DataArray, UnstructuredGrid};
+use crate::grid::{print_warnings, CellOffsets, DataArray, UnstructuredGrid};
 use crate::text::show;
 use crate::vtk_xml::{child, data_arrays, read_point_and_cell_arrays, with_document, XmlFile};
 use crate::ReadReport;
@@ -63,7 +63,7 @@ impl StructuredGrid {
         }
         UnstructuredGrid {
             points: self.points,
-            cell_offsets: (0..=n_cells).map(|c| 8 * c).collect(),
+            cell_offsets: CellOffsets::Uniform(8),
             connectivity,
             cell_types: vec![vtk::HEXAHEDRON; n_cells],
             point_data: self.point_data,

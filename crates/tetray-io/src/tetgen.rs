@@ -14,7 +14,7 @@
 //! after the last point or tetrahedron is an error (it means the counts are wrong).
 
 use crate::error::ReadError;
-use crate::grid::{print_warnings, DataArray, UnstructuredGrid};
+use crate::grid::{print_warnings, CellOffsets, DataArray, UnstructuredGrid};
 use crate::numeric::{parse_ascii, parse_count, ScalarType};
 use crate::text::{line_of, show};
 use crate::ReadReport;
@@ -96,7 +96,7 @@ pub fn read_bytes_with_report(
     let cell_type = if per == 4 { vtk::TETRA } else { vtk::QUADRATIC_TETRA };
     let grid = UnstructuredGrid {
         points,
-        cell_offsets: (0..=n_tets).map(|t| t * per).collect(),
+        cell_offsets: CellOffsets::Uniform(per),
         connectivity,
         cell_types: vec![cell_type; n_tets],
         point_data,

@@ -16,7 +16,7 @@
 //! (skipped in ASCII ones), and `long` is taken as 8 bytes (what VTK writes on 64-bit Linux and macOS).
 
 use crate::error::{Location, ReadError};
-use crate::grid::{print_warnings, DataArray, UnstructuredGrid};
+use crate::grid::{print_warnings, CellOffsets, DataArray, UnstructuredGrid};
 use crate::numeric::{parse_ascii, parse_count, vertex_index, ByteOrder, ScalarType, Values};
 use crate::text::{line_of, show, tokens, Cursor};
 use crate::ReadReport;
@@ -55,7 +55,10 @@ fn into_mesh(parsed: Parsed, bytes: &[u8], name: &str) -> Result<(Mesh, ReadRepo
 /// As [`read_bytes_with_report`]; a BINARY file's bytes are freed once they are decoded, before the cells
 /// are split, so that the bytes and the mesh are never held at once ([`crate::read`]'s peak memory).
 /// (An ASCII file's bytes are kept: its cell errors name lines, found in them.)
-pub(crate) fn read_owned_with_report(bytes: Vec<u8>, name: &str) -> Result<(Mesh, ReadReport), ReadError> {
+pub(crate) fn read_owned_with_report(
+    bytes: crate::file::FileBytes,
+    name: &str,
+) -> Result<(Mesh, ReadReport), ReadError> {
     let parsed = parse(&bytes, name)?;
     if !parsed.binary {
         return into_mesh(parsed, &bytes, name);
@@ -334,7 +337,7 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
     let mut axes: [Option<Vec<f64>>; 3] = [None, None, None];
 
     let mut points: Option<Vec<[f64; 3]>> = None;
-    let mut cells: Option<(Vec<usize>, Vec<u32>)> = None;
+    let mut cells: Option<(CellOffsets, Vec<u32>)> = None;
     let mut cell_types: Option<(Vec<u8>, usize)> = None;
     let mut point_data = Vec::new();
     let mut cell_data = Vec::new();
@@ -421,7 +424,7 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
                 });
             }
             "CELL_TYPES" => {
-                let Some(n_cells) = cells.as_ref().map(|(offsets, _)| offsets.len() - 1) else {
+                let Some(n_cells) = cells.as_ref().map(|(offsets, connectivity)| offsets.cells(connectivity.len())) else {
                     return Err(p.err(pos, "expected CELLS before CELL_TYPES"));
                 };
                 if cell_types.is_some() {
@@ -446,7 +449,7 @@ fn parse(bytes: &[u8], name: &str) -> Result<Parsed, ReadError> {
                     (true, true) => dimensions.map(|d| d.1),
                     (true, false) => dimensions.map(|d| d.2),
                     (false, true) => points.as_ref().map(|v| v.len()),
-                    (false, false) => cells.as_ref().map(|(offsets, _)| offsets.len() - 1),
+                    (false, false) => cells.as_ref().map(|(offsets, connectivity)| offsets.cells(connectivity.len())),
                 };
                 let thing = if is_point { "points" } else { "cells" };
                 match expected {
@@ -612,7 +615,7 @@ fn read_cells_classic(
     n_points: usize,
     pos: usize,
     ty: ValueType,
-) -> Result<(Vec<usize>, Vec<u32>), ReadError> {
+) -> Result<(CellOffsets, Vec<u32>), ReadError> {
     if n > size {
         return Err(p.err(
             pos,
@@ -648,7 +651,7 @@ fn read_cells_classic(
         let at = p.value_position(start, i, ty);
         return Err(p.err(at, format!("CELLS claims its {n} cells take {size} numbers, but they take {i}")));
     }
-    Ok((offsets, connectivity))
+    Ok((CellOffsets::Listed(offsets), connectivity))
 }
 
 /// VTK 5.x: `CELLS noffsets nconnectivity`, `OFFSETS type` with the offsets, `CONNECTIVITY type` with the
@@ -660,7 +663,7 @@ fn read_cells_5x(
     n_points: usize,
     opos: usize,
     otoks: &[&[u8]],
-) -> Result<(Vec<usize>, Vec<u32>), ReadError> {
+) -> Result<(CellOffsets, Vec<u32>), ReadError> {
     let ty = p.value_type(otoks, 1, opos)?;
     let ty = p.integer_type(ty, opos, "OFFSETS")?;
     let (raw_offsets, ostart) = p.raw_values(n_offsets, ty, "OFFSETS", opos)?;
@@ -671,6 +674,23 @@ fn read_cells_5x(
     let cty = p.value_type(&ctoks, 1, cpos)?;
     let cty = p.integer_type(cty, cpos, "CONNECTIVITY")?;
     let (raw_connectivity, cstart) = p.raw_values(n_connectivity, cty, "CONNECTIVITY", cpos)?;
+    let connectivity = || {
+        raw_connectivity.map_parallel(|v| v.whole_below(n_points as u64).map(|i| i as u32)).map_err(|j| {
+            let e = vertex_index(raw_connectivity.get(j), n_points).err().unwrap_or_default();
+            p.err(p.value_position(cstart, j, cty), e)
+        })
+    };
+    // Cells of k nodes each (a file of tetrahedra: 4) need no list: offset i is k i, up to the end.
+    let k = raw_offsets.get(1);
+    let uniform = n_offsets >= 2
+        && k >= 1.0
+        && (n_offsets - 1).checked_mul(k as u64) == Some(n_connectivity)
+        && raw_offsets
+            .map_parallel_indexed(|i, o| (o.whole_below(u64::MAX) == Some(k as u64 * i as u64)).then_some(()))
+            .is_ok();
+    if uniform {
+        return Ok((CellOffsets::Uniform(k as usize), connectivity()?));
+    }
     // Offsets start at 0, never decrease and stay within the connectivity.
     let (mut previous, mut first) = (0, true);
     let mut offsets = raw_offsets
@@ -695,12 +715,7 @@ fn read_cells_5x(
         let at = p.value_position(ostart, offsets.len() - 1, ty);
         return Err(p.err(at, format!("the last offset is {last}, but CONNECTIVITY has {n_connectivity} entries")));
     }
-    let connectivity =
-        raw_connectivity.map_parallel(|v| v.whole_below(n_points as u64).map(|i| i as u32)).map_err(|j| {
-            let e = vertex_index(raw_connectivity.get(j), n_points).err().unwrap_or_default();
-            p.err(p.value_position(cstart, j, cty), e)
-        })?;
-    Ok((offsets, connectivity))
+    Ok((CellOffsets::Listed(offsets), connectivity()?))
 }
 
 #[cfg(test)]

@@ -612,14 +612,30 @@ impl LazyValues<'_> {
         &self,
         convert: impl Fn(Number) -> Option<T> + Sync,
     ) -> Result<Vec<T>, MapError> {
+        self.map_parallel_indexed(|_, n| convert(n))
+    }
+
+    /// Whether `accept(i, value)` holds for every value, looked at on all cores without holding the values
+    /// (a compressed array's blocks are inflated batch after batch, as [`Self::map_parallel`] does):
+    /// `Err(MapError::At(i))` names the first value it refuses.
+    pub(crate) fn check_parallel(&self, accept: impl Fn(usize, Number) -> bool + Sync) -> Result<(), MapError> {
+        // `()` takes no memory, so the "output" costs nothing.
+        self.map_parallel_indexed(|i, n| accept(i, n).then_some(())).map(drop)
+    }
+
+    /// As [`Self::map_parallel`], `convert` given each value's index too.
+    pub(crate) fn map_parallel_indexed<T: Copy + Default + Send>(
+        &self,
+        convert: impl Fn(usize, Number) -> Option<T> + Sync,
+    ) -> Result<Vec<T>, MapError> {
         let c = match self {
-            LazyValues::Ready(values) => return values.map_parallel(convert).map_err(MapError::At),
+            LazyValues::Ready(values) => return values.map_parallel_indexed(convert).map_err(MapError::At),
             LazyValues::Compressed(c) => c,
         };
         let size = c.ty.size();
         let per_block = c.block_size / size;
         let n: usize = c.spans.iter().map(|s| s.2 as usize / size).sum();
-        let mut out = vec![T::default(); n];
+        let mut out = tetray::memory::zeroed_for_filling::<T>(n);
         let batches = out.chunks_mut(per_block * BLOCKS_PER_BATCH).zip(c.spans.chunks(BLOCKS_PER_BATCH));
         for (batch, (values, spans)) in batches.enumerate() {
             let first = batch * BLOCKS_PER_BATCH;
@@ -634,7 +650,7 @@ impl LazyValues<'_> {
                         if let Err(e) = inflate_block(&c.data[start..end], bytes, c.codec) {
                             return Some((b, MapError::Read(block_error(e, b, start, bytes.len(), c))));
                         }
-                        fill_decoded(bytes, c.ty, c.order, dst, &convert)
+                        fill_decoded(bytes, c.ty, c.order, (first + k) * per_block, dst, &convert)
                             .err()
                             .map(|i| (b, MapError::At(b * per_block + i)))
                     },

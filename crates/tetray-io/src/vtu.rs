@@ -31,7 +31,7 @@ use crate::error::{Location, ReadError};
 use crate::grid::{print_warnings, DataArray, PolyhedronFaces, UnstructuredGrid};
 use crate::numeric::vertex_index;
 use crate::text::line_of;
-use crate::vtk_xml::{child, data_arrays, read_point_and_cell_arrays, with_document, PieceArrays, XmlFile};
+use crate::vtk_xml::{child, data_arrays, read_point_and_cell_arrays, with_document, LazyValues, PieceArrays, XmlFile};
 use crate::ReadReport;
 use roxmltree::Node;
 use tetray::cells::vtk;
@@ -57,7 +57,10 @@ pub fn read_bytes_with_report(bytes: &[u8], name: &str) -> Result<(Mesh, ReadRep
 
 /// As [`read_bytes_with_report`], freeing the file's bytes once they are decoded, before the cells are
 /// split: the bytes and the mesh are then never held at once ([`crate::read`]'s peak memory).
-pub(crate) fn read_owned_with_report(bytes: Vec<u8>, name: &str) -> Result<(Mesh, ReadReport), ReadError> {
+pub(crate) fn read_owned_with_report(
+    bytes: crate::file::FileBytes,
+    name: &str,
+) -> Result<(Mesh, ReadReport), ReadError> {
     let mut report = ReadReport::default();
     let (grid, pieces) = parse(&bytes, name, &mut report)?;
     drop(bytes);
@@ -113,7 +116,7 @@ fn parse_grid(
     let err = |n: Node, message: String| x.line_error(n, message);
     let grid_node =
         child(root, "UnstructuredGrid").ok_or_else(|| err(root, "expected an <UnstructuredGrid> element".into()))?;
-    let mut grid = UnstructuredGrid { cell_offsets: vec![0], ..Default::default() };
+    let mut grid = UnstructuredGrid::default();
     let mut piece_types = Vec::new();
     let mut piece_arrays: Vec<PieceArrays> = Vec::new();
     for piece in grid_node.children().filter(|n| n.has_tag_name("Piece")) {
@@ -197,30 +200,49 @@ fn read_piece(
         if let Some(entry) = piece_types.last_mut() {
             entry.1 = line_of(x.file, types_node.range().start);
         }
-        let (raw_offsets, at) = x.values(offsets_node, n_cells)?;
+        let (raw_offsets, at) = x.lazy_values(offsets_node, n_cells)?;
         let start = grid.connectivity.len();
-        let mut previous = 0;
-        // Straight into the grid's offsets, as the grid's (after the pieces before), each checked not to
-        // decrease.
-        raw_offsets
-            .map_extend(&mut grid.cell_offsets, |o| {
-                let o = o.whole_below(u64::MAX).filter(|&o| o >= previous)?;
-                previous = o;
-                usize::try_from(o).ok()?.checked_add(start)
-            })
-            .map_err(|i| {
-                let previous = if i == 0 { 0.0 } else { raw_offsets.get(i - 1) };
-                ReadError::new(
-                    x.name,
-                    Some(at),
-                    format!(
-                        "offset {i}: expected an integer of at least {previous} (offsets never decrease), found {}",
-                        raw_offsets.get(i)
-                    ),
-                )
-            })?;
-        drop(raw_offsets);
-        let n_connectivity = previous;
+        let cells_before = grid.num_cells();
+        // Cells of k nodes each (a file of tetrahedra: 4) need no list: offset i is k (i + 1). Looked at
+        // without holding the offsets.
+        let k = raw_offsets.get(0);
+        let uniform = n_cells > 0
+            && k >= 1.0
+            && k.fract() == 0.0
+            && raw_offsets.check_parallel(|i, o| o.whole_below(u64::MAX) == Some(k as u64 * (i as u64 + 1))).is_ok();
+        let n_connectivity = if uniform {
+            grid.cell_offsets.push_uniform(k as usize, cells_before, n_cells as usize);
+            n_cells * k as u64
+        } else {
+            // Compressed offsets that are not uniform are inflated again, whole (mixed cells are rarer
+            // and smaller than tetrahedral files).
+            let raw_offsets = match raw_offsets {
+                LazyValues::Ready(values) => values,
+                LazyValues::Compressed(_) => x.values(offsets_node, n_cells)?.0,
+            };
+            let offsets = grid.cell_offsets.as_listed_mut(cells_before);
+            let mut previous = 0;
+            // Straight into the grid's offsets, as the grid's (after the pieces before), each checked not
+            // to decrease.
+            raw_offsets
+                .map_extend(offsets, |o| {
+                    let o = o.whole_below(u64::MAX).filter(|&o| o >= previous)?;
+                    previous = o;
+                    usize::try_from(o).ok()?.checked_add(start)
+                })
+                .map_err(|i| {
+                    let previous = if i == 0 { 0.0 } else { raw_offsets.get(i - 1) };
+                    ReadError::new(
+                        x.name,
+                        Some(at),
+                        format!(
+                            "offset {i}: expected an integer of at least {previous} (offsets never decrease), found {}",
+                            raw_offsets.get(i)
+                        ),
+                    )
+                })?;
+            previous
+        };
         let (raw_connectivity, at) = x.lazy_values(connectivity_node, n_connectivity)?;
         let piece_points = total_points - base;
         let connectivity = raw_connectivity

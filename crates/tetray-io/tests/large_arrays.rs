@@ -1,11 +1,14 @@
 //! Arrays large enough for the readers' parallel paths: zlib and LZ4 arrays of hundreds of blocks
 //! (inflated in parallel, in batches) and index arrays of several parallel tasks must read as the same
 //! mesh as the raw file, and a block that expands to another size than its header says must be an error
-//! naming that block and its byte offset in the file.
+//! naming that block and its byte offset in the file. A file of tetrahedra only is read without a list of
+//! offsets and straight into the mesh's cells: that path must give the mesh the general one gives, and
+//! the same errors, and a file large enough to be mapped must read as its bytes do.
 
 use flate2::write::ZlibEncoder;
 use std::io::Write;
-use tetray_io::{vtk_legacy, vtu, Location};
+use tetray::cells::{mesh_from_cells, VtkCells};
+use tetray_io::{vtk_legacy, vtu, CellOffsets, Location};
 
 /// Tets (i, i + 1, i + 2, i + 3) along a helix of points, with a point scalar.
 struct Strip {
@@ -194,6 +197,7 @@ fn large_legacy_binary_files_read_as_the_vtu() {
     file.extend(format!("\nPOINT_DATA {}\nSCALARS scalar float 1\nLOOKUP_TABLE default\n", s.points.len()).as_bytes());
     file.extend(s.scalar.iter().flat_map(|x| x.to_be_bytes()));
     file.push(b'\n');
+    assert_eq!(vtk_legacy::read_grid(&file, "s.vtk").unwrap().cell_offsets, CellOffsets::Uniform(4));
     let mesh = vtk_legacy::read_bytes(&file, "s.vtk").unwrap();
     assert_eq!(mesh.points(), expected.points());
     assert_eq!(mesh.tets(), expected.tets());
@@ -204,4 +208,55 @@ fn large_legacy_binary_files_read_as_the_vtu() {
     let e = vtk_legacy::read_bytes(&file, "s.vtk").unwrap_err();
     assert_eq!(e.location, Some(Location::Byte((connectivity_at + 8 * entry) as u64)), "{e}");
     assert!(e.message.contains("point index -3 is negative"), "{e}");
+}
+
+#[test]
+fn tetrahedra_read_straight_as_the_general_split_reads_them() {
+    // 200 000 tets: more than one parallel task of the mesh's checks and of the conversions.
+    let s = strip(200_000);
+    for codec in [Codec::Raw, Codec::Zlib] {
+        let (file, _) = write_vtu(&s, codec, 32768, None);
+        let grid = vtu::read_grid(&file, "s.vtu").unwrap();
+        assert_eq!(grid.cell_offsets, CellOffsets::Uniform(4), "a file of tets needs no offsets");
+        let offsets = grid.cell_offsets.listed(grid.num_cells());
+        let cells = VtkCells { types: &grid.cell_types, offsets: &offsets, connectivity: &grid.connectivity };
+        let general =
+            mesh_from_cells(grid.points.clone(), cells, grid.point_data.clone(), grid.cell_data.clone()).unwrap().mesh;
+        let direct = vtu::read_bytes(&file, "s.vtu").unwrap();
+        assert_eq!(direct.points(), general.points());
+        assert_eq!(direct.tets(), general.tets());
+        assert_eq!(direct.fields(), general.fields());
+        assert_eq!(direct.bounds(), general.bounds());
+    }
+}
+
+#[test]
+fn the_straight_path_names_the_first_bad_tetrahedron() {
+    let mut s = strip(200_000);
+    s.tets[170_000][3] = s.tets[170_000][1]; // a repeated point, in a later parallel task
+    s.tets[150_001][2] = s.tets[150_001][0];
+    let (file, _) = write_vtu(&s, Codec::Raw, 0, None);
+    let e = vtu::read_bytes(&file, "s.vtu").unwrap_err();
+    assert!(e.message.contains("cell 150001"), "{e}");
+    assert!(e.message.contains("same point twice"), "{e}");
+}
+
+#[test]
+fn a_mapped_file_reads_as_its_bytes() {
+    // About 9 MB: above the size from which files are mapped instead of read.
+    let s = strip(200_000);
+    let (file, _) = write_vtu(&s, Codec::Raw, 0, None);
+    assert!(file.len() > 4 << 20);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.vtu");
+    std::fs::write(&path, &file).unwrap();
+    let mapped = tetray_io::read(&path, &Default::default()).unwrap();
+    let from_bytes = vtu::read_bytes(&file, "s.vtu").unwrap();
+    assert_eq!(mapped.points(), from_bytes.points());
+    assert_eq!(mapped.tets(), from_bytes.tets());
+    assert_eq!(mapped.fields(), from_bytes.fields());
+    // A truncated file (the appended data cut) is still an error, not a crash.
+    std::fs::write(&path, &file[..file.len() / 2]).unwrap();
+    let e = tetray_io::read(&path, &Default::default()).unwrap_err();
+    assert!(e.to_string().contains("s.vtu"), "{e}");
 }
