@@ -59,6 +59,14 @@
 //! `_point` or `_cell` appended. NaN values are kept (the renderer treats them as transparent); only
 //! coordinates must be finite.
 //!
+//! ## Reading speed
+//! Files of 1 MiB and more are mapped into memory (memmap2) instead of copied out of the page cache, and
+//! decoded from the mapping on all cores into memory advised as huge pages; a file of tetrahedra only
+//! goes straight into the mesh without a list of offsets or a copy of its connectivity. A mapped file that
+//! another process truncates while it is read ends the process with `SIGBUS`, as with any program that
+//! maps its input; `TETRAY_NO_MMAP=1` reads files instead. `bench/read.sh` measures all of this against
+//! VTK's readers (README, "Performance").
+//!
 //! ## Errors
 //! Bad input never panics, hangs or makes the reader allocate from a size it has not checked against
 //! the bytes that could hold it: every count read from a header is capped by what the rest of the file

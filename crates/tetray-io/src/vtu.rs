@@ -10,11 +10,14 @@
 //!
 //! The header and the arrays are decoded by [`crate::vtk_xml`], which the structured datasets share.
 //!
-//! **Speed.** A compressed array's blocks are independent streams: they are inflated in parallel (rayon),
-//! each straight into its place. The connectivity and the cell types of raw appended data are inflated and
-//! converted block by block, without the array's bytes in between; raw uncompressed data is converted
-//! from the file's bytes where they lie. Binary arrays are converted in one pass to what the grid holds
-//! (`[f64; 3]` points, `u32` connectivity, offsets, `u8` types), the connectivity on every core.
+//! **Speed.** A large file is mapped, not copied (see [`crate::read`]). A compressed array's blocks are
+//! independent streams: they are inflated in parallel (rayon), each straight into its place. The offsets,
+//! the connectivity and the cell types are inflated and converted block by block, without the array's
+//! bytes in between; raw uncompressed data is converted from the file's bytes where they lie. Offsets of
+//! cells with k nodes each (a file of tetrahedra: 4, 8, 12, ...) are checked without being held
+//! ([`crate::grid::CellOffsets::Uniform`]), and a file of tetrahedra only has its connectivity taken as
+//! the mesh's tets without a copy ([`tetray::cells::mesh_from_tets`]). Every conversion runs on all
+//! cores, into memory advised as huge pages ([`tetray::memory::zeroed_for_filling`]).
 //!
 //! **Polyhedra** (VTK type 42) take their faces from the `<Cells>` section, in either layout VTK writes:
 //! `faces` and `faceoffsets` (up to VTK 9.3: per polyhedron, its face count and then each face as its
