@@ -50,6 +50,12 @@ pub(crate) fn read_file(path: &Path) -> Result<FileBytes, ReadError> {
     let file = std::fs::File::open(path).map_err(fail)?;
     let metadata = file.metadata().map_err(fail)?;
     let len = metadata.len();
+    // Read or mapped, the file's bytes become arrays of about their size (more when compressed): refuse
+    // a file larger than the memory available with the figures, not the allocator's abort.
+    tetray::memory::Estimate::new("reading the file")
+        .with("its bytes", len)
+        .check()
+        .map_err(|e| ReadError::new(&name, None, e.to_string()))?;
     if metadata.is_file() && len >= MAP_FROM_BYTES && std::env::var_os("TETRAY_NO_MMAP").is_none() {
         // SAFETY: the map is read-only and private to this reader; the bytes may change only if another
         // process writes the file while it is read, the risk the module documentation states.
@@ -57,11 +63,6 @@ pub(crate) fn read_file(path: &Path) -> Result<FileBytes, ReadError> {
             return Ok(FileBytes::Mapped(map));
         }
     }
-    // The whole file is read into memory: refuse with the figures, not the allocator's abort.
-    tetray::memory::Estimate::new("reading the file")
-        .with("its bytes", len)
-        .check()
-        .map_err(|e| ReadError::new(&name, None, e.to_string()))?;
     let mut bytes = Vec::with_capacity(len as usize);
     let mut file = file;
     while (&mut file).take(16 << 20).read_to_end(&mut bytes).map_err(fail)? > 0 {
