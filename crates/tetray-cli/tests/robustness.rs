@@ -161,7 +161,8 @@ fn an_interrupt_during_reading_and_prep_one_stops_promptly_and_writes_nothing() 
     use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
     let mesh = dir.path().join("big.vtk");
-    write_big_vtk(&mesh, 100);
+    // 1.7 M hexahedra (10.4 M tets): reading must take long enough to be interrupted in the middle.
+    write_big_vtk(&mesh, 120);
     let work = dir.path().join("work");
     std::fs::create_dir(&work).unwrap();
     let args = ["render", mesh.to_str().unwrap(), "--size", "8", "-q", "-o", "out.png", "--stats-json", "stats.json"];
