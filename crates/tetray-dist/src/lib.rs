@@ -12,8 +12,10 @@
 //! Fragments go to the rank that owns their pixel's tile (direct send, [`render`]), which composites
 //! them; rank 0 gathers the image. The ranks talk through a [`comm::Communicator`]: [`comm::InProcess`]
 //! runs them as threads (the tests), and `mpi_comm::Mpi` (the `mpi` feature: rsmpi over OpenMPI or MPICH)
-//! implements the same trait over MPI; the `tetray-dist` example program renders one image from
-//! `mpiexec -n N`.
+//! implements the same trait over MPI. [`input`] (feature `io`, on by default) gives each rank its mesh
+//! from a file and the figures the ranks agree on. `mpiexec -n N tetray render --distributed` (the CLI
+//! with its `mpi` feature) renders one image with every option of `tetray render`; the `tetray-mpi`
+//! program, with the engine's defaults, serves this crate's tests and benchmarks.
 //!
 //! ```
 //! use tetray::camera::{Camera, Orbit};
@@ -38,6 +40,8 @@
 
 pub mod comm;
 pub mod fragment;
+#[cfg(feature = "io")]
+pub mod input;
 #[cfg(feature = "mpi")]
 pub mod mpi_comm;
 pub mod partition;

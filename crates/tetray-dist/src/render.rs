@@ -55,6 +55,27 @@ pub struct RankStats {
     pub fragments_per_pixel: [u64; 8],
 }
 
+impl RankStats {
+    /// The figures as (name, JSON value) pairs, for a rank that holds `cells` cells: what `--stats`
+    /// prints and `--stats-json` writes for each rank.
+    pub fn figures(&self, cells: usize) -> Vec<(&'static str, String)> {
+        vec![
+            ("rank", self.rank.to_string()),
+            ("cells", cells.to_string()),
+            ("render_s", format!("{:.6}", self.render.as_secs_f64())),
+            ("pack_s", format!("{:.6}", self.pack.as_secs_f64())),
+            ("exchange_s", format!("{:.6}", self.exchange.as_secs_f64())),
+            ("composite_s", format!("{:.6}", self.composite.as_secs_f64())),
+            ("gather_s", format!("{:.6}", self.gather.as_secs_f64())),
+            ("fragments", self.fragments.to_string()),
+            ("bytes_sent", self.bytes_sent.to_string()),
+            ("cell_steps", self.cell_steps.to_string()),
+            ("failed_rays", self.failed_rays.to_string()),
+            ("fragments_per_pixel", format!("{:?}", self.fragments_per_pixel)),
+        ]
+    }
+}
+
 /// `settings` with the range and the unit distance that the whole mesh gives (the defaults
 /// [`Scene::mapping`] would take on one process), agreed by all ranks; and the field resolved by name.
 pub fn resolve<C: Communicator>(

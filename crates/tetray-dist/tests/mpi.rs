@@ -5,6 +5,9 @@
 #![cfg(feature = "mpi")]
 
 use std::process::Command;
+#[path = "support/pieces.rs"]
+mod pieces;
+use pieces::{write_pvtu, write_vtu};
 use tetray::camera::{Camera, Orbit};
 use tetray::frame::ImageSize;
 use tetray::integrate::IntegratorKind;
@@ -100,30 +103,6 @@ fn a_failing_rank_ends_the_job_with_a_message() {
     assert!(stderr.contains("tetray-mpi: rank") && stderr.contains("/nonexistent/mesh.vtu"), "{stderr}");
 }
 
-/// Writes `mesh` (its tets and point field `density`) as an ASCII `.vtu` file.
-fn write_vtu(path: &std::path::Path, mesh: &tetray::Mesh) {
-    let join = |v: Vec<String>| v.join(" ");
-    let density = &mesh.field("density").expect("density").values;
-    let points = join(mesh.points().iter().flatten().map(|x| format!("{x:?}")).collect());
-    let connectivity = join(mesh.tets().iter().flatten().map(|v| v.to_string()).collect());
-    let offsets = join((1..=mesh.tets().len()).map(|c| (4 * c).to_string()).collect());
-    let types = join(vec!["10".to_string(); mesh.tets().len()]);
-    let text = format!(
-        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n\
-         <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">\n\
-         <PointData><DataArray type=\"Float64\" Name=\"density\" format=\"ascii\">{}</DataArray></PointData>\n\
-         <Points><DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">{points}</DataArray></Points>\n\
-         <Cells><DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">{connectivity}</DataArray>\n\
-         <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">{offsets}</DataArray>\n\
-         <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">{types}</DataArray></Cells>\n\
-         </Piece>\n</UnstructuredGrid>\n</VTKFile>\n",
-        mesh.points().len(),
-        mesh.tets().len(),
-        join(density.iter().map(|x| format!("{x:?}")).collect()),
-    );
-    std::fs::write(path, text).expect("write piece");
-}
-
 #[test]
 fn each_rank_reads_its_own_piece_of_a_pvtu() {
     let mesh = tetray::structured::default_dataset_with_size([16, 13, 11]);
@@ -147,16 +126,7 @@ fn each_rank_reads_its_own_piece_of_a_pvtu() {
             sources.push_str(&format!("<Piece Source=\"part_{ranks}_{r}.vtu\"/>\n"));
         }
         let pvtu = dir.join(format!("whole_{ranks}.pvtu"));
-        std::fs::write(
-            &pvtu,
-            format!(
-                "<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\">\n<PUnstructuredGrid GhostLevel=\"0\">\n\
-                 <PPointData><PDataArray type=\"Float64\" Name=\"density\"/></PPointData>\n\
-                 <PPoints><PDataArray type=\"Float64\" NumberOfComponents=\"3\"/></PPoints>\n{sources}\
-                 </PUnstructuredGrid>\n</VTKFile>\n"
-            ),
-        )
-        .expect("pvtu");
+        write_pvtu(&pvtu, &sources);
         let raw = dir.join(format!("pvtu_{ranks}.f32"));
         let out = mpiexec(
             ranks,

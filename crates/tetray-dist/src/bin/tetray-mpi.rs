@@ -1,7 +1,8 @@
 //! `mpiexec -n N tetray-mpi [MESH] [options]`: one image of a mesh rendered by N MPI ranks. A file in
 //! N pieces (a `.pvtu` of N pieces, for one) gives each rank its own piece; otherwise every rank reads the
-//! mesh (or builds the default dataset) and keeps the cells a partition gives it. Rank 0 writes the image. For the tests and benchmarks of distributed rendering; the `tetray` command line will take
-//! this over.
+//! mesh (or builds the default dataset) and keeps the cells a partition gives it. Rank 0 writes the image.
+//! For the tests and benchmarks of distributed rendering, with the engine's defaults only; `mpiexec -n N
+//! tetray render --distributed` (the CLI built with its `mpi` feature) takes every option of `tetray render`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -10,6 +11,7 @@ use tetray::frame::ImageSize;
 use tetray::integrate::IntegratorKind;
 use tetray::{RenderSettings, Scene};
 use tetray_dist::comm::Communicator;
+use tetray_dist::input::{from_rank0, global_bounds, own_piece};
 use tetray_dist::mpi_comm::Mpi;
 use tetray_dist::partition::{extract, partition, Scheme};
 
@@ -93,42 +95,16 @@ fn parse() -> Result<Args, String> {
     Ok(a)
 }
 
-/// A file in pieces with one piece per rank (the `.pvtu` of a solver run on as many ranks): each rank
-/// reads its own piece. `None` for anything else.
-fn own_piece(comm: &Mpi, a: &Args) -> Result<Option<tetray::Mesh>, String> {
-    let Some(path) = &a.mesh else { return Ok(None) };
-    let options = tetray_io::SeriesOptions { piece: None, q_file: a.q.clone() };
-    let pieces = tetray_io::Series::open(path, &options).map_err(|e| e.to_string())?.pieces();
-    if pieces < 2 || pieces != comm.size() {
-        return Ok(None);
-    }
-    let options = tetray_io::SeriesOptions { piece: Some(comm.rank()), q_file: a.q.clone() };
-    let series = tetray_io::Series::open(path, &options).map_err(|e| e.to_string())?;
-    let cancel = std::sync::atomic::AtomicBool::new(false);
-    Ok(Some(series.read_step(0, &cancel).map_err(|e| e.to_string())?.0))
-}
-
-/// The bounding box of all ranks' meshes together.
-fn global_bounds(comm: &Mpi, mine: tetray::mesh::Bounds) -> tetray::mesh::Bounds {
-    let bytes: Vec<u8> = mine.min.iter().chain(&mine.max).flat_map(|x| x.to_le_bytes()).collect();
-    let mut all = tetray::mesh::Bounds { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
-    for b in comm.all_gather(bytes) {
-        let v = |k: usize| f64::from_le_bytes(b[8 * k..8 * k + 8].try_into().expect("8 bytes"));
-        for k in 0..3 {
-            all.min[k] = all.min[k].min(v(k));
-            all.max[k] = all.max[k].max(v(3 + k));
-        }
-    }
-    all
-}
-
 fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
-    let (part, bounds, field) = match own_piece(comm, a)? {
+    let piece = match &a.mesh {
+        Some(path) => own_piece(comm, path, a.q.as_deref())?,
+        None => None,
+    };
+    let (part, bounds, field) = match piece {
         Some(piece) => {
             // Rank 0's choice of field, for every rank.
             let choice = tetray::defaults::choose_field(&piece, a.field.as_deref()).map_err(|e| e.to_string())?;
-            let names = comm.all_gather(choice.field().as_bytes().to_vec());
-            let field = String::from_utf8_lossy(&names[0]).into_owned();
+            let field = String::from_utf8_lossy(&from_rank0(comm, choice.field().as_bytes().to_vec())).into_owned();
             let bounds = global_bounds(comm, piece.bounds());
             (piece, bounds, field)
         }
@@ -161,20 +137,7 @@ fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
     }
     let (image, stats) = tetray_dist::render(comm, &scene, &settings).map_err(|e| e.to_string())?;
     // This rank's figures: a line on stderr for --stats, and JSON gathered on rank 0 for --stats-json.
-    let figures: [(&str, String); 12] = [
-        ("rank", stats.rank.to_string()),
-        ("cells", scene.mesh.tets().len().to_string()),
-        ("render_s", format!("{:.6}", stats.render.as_secs_f64())),
-        ("pack_s", format!("{:.6}", stats.pack.as_secs_f64())),
-        ("exchange_s", format!("{:.6}", stats.exchange.as_secs_f64())),
-        ("composite_s", format!("{:.6}", stats.composite.as_secs_f64())),
-        ("gather_s", format!("{:.6}", stats.gather.as_secs_f64())),
-        ("fragments", stats.fragments.to_string()),
-        ("bytes_sent", stats.bytes_sent.to_string()),
-        ("cell_steps", stats.cell_steps.to_string()),
-        ("failed_rays", stats.failed_rays.to_string()),
-        ("fragments_per_pixel", format!("{:?}", stats.fragments_per_pixel)),
-    ];
+    let figures = stats.figures(scene.mesh.tets().len());
     if a.stats {
         let line: Vec<String> = figures.iter().map(|(k, v)| format!("{k} {v}")).collect();
         // One write per line, so that the ranks' lines do not interleave.
