@@ -27,9 +27,10 @@ missing() {
 section "cargo test --workspace --release"
 cargo test --workspace --release
 
-section "cargo test -p tetray-dist --features mpi (mpiexec -n 1..4)"
+section "cargo test -p tetray-dist --features mpi, -p tetray-cli --features mpi (mpiexec -n 1..4)"
 if command -v mpiexec >/dev/null && command -v mpicc >/dev/null; then
     cargo test --release -p tetray-dist --features mpi --test mpi
+    cargo test --release -p tetray-cli --features mpi --test distributed
 else
     missing "mpiexec and mpicc" "apt-get install openmpi-bin libopenmpi-dev libclang-dev" "the MPI tests of tetray-dist"
 fi

@@ -4,6 +4,8 @@
 //! no rendering logic of its own. Every failure is a message on stderr and exit code 1 (2 for bad usage),
 //! and no output file is left behind by a failed run.
 
+#[cfg(feature = "mpi")]
+mod distributed;
 mod fetch;
 mod info;
 mod interrupt;

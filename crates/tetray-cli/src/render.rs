@@ -23,6 +23,17 @@ pub enum WalkArg {
     OneRay,
 }
 
+/// How `--distributed` splits one mesh that every rank reads.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PartitionArg {
+    /// Compact parts along a space-filling (Morton) curve of the cell centroids.
+    Sfc,
+    /// Every cell to a random rank (a ray enters each rank many times).
+    Random,
+    /// Slabs dealt out in turn, five per rank (many re-entries).
+    Striped,
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum DegenerateArg {
     /// Keep every ray's exact result (default).
@@ -102,6 +113,14 @@ pub struct RenderArgs {
     /// No progress output.
     #[arg(short, long)]
     pub quiet: bool,
+    /// Render with the ranks of an MPI job: `mpiexec -n N tetray render --distributed ...` (a build with
+    /// the `mpi` feature). A file of N pieces gives each rank its piece; otherwise every rank reads the
+    /// mesh and keeps its part (--partition). Rank 0 writes the image.
+    #[arg(long)]
+    pub distributed: bool,
+    /// With --distributed, how a mesh that every rank reads is split among them.
+    #[arg(long, value_enum, default_value_t = PartitionArg::Sfc, requires = "distributed")]
+    pub partition: PartitionArg,
 }
 
 fn parse_format(s: &str) -> Result<OutputFormat, String> {
@@ -205,21 +224,10 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     let format = OutputFormat::choose(&args.output, args.format)?;
     // A bad state or transfer-function file fails before the mesh is read.
     let loaded = args.view.load()?;
-    if args.view.annotated(&loaded) && format == OutputFormat::Float {
-        return Err(fail(
-            "a colour bar or outline (--colorbar, --outline) draws into an 8-bit image: give -o a .png, .apng, .gif or .mp4 file",
-        ));
+    let size = output_size(args, &loaded, format)?;
+    if args.distributed {
+        return distributed(args);
     }
-    let size = match (&loaded.from_file, args.view.size) {
-        (_, Some(size)) => size,
-        (Some(state), None) => state.size,
-        (None, None) => ImageSize { width: 512, height: 512 },
-    };
-    let transparent = match &loaded.from_file {
-        Some(state) => state.background == Background::Transparent,
-        None => args.view.background == Background::Transparent,
-    };
-    format.check(size.width, size.height, transparent).map_err(|e| fail(format!("{} (--size, --background)", e)))?;
     if let Some(n) = args.threads {
         if n == 0 {
             return Err(fail("--threads must be at least 1"));
@@ -467,8 +475,46 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// The image size the output gets, checked against what its format can hold (and a colour bar or
+/// outline against a float output, which has no 8-bit image to draw into).
+pub(crate) fn output_size(
+    args: &RenderArgs,
+    loaded: &crate::view_args::LoadedView,
+    format: OutputFormat,
+) -> Result<ImageSize, CliError> {
+    if args.view.annotated(loaded) && format == OutputFormat::Float {
+        return Err(fail(
+            "a colour bar or outline (--colorbar, --outline) draws into an 8-bit image: give -o a .png, .apng, .gif or .mp4 file",
+        ));
+    }
+    let size = match (&loaded.from_file, args.view.size) {
+        (_, Some(size)) => size,
+        (Some(state), None) => state.size,
+        (None, None) => ImageSize { width: 512, height: 512 },
+    };
+    let transparent = match &loaded.from_file {
+        Some(state) => state.background == Background::Transparent,
+        None => args.view.background == Background::Transparent,
+    };
+    format.check(size.width, size.height, transparent).map_err(|e| fail(format!("{} (--size, --background)", e)))?;
+    Ok(size)
+}
+
+#[cfg(feature = "mpi")]
+fn distributed(args: &RenderArgs) -> Result<(), CliError> {
+    crate::distributed::run(args)
+}
+
+#[cfg(not(feature = "mpi"))]
+fn distributed(_: &RenderArgs) -> Result<(), CliError> {
+    Err(fail(
+        "this tetray was built without MPI: build it with `cargo build --release -p tetray-cli --features mpi` \
+         (needs OpenMPI or MPICH, and libclang) and run it under `mpiexec -n N`",
+    ))
+}
+
 /// Prep I: its memory checked first, stopped part-way by Ctrl-C; errors name `name`.
-fn prepare(mesh: Mesh, no_reorder: bool, name: &str) -> Result<(Scene, Option<Reordering>), CliError> {
+pub(crate) fn prepare(mesh: Mesh, no_reorder: bool, name: &str) -> Result<(Scene, Option<Reordering>), CliError> {
     Scene::prepare(mesh, !no_reorder, Some(&interrupt::INTERRUPTED)).map_err(|e| match e {
         PrepError::Cancelled(_) => Box::new(Interrupted) as CliError,
         e => fail(format!("{name}: {e}")),
