@@ -2,7 +2,8 @@
 //! with its `mpi` feature; `tetray_dist` does the work).
 //!
 //! **Where each rank's cells come from.** A file in as many pieces as there are ranks (a `.pvtu` of N
-//! pieces, as a solver run on N ranks writes) gives each rank its own piece. Anything else is read whole
+//! pieces, as a solver run on N ranks writes), or a pattern matching N files (`'part_%d.vtu'`,
+//! `'rank_*.vtk'`, in their numbers' order), gives each rank its own piece. Anything else is read whole
 //! by every rank, and each keeps the cells that `--partition` gives it (a space-filling curve by default;
 //! `random` and `striped` are the adversarial partitions of the tests).
 //!

@@ -1,7 +1,8 @@
 //! `mpiexec -n N tetray render --distributed` (the CLI built with `--features mpi`): the image of N
 //! ranks equals the single-process `tetray render` of the same arguments within 1e-6 per channel, for
 //! 1 to 4 ranks, compact, random and striped partitions, both projections, the camera inside the mesh,
-//! MIP; a `.pvtu` of N pieces gives each rank its own; bad input ends the whole job with a message. Needs
+//! MIP; a `.pvtu` of N pieces, or N files matched by a pattern, give each rank its own; bad input ends the
+//! whole job with a message. Needs
 //! an MPI launcher (`.ci/run` installs OpenMPI). Without the feature, `--distributed` is a clear error.
 
 use std::path::Path;
@@ -149,6 +150,21 @@ fn each_rank_renders_its_own_piece_of_a_pvtu() {
         assert!(out.status.success(), "{ranks} ranks: {}", stderr(&out));
         let e = largest_difference(&npy(&d.join("dt.npy")), &npy(&d.join("t.npy")));
         assert!(e <= 1e-6, "{ranks} ranks, --tf: {e:.3e} from the single-process image");
+        // One file per rank, by a pattern, in the order of the files' numbers.
+        let pattern = format!("part_{ranks}_%d.vtu");
+        let out =
+            mpiexec(ranks, &[pattern.as_str(), "--state", "view.json", "-o", "p.png", "--float-output", "p.npy"], d);
+        assert!(out.status.success(), "{ranks} ranks, {pattern}: {}", stderr(&out));
+        let e = largest_difference(&npy(&d.join("p.npy")), &expected);
+        assert!(e <= 1e-6, "{ranks} ranks, {pattern}: {e:.3e} from the single-process image");
+        // As many files as ranks, or an error saying so.
+        let out = mpiexec(ranks + 1, &[pattern.as_str(), "-o", "q.png"], d);
+        assert!(!out.status.success() && !d.join("q.png").exists());
+        let says = format!(
+            "the pattern matches {ranks} files, and one file per rank needs as many as the ranks ({})",
+            ranks + 1
+        );
+        assert!(stderr(&out).contains(&says), "{}", stderr(&out));
         // Without the state, tetray's own transfer function (from rank 0's piece) still renders.
         let out = mpiexec(ranks, &[pvtu.as_str(), "-o", "own.png", "-q", "--size", "24"], d);
         assert!(out.status.success() && d.join("own.png").exists(), "{ranks} ranks: {}", stderr(&out));

@@ -8,9 +8,27 @@ use std::path::Path;
 use tetray::mesh::Bounds;
 use tetray::Mesh;
 
-/// A file in pieces with one piece per rank: this rank's piece. `None` for anything else (a single
-/// file, or a number of pieces other than the ranks'), which every rank then reads whole.
+/// This rank's own piece, where the input comes in one piece per rank: a glob or printf pattern
+/// (`part_*.vtu`, `out.%04d.vtk`) whose files, in their numbers' order, are the ranks' (it must match as
+/// many files as there are ranks), or a file in as many pieces as there are ranks (a `.pvtu`, a `.vtm`).
+/// `None` for anything else (a single file, or a number of pieces other than the ranks'), which every
+/// rank then reads whole.
 pub fn own_piece<C: Communicator>(comm: &C, path: &Path, q: Option<&Path>) -> Result<Option<Mesh>, String> {
+    if tetray_io::pattern::is_pattern(path) {
+        let files = tetray_io::pattern::expand(path).map_err(|e| e.to_string())?;
+        if files.len() != comm.size() {
+            return Err(format!(
+                "{}: the pattern matches {} files, and one file per rank needs as many as the ranks ({}): run \
+                 mpiexec -n {}",
+                path.display(),
+                files.len(),
+                comm.size(),
+                files.len()
+            ));
+        }
+        let options = tetray_io::ReadOptions { q_file: q.map(Path::to_path_buf) };
+        return tetray_io::read(&files[comm.rank()].path, &options).map(Some).map_err(|e| e.to_string());
+    }
     let options = tetray_io::SeriesOptions { piece: None, q_file: q.map(Path::to_path_buf) };
     let pieces = tetray_io::Series::open(path, &options).map_err(|e| e.to_string())?.pieces();
     if pieces < 2 || pieces != comm.size() {
