@@ -8,8 +8,8 @@
 
 use rayon::prelude::*;
 use tetray::frame::Frame;
-use tetray::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, Shading};
-use tetray::walk::{walk_pixel, Flow, Segment};
+use tetray::integrate::{AnyIntegrator, IntegratorKind, Shading};
+use tetray::render::{RayShader, Run};
 use tetray::{RenderError, RenderSettings, Scene};
 
 /// A run of a ray through one rank's cells.
@@ -65,50 +65,39 @@ pub fn supported(kind: IntegratorKind) -> bool {
 }
 
 /// The fragments of every pixel through `scene` (one rank's cells). `settings` must give the range and
-/// the unit distance (the whole mesh's, the same on every rank: see [`crate::render::resolve`]);
-/// clipping, isosurfaces, lighting and early termination are not applied.
+/// the unit distance (the whole mesh's, the same on every rank: see [`crate::render::resolve`]).
+/// Clipping, isosurfaces and lighting are applied as on one process (with flat normals: a point's
+/// smooth normal would need the cells of other ranks around it; [`crate::render::render`] refuses smooth
+/// ones); early termination is not (a run does not know what lies in front of it).
 pub fn render_fragments(scene: &Scene, settings: &RenderSettings) -> Result<Fragments, RenderError> {
     let (scalars, mapping) = scene.mapping(settings)?;
     let frame = Frame::new(&scene.mesh, &scene.topology, &settings.camera, settings.size);
     let integrator = AnyIntegrator::new(settings.options.integrator, Shading { transfer: &settings.transfer, mapping });
+    let shader = RayShader::new(&frame, scalars, &integrator, &settings.options, None);
     let mip = settings.options.integrator == IntegratorKind::Mip;
     let (w, h) = (settings.size.width as usize, settings.size.height as usize);
     let rows: Vec<(Vec<Vec<Fragment>>, u64, u64)> = (0..h)
         .into_par_iter()
         .map(|y| {
             let (mut failed, mut steps) = (0, 0);
+            let mut runs: Vec<Run> = Vec::new();
             let row = (0..w)
                 .map(|x| {
-                    let mut out = Vec::new();
-                    let mut open: Option<(f64, f64, PixelLight)> = None;
-                    let close = |run: (f64, f64, PixelLight), out: &mut Vec<Fragment>| {
-                        let (t_in, t_out, light) = run;
-                        let rgba = if mip {
-                            [light.max_scalar, 0.0, 0.0, 0.0]
-                        } else {
-                            [light.color[0], light.color[1], light.color[2], light.opacity]
-                        };
-                        out.push(Fragment { t_in, t_out, rgba });
-                    };
-                    let report = walk_pixel(&frame, scalars, y * w + x, |seg: &Segment| {
-                        if seg.s_in.is_nan() || seg.s_out.is_nan() {
-                            return Flow::Continue;
-                        }
-                        // A segment that does not start where the last one ended starts a new run.
-                        if let Some(run) = open.take_if(|run| run.1.to_bits() != seg.t_in.to_bits()) {
-                            close(run, &mut out);
-                        }
-                        let run = open.get_or_insert((seg.t_in, seg.t_in, PixelLight::default()));
-                        integrator.add_segment(&mut run.2, seg);
-                        run.1 = seg.t_out;
-                        Flow::Continue
-                    });
-                    if let Some(run) = open {
-                        close(run, &mut out);
-                    }
+                    runs.clear();
+                    let (report, _) = shader.shade_pixel_runs(y * w + x, &mut runs);
                     failed += report.failed as u64;
                     steps += report.steps;
-                    out
+                    runs.iter()
+                        .map(|run| {
+                            let light = &run.light;
+                            let rgba = if mip {
+                                [light.max_scalar, 0.0, 0.0, 0.0]
+                            } else {
+                                [light.color[0], light.color[1], light.color[2], light.opacity]
+                            };
+                            Fragment { t_in: run.t_in, t_out: run.t_out, rgba }
+                        })
+                        .collect()
                 })
                 .collect();
             (row, failed, steps)

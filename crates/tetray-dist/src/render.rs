@@ -141,15 +141,13 @@ pub fn render<C: Communicator>(
     if !supported(options.integrator) {
         return Err(DistError::Integrator(options.integrator));
     }
-    for (used, what) in [
-        (!options.clip_planes.is_empty(), "clipping planes"),
-        (!options.isosurfaces.is_empty(), "isosurfaces"),
-        (options.lighting.is_some(), "lighting"),
-        (options.early_termination.is_some(), "early termination"),
-    ] {
-        if used {
-            return Err(DistError::Unsupported(what));
-        }
+    if options.early_termination.is_some() {
+        return Err(DistError::Unsupported("early termination"));
+    }
+    if options.needs_point_gradients() {
+        return Err(DistError::Unsupported(
+            "smooth normals (a point's normal needs the cells of other ranks around it): use flat normals",
+        ));
     }
     let settings = resolve(comm, scene, settings)?;
     let (ranks, rank) = (comm.size(), comm.rank());

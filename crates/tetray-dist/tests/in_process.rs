@@ -1,7 +1,7 @@
 //! Distributed frames through the in-process communicator against the single-process render of the
 //! whole mesh: the same image within 1e-6 per channel, for 1 to 4 ranks, compact, random and striped
-//! partitions, both projections, the camera outside and inside the mesh, and the exact and MIP
-//! integrators.
+//! partitions, both projections, the camera outside and inside the mesh, the exact and MIP integrators,
+//! and clipping, isosurfaces and lighting with flat normals.
 
 use std::path::Path;
 use tetray::camera::{Camera, Orbit, Projection};
@@ -132,6 +132,61 @@ fn the_nasa_grids_in_pieces_are_the_whole() {
     }
 }
 
+/// Clipping planes, isosurfaces and lighting (flat normals) are applied per run and composite as on one
+/// process: the default dataset with a plane, two isosurfaces, lit volume, over every partition.
+#[test]
+fn clipping_isosurfaces_and_flat_lighting_composite_as_the_whole() {
+    use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting, Normals};
+    let mesh = tetray::structured::default_dataset_with_size([14, 12, 10]);
+    let whole = Scene::new(mesh.clone()).expect("scene");
+    let bounds = mesh.bounds();
+    let (lo, hi) = mesh.default_field().expect("a field").finite_range().expect("a range");
+    let camera =
+        Camera::orbit(&bounds, &Orbit { azimuth_deg: 35.0, elevation_deg: 30.0, ..Orbit::default() }).expect("camera");
+    let mut settings = RenderSettings::new(camera, ImageSize { width: 40, height: 40 });
+    let centre = bounds.center();
+    let variants: [(&str, fn(&mut tetray::render::RenderOptions, [f64; 3], (f64, f64))); 3] = [
+        ("clip", |o, c, _| o.clip_planes = vec![ClipPlane { point: c, normal: [0.3, -1.0, 0.2] }]),
+        ("isosurfaces", |o, _, (lo, hi)| {
+            o.isosurfaces = vec![
+                Isosurface { value: lo + 0.3 * (hi - lo), rgb: [0.9, 0.3, 0.1], opacity: 0.5 },
+                Isosurface { value: lo + 0.7 * (hi - lo), rgb: [0.1, 0.5, 0.9], opacity: 0.3 },
+            ];
+            o.normals = Normals::Flat;
+        }),
+        ("everything", |o, c, (lo, hi)| {
+            o.clip_planes = vec![ClipPlane { point: c, normal: [-1.0, 0.2, 0.1] }];
+            o.isosurfaces = vec![Isosurface { value: 0.5 * (lo + hi), rgb: [0.8, 0.8, 0.2], opacity: 0.6 }];
+            o.lighting = Some(Lighting::default());
+            o.normals = Normals::Flat;
+        }),
+    ];
+    let mut failures = Vec::new();
+    let mut worst = 0.0f32;
+    for (name, set) in variants {
+        settings.options = Default::default();
+        set(&mut settings.options, centre, (lo, hi));
+        let single = whole.render(&settings, Default::default()).expect("render").image;
+        // The variant changes the image (so that the test sees what it applies).
+        let mut plain = settings.clone();
+        plain.options = Default::default();
+        let unchanged = whole.render(&plain, Default::default()).expect("render").image;
+        assert!(max_error(&single, &unchanged) > 1e-2, "{name} does not change the image");
+        for scheme in schemes() {
+            for ranks in 1..=4 {
+                let (image, _) = distributed(&mesh, ranks, scheme, &settings);
+                let e = max_error(&image, &single);
+                worst = worst.max(e);
+                if e > TOLERANCE || e.is_nan() {
+                    failures.push(format!("{name} {scheme:?} {ranks} ranks: max error {e:.3e}"));
+                }
+            }
+        }
+    }
+    eprintln!("clipping, isosurfaces, lighting: max error {worst:.3e}");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
 #[test]
 fn what_does_not_composite_is_refused() {
     let mesh = tetray::structured::default_dataset_with_size([6, 5, 4]);
@@ -145,6 +200,10 @@ fn what_does_not_composite_is_refused() {
     settings.options.early_termination = Some(0.99);
     let e = InProcess::run(2, |comm| tetray_dist::render(comm, &scene, &settings).err().map(|e| e.to_string()));
     assert_eq!(e[0].as_deref(), Some("distributed rendering does not apply early termination yet"));
+    settings.options.early_termination = None;
+    settings.options.lighting = Some(Default::default()); // smooth normals, the default
+    let e = InProcess::run(2, |comm| tetray_dist::render(comm, &scene, &settings).err().map(|e| e.to_string()));
+    assert!(e[0].as_deref().is_some_and(|e| e.contains("smooth normals")), "{e:?}");
 }
 
 #[test]

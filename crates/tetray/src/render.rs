@@ -438,6 +438,42 @@ impl<'a> RayShader<'a> {
         unreachable!("lanes are x86-64 only")
     }
 
+    /// The ray of `pixel` as its runs through the cells walked (see [`Run`]), appended to `runs` in ray
+    /// order, with clipping, isosurfaces and lighting applied as [`RayShader::shade_pixel`] applies them,
+    /// but not early termination (a run does not know what lies in front of it), and each run integrated
+    /// from nothing: so that runs of other meshes (another rank's cells: `tetray-dist`) can be merged with
+    /// them by depth and composited front to back. The paths of pieces that overlap in depth are not
+    /// superposed here. Returns the walk's report and the segments skipped for NaN scalars.
+    pub fn shade_pixel_runs(&self, pixel: usize, runs: &mut Vec<Run>) -> (RayReport, u64) {
+        let w = self.frame.size.width as usize;
+        let line = RayLine::of(self.frame.ray((pixel % w) as u32, (pixel / w) as u32));
+        let keep = self.kept_interval(&line);
+        let first = runs.len();
+        let mut crossings = Vec::new();
+        let mut nan = 0u64;
+        let mut parts = Runs { integrator: self.integrator, runs };
+        let report = walk_pixel(self.frame, self.scalars, pixel, |seg: &Segment| {
+            if seg.s_in.is_nan() || seg.s_out.is_nan() {
+                nan += 1;
+                return Flow::Continue;
+            }
+            let continues = parts.runs.len() > first
+                && parts.runs.last().is_some_and(|run| run.t_out.to_bits() == seg.t_in.to_bits());
+            if !continues {
+                parts.runs.push(Run { t_in: seg.t_in, t_out: seg.t_in, light: PixelLight::default() });
+            }
+            if self.plain {
+                let run = parts.runs.last_mut().expect("opened above");
+                self.integrator.add_segment(&mut run.light, seg);
+            } else if seg.t_in < keep.1 {
+                self.shade_segment(seg, &line, keep, &mut crossings, &mut parts);
+            }
+            parts.runs.last_mut().expect("opened above").t_out = seg.t_out;
+            Flow::Continue
+        });
+        (report, nan)
+    }
+
     /// [`RayShader::shade`] without clipping, isosurfaces or lighting.
     fn shade_plain(&self, integrator: &impl Integrator, source: RaySource<'_>) -> ([f32; 4], RayReport, u64) {
         let mut light = PixelLight::default();
@@ -587,6 +623,33 @@ impl<'a> RayShader<'a> {
         };
         let rgba = self.integrator.finish(&light);
         (rgba.map(|c| c as f32), report, nan)
+    }
+}
+
+/// A run of a ray through the cells walked: consecutive segments, each starting where the last ended
+/// (bit for bit), and their light integrated from nothing (what [`RayShader::shade_pixel_runs`] gives).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Run {
+    /// Where the run starts and ends along the ray (the walk's segments, before clipping).
+    pub t_in: f64,
+    pub t_out: f64,
+    pub light: PixelLight,
+}
+
+/// Parts composited into the run they belong to.
+struct Runs<'i, 'o, I> {
+    integrator: &'i I,
+    runs: &'o mut Vec<Run>,
+}
+
+impl<I: Integrator> ShadedParts for Runs<'_, '_, I> {
+    fn volume(&mut self, seg: &Segment, lit: SegmentLit) {
+        let run = self.runs.last_mut().expect("a run is opened before its parts");
+        self.integrator.add_lit_segment(&mut run.light, seg, lit);
+    }
+    fn surface(&mut self, _t: f64, rgb: [f64; 3], opacity: f64) {
+        let run = self.runs.last_mut().expect("a run is opened before its parts");
+        composite_surface(&mut run.light, rgb, opacity);
     }
 }
 
