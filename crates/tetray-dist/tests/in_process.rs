@@ -208,10 +208,10 @@ fn what_does_not_composite_is_refused() {
 
 #[test]
 fn neighbouring_ranks_agree_on_where_a_ray_crosses_between_them() {
-    // Where one rank's run ends and the next rank's begins (the ray crossing an interface face), the two
-    // distances come from the same face's vertices, one by the walk's exit formula and one by Prep II's
-    // raster formula: equal up to rounding, so that runs never overlap by more than that and sorting by
-    // where they start is the ray's order. (Not bit for bit: the two formulas round differently.)
+    // Where one rank's run ends and the next rank's begins (the ray crossing an interface face), both
+    // ranks place the crossing by the engine's canonical formula of the face's points: the same distance
+    // bit for bit, whatever the parts' numbering (renumbered here as `tetray render` renumbers them), so
+    // runs never overlap and sorting by where they start is the ray's order.
     let mesh = tetray::structured::default_dataset_with_size([14, 12, 10]);
     let camera = Camera::orbit(&mesh.bounds(), &Orbit { azimuth_deg: 35.0, elevation_deg: 25.0, ..Orbit::default() })
         .expect("camera");
@@ -224,7 +224,8 @@ fn neighbouring_ranks_agree_on_where_a_ray_crosses_between_them() {
         settings.unit_distance = Some(mapping.unit_distance);
         let per_rank: Vec<_> = (0..ranks as u32)
             .map(|r| {
-                let scene = Scene::new(extract(&mesh, &owner, r).expect("part")).expect("scene");
+                let part = extract(&mesh, &owner, r).expect("part");
+                let scene = Scene::prepare(part, true, None).expect("scene").0;
                 tetray_dist::fragment::render_fragments(&scene, &settings).expect("fragments")
             })
             .collect();
@@ -250,6 +251,9 @@ fn neighbouring_ranks_agree_on_where_a_ray_crosses_between_them() {
              of the diagonal"
         );
         assert!(crossings > 100);
-        assert!(worst <= 1e-13, "{ranks} ranks: a gap of {worst:.3e} of the diagonal where the ray crosses ranks");
+        assert_eq!(
+            equal, crossings,
+            "{ranks} ranks: crossings between ranks placed differently (worst gap {worst:.3e})"
+        );
     }
 }

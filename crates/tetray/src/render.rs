@@ -19,7 +19,7 @@ use crate::integrate::surfaces::{
     Normals,
 };
 use crate::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, SegmentLit, Shading};
-use crate::walk::{walk_pixel, walk_ray_entries, Flow, RayReport, Scalars, Segment};
+use crate::walk::{walk_pixel, walk_pixel_canonical, walk_ray_entries, Flow, RayReport, Scalars, Segment};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -452,7 +452,9 @@ impl<'a> RayShader<'a> {
         let mut crossings = Vec::new();
         let mut nan = 0u64;
         let mut parts = Runs { integrator: self.integrator, runs };
-        let report = walk_pixel(self.frame, self.scalars, pixel, |seg: &Segment| {
+        // Runs start and end on boundary faces, placed canonically so that a mesh sharing the face (another
+        // rank's part) places the crossing at the same distance, bit for bit.
+        let report = walk_pixel_canonical(self.frame, self.scalars, pixel, |seg: &Segment| {
             if seg.s_in.is_nan() || seg.s_out.is_nan() {
                 nan += 1;
                 return Flow::Continue;

@@ -98,6 +98,43 @@ pub fn walk_pixel(
     }
 }
 
+/// As [`walk_pixel`], placing boundary crossings canonically ([`RayCursor::canonical_boundary`]).
+pub fn walk_pixel_canonical(
+    frame: &Frame<'_>,
+    scalars: Scalars<'_>,
+    pixel: usize,
+    mut emit: impl FnMut(&Segment) -> Flow,
+) -> RayReport {
+    fn run<R: ViewRay>(
+        frame: &Frame<'_>,
+        scalars: Scalars<'_>,
+        ray: R,
+        pixel: usize,
+        emit: &mut impl FnMut(&Segment) -> Flow,
+    ) -> RayReport {
+        let mut cursor = RayCursor::new(frame, ray, frame.entries(pixel)).canonical_boundary();
+        while cursor.advance(frame, scalars, emit) {}
+        cursor.report
+    }
+    let w = frame.size.width as usize;
+    match frame.ray((pixel % w) as u32, (pixel / w) as u32) {
+        AnyRay::Ortho(ray) => run(frame, scalars, ray, pixel, &mut emit),
+        AnyRay::Perspective(ray) => run(frame, scalars, ray, pixel, &mut emit),
+    }
+}
+
+/// Where `ray` crosses the triangle `points` (view space), from the points alone: taken in lexicographic
+/// order, sides by [`ViewRay::side`], barycentric weights, the depth summed in that order. The same face
+/// gives the same bits whichever cell, mesh or numbering it comes from. `None` for a crossing that is only
+/// symbolic (the ray in the face's plane).
+pub fn canonical_crossing<R: ViewRay>(ray: &R, mut points: [[f64; 3]; 3], counts: &mut PredicateCounts) -> Option<f64> {
+    points.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+    let [p0, p1, p2] = points;
+    let (s01, s12, s20) = (ray.side(p0, p1, counts), ray.side(p1, p2, counts), ray.side(p2, p0, counts));
+    let w = barycentric(s01, s12, s20)?;
+    Some(ray.distance_at_depth(w[0] * p0[2] + w[1] * p1[2] + w[2] * p2[2]))
+}
+
 #[inline]
 fn interpolate(scalars: Scalars<'_>, cell: CellId, v: [u32; 3], w: Option<[f64; 3]>) -> f64 {
     match scalars {
@@ -176,9 +213,20 @@ pub struct RayCursor<'e, R> {
     path_steps: usize,
     consumed: Vec<u32>,
     report: RayReport,
+    canonical: bool,
 }
 
 impl<'e, R: ViewRay> RayCursor<'e, R> {
+    /// The same walk, placing every crossing of a boundary face (where a path enters or leaves the
+    /// mesh) by [`canonical_crossing`], a formula of the face's three points alone, instead of the walk's
+    /// incremental one and Prep II's raster one: two meshes that share the face (the parts of a
+    /// partitioned mesh) then agree on the distance bit for bit, whatever their cells' numbering. The
+    /// distances move by rounding only; interior crossings are untouched.
+    pub fn canonical_boundary(mut self) -> Self {
+        self.canonical = true;
+        self
+    }
+
     /// A walk of `ray` through `frame`'s mesh from the entries `entries` (sorted by distance).
     pub fn new(frame: &Frame<'_>, ray: R, entries: &'e [crate::frame::Entry]) -> Self {
         RayCursor {
@@ -190,6 +238,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
             path_steps: 0,
             consumed: Vec::new(),
             report: RayReport::default(),
+            canonical: false,
         }
     }
 
@@ -208,8 +257,15 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
         scalars: Scalars<'_>,
         emit: &mut impl FnMut(&Segment) -> Flow,
     ) -> bool {
-        let mut walker =
-            Walker { frame, scalars, ray: &self.ray, emit, report: &mut self.report, consumed: &mut self.consumed };
+        let mut walker = Walker {
+            frame,
+            scalars,
+            ray: &self.ray,
+            emit,
+            report: &mut self.report,
+            consumed: &mut self.consumed,
+            canonical: self.canonical,
+        };
         let Some(path) = &mut self.path else {
             return self.start_next(frame, scalars, emit);
         };
@@ -238,8 +294,15 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
     /// Sets up the next path (the eye's, then each entry not yet left through); false if there is none.
     #[inline(never)]
     fn start_next(&mut self, frame: &Frame<'_>, scalars: Scalars<'_>, emit: &mut impl FnMut(&Segment) -> Flow) -> bool {
-        let mut walker =
-            Walker { frame, scalars, ray: &self.ray, emit, report: &mut self.report, consumed: &mut self.consumed };
+        let mut walker = Walker {
+            frame,
+            scalars,
+            ray: &self.ray,
+            emit,
+            report: &mut self.report,
+            consumed: &mut self.consumed,
+            canonical: self.canonical,
+        };
         let eye_cells = frame.eye_cells();
         if self.eye_next < eye_cells.len() {
             // Rare (a camera inside the mesh): the eye's path is walked whole, one per piece it is in.
@@ -303,6 +366,8 @@ struct Walker<'w, 'f, R, E> {
     emit: &'w mut E,
     report: &'w mut RayReport,
     consumed: &'w mut Vec<u32>,
+    /// Where the ray crosses a boundary face, place it by [`canonical_crossing`] (see [`RayCursor::canonical_boundary`]).
+    canonical: bool,
 }
 
 /// What follows a segment.
@@ -330,7 +395,12 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
         let face = self.face(face_vertices(self.frame.mesh, bf.cell, bf.face as usize));
         let w = crossing(self.ray, &self.frame.view_points, face.ids, face.sides).map(|(_, w)| w);
         let s_in = interpolate(self.scalars, bf.cell, face.ids, w);
-        Path { cell: bf.cell, face, t_in: entry.t, s_in }
+        let t_in = match self.canonical {
+            true => canonical_crossing(self.ray, face.points, &mut self.report.predicates)
+                .map_or(entry.t, |t| t.max(self.ray.start())),
+            false => entry.t,
+        };
+        Path { cell: bf.cell, face, t_in, s_in }
     }
 
     /// Walks `path` until the ray leaves the mesh.
@@ -359,7 +429,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
             return Some(PathEnd::Failed);
         };
         let (t_out, s_out) = self.exit_point(path.cell, &path.face, path.t_in, path.s_in);
-        match self.step(path.cell, exit_local, path.t_in, t_out, path.s_in, s_out) {
+        match self.step(path.cell, exit_local, &path.face, path.t_in, t_out, path.s_in, s_out) {
             Next::Cell(next) => {
                 path.cell = next;
                 path.t_in = t_out;
@@ -398,12 +468,28 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
 
     /// Emits the segment through `cell` and moves across its face `exit_local`.
     #[inline(always)]
-    fn step(&mut self, cell: CellId, exit_local: usize, t_in: f64, t_out: f64, s_in: f64, s_out: f64) -> Next {
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        cell: CellId,
+        exit_local: usize,
+        exit: &Face,
+        t_in: f64,
+        mut t_out: f64,
+        s_in: f64,
+        s_out: f64,
+    ) -> Next {
         self.report.steps += 1;
+        let across = self.frame.topology.across(cell, exit_local);
+        if self.canonical && matches!(across, Across::Boundary(_)) {
+            if let Some(t) = canonical_crossing(self.ray, exit.points, &mut self.report.predicates) {
+                t_out = t.max(t_in);
+            }
+        }
         if (self.emit)(&Segment { t_in, t_out, s_in, s_out, cell }) == Flow::Stop {
             return Next::End(PathEnd::Stopped);
         }
-        match self.frame.topology.across(cell, exit_local) {
+        match across {
             Across::Cell(next) => Next::Cell(next),
             Across::Boundary(b) => {
                 if self.frame.is_listed(b) {
@@ -438,7 +524,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
                 self.report.active = true;
                 let s_eye = eye_scalar(self.scalars, cell, tet, points);
                 let s_out = interpolate(self.scalars, cell, face.ids, Some(w));
-                return match self.step(cell, local, 0.0, t, s_eye, s_out) {
+                return match self.step(cell, local, &face, 0.0, t, s_eye, s_out) {
                     Next::Cell(next) => {
                         let s_in = match self.scalars {
                             Scalars::Cell(values) => values[next as usize],
@@ -567,4 +653,57 @@ fn exit_face<R: ViewRay>(
     face.sides[m] = side_k;
     face.sides[PREV[m]] = side_back;
     Some(local)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predicates::{OrthoRay, PerspectiveRay};
+
+    /// The canonical crossing depends on the face's points, not on their order: every one of the six
+    /// orders gives the same bits (the walk's own formula, by the cell's winding, need not).
+    #[test]
+    fn a_canonical_crossing_is_the_same_in_every_vertex_order() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let orders = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]];
+        let (mut crossed, mut differing_by_winding) = (0, 0);
+        for _ in 0..2000 {
+            let tri: [[f64; 3]; 3] = std::array::from_fn(|_| [uniform(), uniform(), 3.0 + uniform()]);
+            let (x, y) = (0.3 * uniform(), 0.3 * uniform());
+            let mut counts = PredicateCounts::default();
+            let perspective = PerspectiveRay::new(x, y);
+            let ortho = OrthoRay { x, y };
+            let t = |o: [usize; 3], counts: &mut PredicateCounts| {
+                let p = o.map(|k| tri[k]);
+                (canonical_crossing(&perspective, p, counts), canonical_crossing(&ortho, p, counts))
+            };
+            let first = t(orders[0], &mut counts);
+            for o in orders {
+                let (a, b) = t(o, &mut counts);
+                assert_eq!(a.map(f64::to_bits), first.0.map(f64::to_bits), "{tri:?} {o:?}");
+                assert_eq!(b.map(f64::to_bits), first.1.map(f64::to_bits), "{tri:?} {o:?}");
+            }
+            // Only crossed triangles matter to the walk; the formula by winding order differs for some.
+            let by_winding = |o: [usize; 3], counts: &mut PredicateCounts| {
+                let p = o.map(|k| tri[k]);
+                let s = [(0, 1), (1, 2), (2, 0)].map(|(i, j)| perspective.side(p[i], p[j], counts));
+                let w = barycentric(s[0], s[1], s[2])?;
+                Some(perspective.distance_at_depth(w[0] * p[0][2] + w[1] * p[1][2] + w[2] * p[2][2]).to_bits())
+            };
+            let s = [(0, 1), (1, 2), (2, 0)].map(|(i, j)| perspective.side(tri[i], tri[j], &mut counts));
+            if crosses(s[0], s[1], s[2]) {
+                crossed += 1;
+                let all: Vec<Option<u64>> = orders.iter().map(|&o| by_winding(o, &mut counts)).collect();
+                differing_by_winding += all.iter().any(|t| *t != all[0]) as usize;
+            }
+        }
+        assert!(crossed > 100, "{crossed} crossed triangles");
+        eprintln!("{crossed} crossed triangles; {differing_by_winding} placed differently by winding order");
+    }
 }
