@@ -4,8 +4,8 @@
 //! **Where each rank's cells come from.** A file in as many pieces as there are ranks (a `.pvtu` of N
 //! pieces, as a solver run on N ranks writes), or a pattern matching N files (`'part_%d.vtu'`,
 //! `'rank_*.vtk'`, in their numbers' order), gives each rank its own piece. Anything else is read whole
-//! by every rank, and each keeps the cells that `--partition` gives it (a space-filling curve by default;
-//! `random` and `striped` are the adversarial partitions of the tests).
+//! by every rank, and each keeps the cells that `--partition` gives it (a space-filling curve by default,
+//! METIS's graph partition with `metis`; `random` and `striped` are the adversarial partitions of the tests).
 //!
 //! **What the ranks agree on.** Rank 0 chooses the field and makes the view state (camera, transfer
 //! function, range) exactly as `tetray render` does, and every rank renders that state: the range is the
@@ -114,6 +114,7 @@ fn run_rank(comm: &Mpi, args: &RenderArgs) -> Result<(), CliError> {
                 PartitionArg::Sfc => Scheme::SpaceFillingCurve,
                 PartitionArg::Random => Scheme::Random { seed: 11 },
                 PartitionArg::Striped => Scheme::Striped { stripes: 5 },
+                PartitionArg::Metis => Scheme::Metis,
             };
             let owner = partition(whole, ranks, scheme);
             extract(whole, &owner, rank as u32).map_err(|e| fail(format!("{name}: rank {rank}'s part: {e}")))?

@@ -32,6 +32,8 @@ pub enum PartitionArg {
     Random,
     /// Slabs dealt out in turn, five per rank (many re-entries).
     Striped,
+    /// METIS's k-way partition of the cells' dual graph (compact parts, few faces between them).
+    Metis,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]

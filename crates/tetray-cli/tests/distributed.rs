@@ -1,6 +1,6 @@
 //! `mpiexec -n N tetray render --distributed` (the CLI built with `--features mpi`): the image of N
 //! ranks equals the single-process `tetray render` of the same arguments within 1e-6 per channel, for
-//! 1 to 4 ranks, compact, random and striped partitions, both projections, the camera inside the mesh,
+//! 1 to 4 ranks, compact (Morton curve, METIS), random and striped partitions, both projections, the camera inside the mesh,
 //! MIP, clipping with isosurfaces and flat lighting; a `.pvtu` of N pieces, or N files matched by a pattern, give each rank its own; bad input ends the
 //! whole job with a message. Needs
 //! an MPI launcher (`.ci/run` installs OpenMPI). Without the feature, `--distributed` is a clear error.
@@ -87,7 +87,7 @@ fn ranks_render_the_single_process_image() {
         assert!(out.status.success(), "{view}: {}", stderr(&out));
         let expected = npy(&d.join("s.npy"));
         assert!(expected.iter().any(|&v| v > 0.0), "{view}: the view misses the mesh");
-        for partition in ["sfc", "random", "striped"] {
+        for partition in ["sfc", "random", "striped", "metis"] {
             for ranks in 1..=4 {
                 let mut args: Vec<&str> = vec!["--size", "40x32", "-q", "-o", "d.png", "--float-output", "d.npy"];
                 args.extend(extra);

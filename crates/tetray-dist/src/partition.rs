@@ -15,6 +15,10 @@ pub enum Scheme {
     Random { seed: u64 },
     /// `stripes` slabs along x per rank, dealt out in turn (a ray crosses every rank many times).
     Striped { stripes: usize },
+    /// METIS's k-way partition of the cells' dual graph (cells joined by their shared faces): compact
+    /// parts with few faces between them, what a graph partitioner gives a solver (feature `metis`).
+    #[cfg(feature = "metis")]
+    Metis,
 }
 
 /// The rank of every cell of `mesh` among `ranks`.
@@ -61,6 +65,61 @@ pub fn partition(mesh: &Mesh, ranks: usize, scheme: Scheme) -> Vec<u32> {
             order.sort_by(|&a, &b| centroid(a)[0].total_cmp(&centroid(b)[0]));
             deal(order, ranks * stripes.max(1))
         }
+        #[cfg(feature = "metis")]
+        Scheme::Metis => metis_parts(mesh, ranks),
+    }
+}
+
+/// [`Scheme::Metis`]: the dual graph in compressed rows, partitioned by METIS (vendored, built from
+/// source by the `metis` crate). METIS seeds its own generator, so every rank gets the same parts.
+#[cfg(feature = "metis")]
+fn metis_parts(mesh: &Mesh, ranks: usize) -> Vec<u32> {
+    let n = mesh.tets().len();
+    if ranks == 1 || n <= ranks {
+        return (0..n).map(|c| (c % ranks) as u32).collect();
+    }
+    // Each face's two cells: faces keyed by their sorted vertices.
+    let mut faces: Vec<([u32; 3], u32)> = Vec::with_capacity(4 * n);
+    for (c, t) in mesh.tets().iter().enumerate() {
+        for skip in 0..4 {
+            let mut f = [0u32; 3];
+            let mut k = 0;
+            for (i, &v) in t.iter().enumerate() {
+                if i != skip {
+                    f[k] = v;
+                    k += 1;
+                }
+            }
+            f.sort_unstable();
+            faces.push((f, c as u32));
+        }
+    }
+    faces.sort_unstable();
+    let mut neighbours: Vec<Vec<metis::Idx>> = vec![Vec::new(); n];
+    for pair in faces.windows(2) {
+        if pair[0].0 == pair[1].0 {
+            let (a, b) = (pair[0].1 as usize, pair[1].1 as usize);
+            neighbours[a].push(b as metis::Idx);
+            neighbours[b].push(a as metis::Idx);
+        }
+    }
+    let mut xadj: Vec<metis::Idx> = Vec::with_capacity(n + 1);
+    xadj.push(0);
+    let mut adjncy = Vec::new();
+    for list in &neighbours {
+        adjncy.extend_from_slice(list);
+        xadj.push(adjncy.len() as metis::Idx);
+    }
+    let mut part = vec![0 as metis::Idx; n];
+    let parted = match metis::Graph::new(1, ranks as metis::Idx, &xadj, &adjncy) {
+        Ok(graph) => graph.part_kway(&mut part).is_ok(),
+        Err(_) => false,
+    };
+    match parted {
+        true => part.into_iter().map(|p| p as u32).collect(),
+        // METIS refuses only inputs this graph cannot be (it is symmetric, without self-loops): fall back
+        // to compact parts rather than fail a frame.
+        false => partition(mesh, ranks, Scheme::SpaceFillingCurve),
     }
 }
 
@@ -118,10 +177,48 @@ mod tests {
         tetray::structured::default_dataset_with_size([7, 6, 5])
     }
 
+    fn schemes() -> Vec<Scheme> {
+        let mut all = vec![Scheme::SpaceFillingCurve, Scheme::Random { seed: 7 }, Scheme::Striped { stripes: 3 }];
+        #[cfg(feature = "metis")]
+        all.push(Scheme::Metis);
+        all
+    }
+
+    /// Faces between cells of different ranks.
+    fn interface_faces(mesh: &Mesh, owner: &[u32]) -> usize {
+        let topology = tetray::topology::Topology::build(mesh).unwrap();
+        (0..mesh.tets().len())
+            .flat_map(|c| (0..4).map(move |k| (c, k)))
+            .filter(|&(c, k)| match topology.across(c as u32, k) {
+                tetray::topology::Across::Cell(d) => owner[c] != owner[d as usize],
+                tetray::topology::Across::Boundary(_) => false,
+            })
+            .count()
+            / 2
+    }
+
+    #[cfg(feature = "metis")]
+    #[test]
+    fn metis_cuts_fewer_faces_than_the_curve_and_far_fewer_than_random() {
+        let mesh = tetray::structured::default_dataset_with_size([14, 12, 10]);
+        for ranks in [2, 3, 4, 8] {
+            let cut = |scheme| interface_faces(&mesh, &partition(&mesh, ranks, scheme));
+            let (metis, curve, random) =
+                (cut(Scheme::Metis), cut(Scheme::SpaceFillingCurve), cut(Scheme::Random { seed: 7 }));
+            eprintln!("{ranks} ranks: faces cut by metis {metis}, curve {curve}, random {random}");
+            assert!(
+                metis > 0 && metis <= curve && 4 * metis < random,
+                "{ranks}: metis {metis}, curve {curve}, random {random}"
+            );
+            // The same parts every time: every rank computes them on its own.
+            assert_eq!(partition(&mesh, ranks, Scheme::Metis), partition(&mesh, ranks, Scheme::Metis));
+        }
+    }
+
     #[test]
     fn every_scheme_uses_every_rank_and_extracts_all_cells_once() {
         let mesh = mesh();
-        for scheme in [Scheme::SpaceFillingCurve, Scheme::Random { seed: 7 }, Scheme::Striped { stripes: 3 }] {
+        for scheme in schemes() {
             for ranks in 1..=4 {
                 let owner = partition(&mesh, ranks, scheme);
                 let mut total = 0;

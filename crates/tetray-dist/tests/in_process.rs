@@ -14,8 +14,11 @@ use tetray_dist::{DistError, RankStats};
 
 const TOLERANCE: f32 = 1e-6;
 
-fn schemes() -> [Scheme; 3] {
-    [Scheme::SpaceFillingCurve, Scheme::Random { seed: 11 }, Scheme::Striped { stripes: 5 }]
+fn schemes() -> Vec<Scheme> {
+    let mut all = vec![Scheme::SpaceFillingCurve, Scheme::Random { seed: 11 }, Scheme::Striped { stripes: 5 }];
+    #[cfg(feature = "metis")]
+    all.push(Scheme::Metis);
+    all
 }
 
 /// Renders `settings` over `ranks` ranks of `mesh` cut by `scheme`: the image and every rank's figures.

@@ -17,7 +17,7 @@ use tetray_dist::partition::{extract, partition, Scheme};
 
 const USAGE: &str =
     "usage: mpiexec -n N tetray-mpi [MESH [--q Q] | --grid NX,NY,NZ] [--field F] [--size WxH] [--azimuth DEG] \
-[--elevation DEG] [--mip] [--partition sfc|random|striped] [-o OUT.png] [--raw OUT.f32] [--stats] \
+[--elevation DEG] [--mip] [--partition sfc|random|striped|metis] [-o OUT.png] [--raw OUT.f32] [--stats] \
 [--stats-json OUT.json]";
 
 struct Args {
@@ -79,7 +79,8 @@ fn parse() -> Result<Args, String> {
                     "sfc" => Scheme::SpaceFillingCurve,
                     "random" => Scheme::Random { seed: 11 },
                     "striped" => Scheme::Striped { stripes: 5 },
-                    other => return Err(format!("--partition: '{other}' is not sfc, random or striped")),
+                    "metis" => Scheme::Metis,
+                    other => return Err(format!("--partition: '{other}' is not sfc, random, striped or metis")),
                 }
             }
             "-o" => a.png = Some(value("-o")?.into()),
