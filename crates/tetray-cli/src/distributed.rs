@@ -150,7 +150,12 @@ fn run_rank(comm: &Mpi, args: &RenderArgs) -> Result<(), CliError> {
         }
     }
     let resolved = state.resolve(&scene.mesh).map_err(|e| fail(format!("{name}: {e}")))?;
-    let (image, stats) = tetray_dist::render(comm, &scene, &resolved.settings).map_err(|e| fail(e.to_string()))?;
+    let compositor = match args.radix_k {
+        Some(radix) => tetray_dist::Compositor::RadixK { radix: radix as usize },
+        None => tetray_dist::Compositor::DirectSend,
+    };
+    let (image, stats) =
+        tetray_dist::render_with(comm, &scene, &resolved.settings, compositor).map_err(|e| fail(e.to_string()))?;
 
     let mut figures = stats.figures(scene.mesh.tets().len());
     figures.insert(1, ("read_s", format!("{read_s:.6}")));

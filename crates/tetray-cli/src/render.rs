@@ -123,6 +123,10 @@ pub struct RenderArgs {
     /// With --distributed, how a mesh that every rank reads is split among them.
     #[arg(long, value_enum, default_value_t = PartitionArg::Sfc, requires = "distributed")]
     pub partition: PartitionArg,
+    /// With --distributed, composite by radix-k rounds in groups of at most K ranks instead of one direct
+    /// send (the scaling path beyond a few hundred ranks; the image is the same).
+    #[arg(long, value_name = "K", requires = "distributed", value_parser = clap::value_parser!(u32).range(2..))]
+    pub radix_k: Option<u32>,
 }
 
 fn parse_format(s: &str) -> Result<OutputFormat, String> {

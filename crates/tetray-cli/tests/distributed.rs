@@ -98,6 +98,16 @@ fn ranks_render_the_single_process_image() {
                 assert!(e <= 1e-6, "{view} {partition} {ranks} ranks: {e:.3e} from the single-process image");
                 std::fs::remove_file(d.join("d.npy")).unwrap();
             }
+            // Radix-k rounds in groups of 2 give the same image.
+            if partition == "striped" {
+                let mut args: Vec<&str> = vec!["--size", "40x32", "-q", "-o", "d.png", "--float-output", "d.npy"];
+                args.extend(extra);
+                args.extend(["--partition", partition, "--radix-k", "2"]);
+                let out = mpiexec(4, &args, d);
+                assert!(out.status.success(), "{view} radix-k: {}", stderr(&out));
+                let e = largest_difference(&npy(&d.join("d.npy")), &expected);
+                assert!(e <= 1e-6, "{view} {partition} radix-k 4 ranks: {e:.3e} from the single-process image");
+            }
             if view != "orbit" && view != "mip" {
                 break; // one partition for the other views
             }

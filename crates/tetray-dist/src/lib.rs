@@ -47,4 +47,4 @@ pub mod mpi_comm;
 pub mod partition;
 pub mod render;
 
-pub use render::{render, DistError, RankStats};
+pub use render::{render, render_with, Compositor, DistError, RankStats};

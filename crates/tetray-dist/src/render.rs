@@ -3,17 +3,21 @@
 //! share of the busy and the empty parts of the image), each tile owner sorts and composites its
 //! pixels, and rank 0 gathers the finished tiles.
 //!
-//! ## Beyond a few hundred ranks: radix-k (designed, not built)
+//! ## Beyond a few hundred ranks: radix-k ([`Compositor::RadixK`])
 //! Direct send costs each rank a message to every other (N² messages a frame), and the tiles each rank
-//! owns shrink as N grows. Radix-k (Peterka et al. 2009) factors N = k₁ k₂ … and composites in rounds:
-//! in round i, groups of kᵢ ranks split the image region they share into kᵢ parts and each receives
-//! the fragments of its part from the others of its group. Fragments cannot simply be composited inside
-//! a group, since a run of another group's rank may lie between two of them in depth; but two runs that
-//! abut (one's end is the other's start, within rounding: the ray crossed from one rank into the other)
-//! compose exactly into one. So each round merges the sorted lists and coalesces abutting neighbours, a
-//! pixel's list shrinks as the ranks holding its neighbouring runs meet, and the last round composites
-//! what is left. Messages per rank fall from N - 1 to Σ (kᵢ - 1); `examples/traffic.rs` measures the
-//! fragments per pixel that set the volume.
+//! owns shrink as N grows. Radix-k (Peterka et al. 2009) factors N = k₁ k₂ … ([`radix_k_rounds`]) and
+//! composites in rounds: in round i, groups of kᵢ ranks split the image region they share into kᵢ parts
+//! and each receives the fragments of its part from the others of its group. Fragments cannot simply be
+//! composited inside a group, since a run of another group's rank may lie between two of them in depth;
+//! but two runs that abut (one's end is the other's start: the ray crossed from one rank into the other,
+//! a distance both ranks place bit for bit alike, see `tetray::walk::canonical_crossing`) compose exactly
+//! into one. So each round merges the sorted lists and coalesces abutting neighbours, a pixel's list
+//! shrinks as the ranks holding its neighbouring runs meet, and the last round's owner composites what is
+//! left. Messages per rank fall from N - 1 to Σ (kᵢ - 1). The region split is an order of the pixels
+//! that spreads each part over the whole image (load balance), and each round is one all-to-all of the
+//! [`Communicator`] with empty messages outside the group (over MPI, sub-communicators per group would
+//! make each round cost its group only; `examples/traffic.rs` measures the fragments per pixel that set
+//! the volume).
 
 use crate::comm::Communicator;
 use crate::fragment::{composite, render_fragments, supported, Fragment, FRAGMENT_BYTES};
@@ -129,13 +133,37 @@ pub fn tile_owner(x: u32, y: u32, width: u32, ranks: usize) -> usize {
     ((y / TILE) as usize * tiles_across + (x / TILE) as usize) % ranks
 }
 
-/// Renders one frame from every rank's `scene` (its own cells); every rank calls it with the same
-/// settings. Returns the image on rank 0 (`None` elsewhere) and this rank's figures. Equal to the
-/// single-process render of the whole mesh up to the rounding of the re-associated compositing sums.
+/// How the ranks bring each pixel's fragments together.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Compositor {
+    /// Every rank sends each tile owner the fragments of its tiles, in one exchange (N - 1 messages a
+    /// rank): the simplest, and the fastest for tens of ranks.
+    #[default]
+    DirectSend,
+    /// Radix-k rounds (Peterka et al. 2009; see the module documentation): groups of at most `radix`
+    /// ranks split the part of the image they share, abutting runs are merged as the ranks that hold them
+    /// meet, and each rank ends with 1/N of the image (Σ (kᵢ - 1) messages a rank).
+    RadixK { radix: usize },
+}
+
+/// Renders one frame from every rank's `scene` (its own cells) by direct send ([`render_with`]).
 pub fn render<C: Communicator>(
     comm: &C,
     scene: &Scene,
     settings: &RenderSettings,
+) -> Result<(Option<Image>, RankStats), DistError> {
+    render_with(comm, scene, settings, Compositor::DirectSend)
+}
+
+/// Renders one frame from every rank's `scene` (its own cells); every rank calls it with the same
+/// settings and compositor. Returns the image on rank 0 (`None` elsewhere) and this rank's figures.
+/// Equal to the single-process render of the whole mesh up to the rounding of the re-associated
+/// compositing sums.
+pub fn render_with<C: Communicator>(
+    comm: &C,
+    scene: &Scene,
+    settings: &RenderSettings,
+    compositor: Compositor,
 ) -> Result<(Option<Image>, RankStats), DistError> {
     let options = &settings.options;
     if !supported(options.integrator) {
@@ -150,7 +178,7 @@ pub fn render<C: Communicator>(
         ));
     }
     let settings = resolve(comm, scene, settings)?;
-    let (ranks, rank) = (comm.size(), comm.rank());
+    let rank = comm.rank();
     let mut stats = RankStats { rank, ..Default::default() };
     let start = Instant::now();
     let fragments = render_fragments(scene, &settings)?;
@@ -159,58 +187,22 @@ pub fn render<C: Communicator>(
     stats.cell_steps = fragments.cell_steps;
     stats.failed_rays = fragments.failed_rays;
 
-    // Pack: for each tile owner, (pixel, count, fragments...) of the pixels it owns that have any.
-    let start = Instant::now();
     let (w, h) = (settings.size.width, settings.size.height);
-    let mut send = vec![Vec::new(); ranks];
-    for y in 0..h {
-        for x in 0..w {
-            let p = (y * w + x) as usize;
-            let mine = fragments.of_pixel(p);
-            if mine.is_empty() {
-                continue;
-            }
-            let out = &mut send[tile_owner(x, y, w, ranks)];
-            out.extend_from_slice(&(p as u32).to_le_bytes());
-            out.extend_from_slice(&(mine.len() as u32).to_le_bytes());
-            for f in mine {
-                f.write(out);
-            }
+    let mine = match compositor {
+        Compositor::DirectSend => direct_send(comm, &fragments, w, h, &mut stats)?,
+        Compositor::RadixK { radix } => {
+            radix_k(comm, &fragments, w, h, radix, settings.options.integrator, &mut stats)?
         }
-    }
+    };
     drop(fragments);
-    stats.bytes_sent = send.iter().enumerate().filter(|(r, _)| *r != rank).map(|(_, b)| b.len()).sum();
-    stats.pack = start.elapsed();
 
+    // Composite the pixels this rank ended with.
     let start = Instant::now();
-    let received = comm.all_to_all(send);
-    stats.exchange = start.elapsed();
-
-    // Composite the pixels of this rank's tiles.
-    let start = Instant::now();
-    let mut by_pixel: std::collections::BTreeMap<u32, Vec<Fragment>> = Default::default();
-    for (from, bytes) in received.iter().enumerate() {
-        let mut at = 0;
-        while at < bytes.len() {
-            let bad = |what: String| DistError::Protocol { rank, what: format!("from rank {from}, byte {at}: {what}") };
-            let header = bytes.get(at..at + 8).ok_or_else(|| bad("a cut-off pixel header".into()))?;
-            let p = u32::from_le_bytes(header[..4].try_into().expect("4 bytes"));
-            let n = u32::from_le_bytes(header[4..].try_into().expect("4 bytes")) as usize;
-            if p >= w * h {
-                return Err(bad(format!("pixel {p} is outside the {w}x{h} image")));
-            }
-            let body = bytes
-                .get(at + 8..at + 8 + n * FRAGMENT_BYTES)
-                .ok_or_else(|| bad(format!("{n} fragments do not fit in the {} bytes left", bytes.len() - at - 8)))?;
-            by_pixel.entry(p).or_default().extend(body.chunks_exact(FRAGMENT_BYTES).map(Fragment::read));
-            at += 8 + n * FRAGMENT_BYTES;
-        }
-    }
     let mip = settings.options.integrator == IntegratorKind::Mip;
     let (_, mapping) = scene.mapping(&settings)?;
     let integrator = AnyIntegrator::new(settings.options.integrator, Shading { transfer: &settings.transfer, mapping });
-    let mut done = Vec::with_capacity(by_pixel.len() * 20);
-    for (p, mut frags) in by_pixel {
+    let mut done = Vec::with_capacity(mine.len() * 20);
+    for (p, mut frags) in mine {
         stats.fragments_per_pixel[frags.len().min(7)] += 1;
         let light = composite(&mut frags, mip);
         let rgba = if mip {
@@ -255,4 +247,222 @@ pub fn render<C: Communicator>(
     };
     stats.gather = start.elapsed();
     Ok((image, stats))
+}
+
+/// Fragments of pixels, keyed by pixel (row-major index), each list in no particular order.
+type PixelLists = std::collections::BTreeMap<u32, Vec<Fragment>>;
+
+/// Appends pixel `p`'s fragments to a message: the pixel, their count, the fragments.
+fn pack_pixel(out: &mut Vec<u8>, p: u32, fragments: &[Fragment]) {
+    out.extend_from_slice(&p.to_le_bytes());
+    out.extend_from_slice(&(fragments.len() as u32).to_le_bytes());
+    for f in fragments {
+        f.write(out);
+    }
+}
+
+/// The pixel lists of the messages `received` (one per rank), added to `into`; a message that does
+/// not parse, or names a pixel outside the `pixels` of the image, is a protocol error.
+fn unpack_into(received: &[Vec<u8>], pixels: u32, rank: usize, into: &mut PixelLists) -> Result<(), DistError> {
+    for (from, bytes) in received.iter().enumerate() {
+        let mut at = 0;
+        while at < bytes.len() {
+            let bad = |what: String| DistError::Protocol { rank, what: format!("from rank {from}, byte {at}: {what}") };
+            let header = bytes.get(at..at + 8).ok_or_else(|| bad("a cut-off pixel header".into()))?;
+            let p = u32::from_le_bytes(header[..4].try_into().expect("4 bytes"));
+            let n = u32::from_le_bytes(header[4..].try_into().expect("4 bytes")) as usize;
+            if p >= pixels {
+                return Err(bad(format!("pixel {p} is outside the image of {pixels} pixels")));
+            }
+            let body = bytes
+                .get(at + 8..at + 8 + n * FRAGMENT_BYTES)
+                .ok_or_else(|| bad(format!("{n} fragments do not fit in the {} bytes left", bytes.len() - at - 8)))?;
+            into.entry(p).or_default().extend(body.chunks_exact(FRAGMENT_BYTES).map(Fragment::read));
+            at += 8 + n * FRAGMENT_BYTES;
+        }
+    }
+    Ok(())
+}
+
+/// One all-to-all of `send`, timed and counted into `stats`; what each rank sent this one.
+fn exchange<C: Communicator>(comm: &C, send: Vec<Vec<u8>>, stats: &mut RankStats) -> Vec<Vec<u8>> {
+    stats.bytes_sent += send.iter().enumerate().filter(|(r, _)| *r != comm.rank()).map(|(_, b)| b.len()).sum::<usize>();
+    let start = Instant::now();
+    let received = comm.all_to_all(send);
+    stats.exchange += start.elapsed();
+    received
+}
+
+/// Direct send: every pixel's fragments to the owner of its tile, in one exchange; the lists of this
+/// rank's tiles.
+fn direct_send<C: Communicator>(
+    comm: &C,
+    fragments: &crate::fragment::Fragments,
+    w: u32,
+    h: u32,
+    stats: &mut RankStats,
+) -> Result<PixelLists, DistError> {
+    let start = Instant::now();
+    let mut send = vec![Vec::new(); comm.size()];
+    for y in 0..h {
+        for x in 0..w {
+            let p = y * w + x;
+            let mine = fragments.of_pixel(p as usize);
+            if !mine.is_empty() {
+                pack_pixel(&mut send[tile_owner(x, y, w, comm.size())], p, mine);
+            }
+        }
+    }
+    stats.pack += start.elapsed();
+    let received = exchange(comm, send, stats);
+    let start = Instant::now();
+    let mut lists = PixelLists::new();
+    unpack_into(&received, w * h, comm.rank(), &mut lists)?;
+    stats.composite += start.elapsed();
+    Ok(lists)
+}
+
+/// The rounds of radix-k for `ranks`: group sizes of at most `radix` (a prime factor larger than it is a
+/// round of its own), whose product is `ranks`.
+pub fn radix_k_rounds(ranks: usize, radix: usize) -> Vec<usize> {
+    let radix = radix.max(2);
+    let mut primes = Vec::new();
+    let (mut n, mut p) = (ranks.max(1), 2);
+    while n > 1 {
+        while n % p == 0 {
+            primes.push(p);
+            n /= p;
+        }
+        p += 1;
+    }
+    // Largest first, each round filled up to the radix.
+    primes.reverse();
+    let mut rounds: Vec<usize> = Vec::new();
+    for p in primes {
+        match rounds.iter_mut().find(|k| **k * p <= radix) {
+            Some(k) => *k *= p,
+            None => rounds.push(p),
+        }
+    }
+    rounds
+}
+
+/// Where pixel `p` stands in the order that radix-k splits (`p · s mod P` for an `s` coprime to the
+/// `P` pixels): contiguous runs of positions are pixels spread over the whole image, so every rank's
+/// share has busy and empty pixels alike.
+struct PixelOrder {
+    pixels: u64,
+    stride: u64,
+}
+
+impl PixelOrder {
+    fn new(pixels: u32) -> PixelOrder {
+        let pixels = u64::from(pixels.max(1));
+        let gcd = |mut a: u64, mut b: u64| {
+            while b != 0 {
+                (a, b) = (b, a % b);
+            }
+            a
+        };
+        // About the golden ratio of the pixels, nudged until coprime.
+        let mut stride = ((pixels as f64 * 0.618_034) as u64).max(1);
+        while gcd(stride, pixels) != 1 {
+            stride += 1;
+        }
+        PixelOrder { pixels, stride }
+    }
+
+    fn position(&self, p: u32) -> u64 {
+        u64::from(p) * self.stride % self.pixels
+    }
+}
+
+/// Radix-k: in round i the ranks that differ only in digit i (of the mixed-radix number the rounds make of
+/// a rank) split the positions they share into kᵢ parts, each taking one part's fragments from the others.
+/// After each round a pixel's list is sorted and runs that abut (one's end is the next one's start, bit
+/// for bit: the walk places boundary crossings canonically) are composited into one, which is exact
+/// since nothing can lie between them; for MIP every list becomes its maximum. The lists of this rank's
+/// final share.
+fn radix_k<C: Communicator>(
+    comm: &C,
+    fragments: &crate::fragment::Fragments,
+    w: u32,
+    h: u32,
+    radix: usize,
+    integrator: IntegratorKind,
+    stats: &mut RankStats,
+) -> Result<PixelLists, DistError> {
+    let (ranks, rank) = (comm.size(), comm.rank());
+    let order = PixelOrder::new(w * h);
+    let mut lists = PixelLists::new();
+    for p in 0..w * h {
+        let mine = fragments.of_pixel(p as usize);
+        if !mine.is_empty() {
+            lists.insert(p, mine.to_vec());
+        }
+    }
+    let (mut lo, mut hi) = (0u64, order.pixels);
+    let mut stride = 1;
+    for k in radix_k_rounds(ranks, radix) {
+        let start = Instant::now();
+        let digit = (rank / stride) % k;
+        let bound = |j: usize| lo + (hi - lo) * j as u64 / k as u64;
+        let part = |p: u32| {
+            let at = order.position(p);
+            (0..k).find(|&j| at < bound(j + 1)).unwrap_or(k - 1)
+        };
+        let mut send = vec![Vec::new(); ranks];
+        let mut kept = PixelLists::new();
+        for (p, list) in std::mem::take(&mut lists) {
+            let j = part(p);
+            if j == digit {
+                kept.insert(p, list);
+            } else {
+                pack_pixel(&mut send[rank - digit * stride + j * stride], p, &list);
+            }
+        }
+        stats.pack += start.elapsed();
+        let received = exchange(comm, send, stats);
+        let start = Instant::now();
+        unpack_into(&received, w * h, rank, &mut kept)?;
+        for list in kept.values_mut() {
+            coalesce(list, integrator == IntegratorKind::Mip);
+        }
+        lists = kept;
+        (lo, hi) = (bound(digit), bound(digit + 1));
+        stride *= k;
+        stats.composite += start.elapsed();
+    }
+    Ok(lists)
+}
+
+/// A pixel's fragments sorted by where they start, with abutting neighbours composited into one (front
+/// to back, as [`composite`] does); for MIP, the one fragment of their maximum.
+fn coalesce(list: &mut Vec<Fragment>, mip: bool) {
+    if mip {
+        let max = list.iter().map(|f| f.rgba[0]).fold(f64::NEG_INFINITY, f64::max);
+        let (t_in, t_out) = (
+            list.iter().map(|f| f.t_in).fold(f64::INFINITY, f64::min),
+            list.iter().map(|f| f.t_out).fold(f64::NEG_INFINITY, f64::max),
+        );
+        list.clear();
+        list.push(Fragment { t_in, t_out, rgba: [max, 0.0, 0.0, 0.0] });
+        return;
+    }
+    list.sort_by(|a, b| a.t_in.total_cmp(&b.t_in).then(a.t_out.total_cmp(&b.t_out)));
+    let mut merged: Vec<Fragment> = Vec::with_capacity(list.len());
+    for f in list.drain(..) {
+        match merged.last_mut() {
+            Some(front) if front.t_out.to_bits() == f.t_in.to_bits() => {
+                let t = 1.0 - front.rgba[3];
+                for k in 0..3 {
+                    front.rgba[k] += t * f.rgba[k];
+                }
+                front.rgba[3] = 1.0 - t * (1.0 - f.rgba[3]);
+                front.t_out = f.t_out;
+            }
+            _ => merged.push(f),
+        }
+    }
+    *list = merged;
 }

@@ -190,6 +190,67 @@ fn clipping_isosurfaces_and_flat_lighting_composite_as_the_whole() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// Radix-k rounds composite as direct send does: the single-process image within 1e-6, for 1 to 8 ranks
+/// (one round, two, three; a prime of 5 and 7 ranks a round of its own), radix 2 and 4, exact and MIP,
+/// over partitions that a ray enters many times; and the lists shrink as abutting runs merge.
+#[test]
+fn radix_k_rounds_composite_as_direct_send() {
+    use tetray_dist::{render_with, Compositor};
+    assert_eq!(tetray_dist::render::radix_k_rounds(8, 2), [2, 2, 2]);
+    assert_eq!(tetray_dist::render::radix_k_rounds(8, 4), [4, 2]);
+    assert_eq!(tetray_dist::render::radix_k_rounds(12, 4), [3, 4]);
+    assert_eq!(tetray_dist::render::radix_k_rounds(7, 4), [7]);
+    assert_eq!(tetray_dist::render::radix_k_rounds(1, 4), Vec::<usize>::new());
+    let mesh = tetray::structured::default_dataset_with_size([14, 12, 10]);
+    let whole = Scene::new(mesh.clone()).expect("scene");
+    let camera = Camera::orbit(&mesh.bounds(), &Orbit { azimuth_deg: 25.0, elevation_deg: 35.0, ..Orbit::default() })
+        .expect("camera");
+    let mut failures = Vec::new();
+    let mut worst = 0.0f32;
+    for kind in [IntegratorKind::Exact, IntegratorKind::Mip] {
+        let mut settings = RenderSettings::new(camera, ImageSize { width: 36, height: 30 });
+        settings.options.integrator = kind;
+        let single = whole.render(&settings, Default::default()).expect("render").image;
+        for scheme in [Scheme::Striped { stripes: 3 }, Scheme::Random { seed: 5 }] {
+            for ranks in 1..=8 {
+                let owner = partition(&mesh, ranks, scheme);
+                for radix in [2, 4] {
+                    let results = InProcess::run(ranks, |comm| {
+                        let scene =
+                            Scene::new(extract(&mesh, &owner, comm.rank() as u32).expect("part")).expect("scene");
+                        render_with(comm, &scene, &settings, Compositor::RadixK { radix }).expect("radix-k")
+                    });
+                    let image = results.iter().find_map(|(i, _)| i.clone()).expect("rank 0's image");
+                    let e = max_error(&image, &single);
+                    worst = worst.max(e);
+                    if e > TOLERANCE || e.is_nan() {
+                        failures.push(format!("{kind:?} {scheme:?} {ranks} ranks radix {radix}: max error {e:.3e}"));
+                    }
+                    // Abutting runs merged on the way: the final lists are shorter than direct send's.
+                    if kind == IntegratorKind::Exact && ranks == 8 && matches!(scheme, Scheme::Striped { .. }) {
+                        let direct = InProcess::run(ranks, |comm| {
+                            let scene = Scene::new(extract(&mesh, &owner, comm.rank() as u32).unwrap()).unwrap();
+                            tetray_dist::render(comm, &scene, &settings).unwrap().1
+                        });
+                        let many = |s: &[RankStats]| {
+                            s.iter().map(|s| s.fragments_per_pixel[2..].iter().sum::<u64>()).sum::<u64>()
+                        };
+                        let radix_stats: Vec<RankStats> = results.into_iter().map(|(_, s)| s).collect();
+                        assert!(
+                            many(&radix_stats) < many(&direct),
+                            "radix {radix}: {} pixels with 2+ fragments at the end, direct send {}",
+                            many(&radix_stats),
+                            many(&direct)
+                        );
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("radix-k: max error {worst:.3e}");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
 #[test]
 fn what_does_not_composite_is_refused() {
     let mesh = tetray::structured::default_dataset_with_size([6, 5, 4]);

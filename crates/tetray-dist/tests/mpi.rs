@@ -80,6 +80,34 @@ fn mpi_ranks_composite_as_the_in_process_ranks_do() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Radix-k over MPI gives the image of radix-k through the in-process ranks, bit for bit.
+#[test]
+fn radix_k_over_mpi_is_radix_k_in_process() {
+    let mesh = tetray::structured::default_dataset();
+    let dir = std::env::temp_dir().join(format!("tetray-mpi-radix-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let s = settings(false);
+    for ranks in 1..=4 {
+        let raw = dir.join(format!("radix_{ranks}.f32"));
+        let raw_arg = raw.display().to_string();
+        let args = ["--size", "48x40", "--azimuth", "40", "--elevation", "25", "--partition", "striped"];
+        let out = mpiexec(ranks, &[&args[..], &["--radix-k", "2", "--raw", &raw_arg]].concat());
+        assert!(out.status.success(), "{ranks} ranks: {}", String::from_utf8_lossy(&out.stderr));
+        let bytes = std::fs::read(&raw).expect("raw image");
+        let mpi: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+        let owner = partition(&mesh, ranks, Scheme::Striped { stripes: 5 });
+        let in_process = InProcess::run(ranks, |comm| {
+            let scene = Scene::new(extract(&mesh, &owner, comm.rank() as u32).unwrap()).unwrap();
+            tetray_dist::render_with(comm, &scene, &s, tetray_dist::Compositor::RadixK { radix: 2 }).unwrap().0
+        });
+        let expected: Vec<f32> =
+            in_process[0].as_ref().expect("rank 0's image").pixels.iter().flatten().copied().collect();
+        let differing = mpi.iter().zip(&expected).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+        assert_eq!((mpi.len(), differing), (expected.len(), 0), "{ranks} ranks");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn every_rank_reports_its_figures_in_the_stats_file() {
     let path = std::env::temp_dir().join(format!("tetray-mpi-stats-{}.json", std::process::id()));

@@ -17,7 +17,7 @@ use tetray_dist::partition::{extract, partition, Scheme};
 
 const USAGE: &str =
     "usage: mpiexec -n N tetray-mpi [MESH [--q Q] | --grid NX,NY,NZ] [--field F] [--size WxH] [--azimuth DEG] \
-[--elevation DEG] [--mip] [--partition sfc|random|striped|metis] [-o OUT.png] [--raw OUT.f32] [--stats] \
+[--elevation DEG] [--mip] [--partition sfc|random|striped|metis] [--radix-k K] [-o OUT.png] [--raw OUT.f32] [--stats] \
 [--stats-json OUT.json]";
 
 struct Args {
@@ -31,6 +31,7 @@ struct Args {
     elevation: f64,
     mip: bool,
     scheme: Scheme,
+    compositor: tetray_dist::Compositor,
     png: Option<PathBuf>,
     raw: Option<PathBuf>,
     stats: bool,
@@ -48,6 +49,7 @@ fn parse() -> Result<Args, String> {
         elevation: 20.0,
         mip: false,
         scheme: Scheme::SpaceFillingCurve,
+        compositor: tetray_dist::Compositor::DirectSend,
         png: None,
         raw: None,
         stats: false,
@@ -82,6 +84,12 @@ fn parse() -> Result<Args, String> {
                     "metis" => Scheme::Metis,
                     other => return Err(format!("--partition: '{other}' is not sfc, random, striped or metis")),
                 }
+            }
+            "--radix-k" => {
+                let v = value("--radix-k")?;
+                let radix = v.parse::<usize>().ok().filter(|&k| k >= 2);
+                let radix = radix.ok_or_else(|| format!("--radix-k: '{v}' is not a group size of at least 2"))?;
+                a.compositor = tetray_dist::Compositor::RadixK { radix };
             }
             "-o" => a.png = Some(value("-o")?.into()),
             "--raw" => a.raw = Some(value("--raw")?.into()),
@@ -136,7 +144,7 @@ fn run(comm: &Mpi, a: &Args) -> Result<(), String> {
     if a.mip {
         settings.options.integrator = IntegratorKind::Mip;
     }
-    let (image, stats) = tetray_dist::render(comm, &scene, &settings).map_err(|e| e.to_string())?;
+    let (image, stats) = tetray_dist::render_with(comm, &scene, &settings, a.compositor).map_err(|e| e.to_string())?;
     // This rank's figures: a line on stderr for --stats, and JSON gathered on rank 0 for --stats-json.
     let figures = stats.figures(scene.mesh.tets().len());
     if a.stats {
