@@ -86,7 +86,8 @@ def write_big_vtk(path, n=100):
 @pytest.fixture(scope="module")
 def big_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("big") / "big.vtk"
-    write_big_vtk(path)
+    # n = 120: 1.7 M hexahedra (10.4 M tets), so that reading takes long enough to interrupt in the middle.
+    write_big_vtk(path, n=120)
     return path
 
 

@@ -239,6 +239,10 @@ impl ViewSession {
         // Dropping the session joins its threads: with the GIL released, since a render thread may be
         // busy for up to one tile.
         py.detach(move || drop(slot));
+        // Messages the session queued before it closed (a reply the drain thread had not taken yet) are
+        // not delivered: a closed session says nothing more.
+        let outgoing = self.outgoing.lock().unwrap_or_else(|e| e.into_inner());
+        while outgoing.try_recv().is_ok() {}
     }
 }
 
