@@ -114,7 +114,7 @@ pub fn walk_pixel_canonical(
     ) -> RayReport {
         let mut cursor = RayCursor::new(frame, ray, frame.entries(pixel)).canonical_boundary();
         while cursor.advance(frame, scalars, emit) {}
-        cursor.report
+        cursor.state.report
     }
     let w = frame.size.width as usize;
     match frame.ray((pixel % w) as u32, (pixel / w) as u32) {
@@ -168,7 +168,7 @@ pub fn walk_ray_entries<R: ViewRay>(
 ) -> RayReport {
     let mut cursor = RayCursor::new(frame, *ray, entries);
     while cursor.advance(frame, scalars, &mut emit) {}
-    cursor.report
+    cursor.state.report
 }
 
 /// One ray's walk that advances a cell at a time ([`RayCursor::advance`]): it can stop and resume
@@ -211,9 +211,7 @@ pub struct RayCursor<'e, R> {
     path: Option<Path>,
     /// Steps on the current path (more than the mesh has cells means a bug, as in [`walk_ray_entries`]).
     path_steps: usize,
-    consumed: Vec<u32>,
-    report: RayReport,
-    canonical: bool,
+    state: RayState,
 }
 
 impl<'e, R: ViewRay> RayCursor<'e, R> {
@@ -223,7 +221,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
     /// partitioned mesh) then agree on the distance bit for bit, whatever their cells' numbering. The
     /// distances move by rounding only; interior crossings are untouched.
     pub fn canonical_boundary(mut self) -> Self {
-        self.canonical = true;
+        self.state.canonical = true;
         self
     }
 
@@ -236,15 +234,13 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
             eye_next: if frame.eye_cells().is_empty() { usize::MAX } else { 0 },
             path: None,
             path_steps: 0,
-            consumed: Vec::new(),
-            report: RayReport::default(),
-            canonical: false,
+            state: RayState::default(),
         }
     }
 
     /// What the walk went through so far.
     pub fn report(&self) -> &RayReport {
-        &self.report
+        &self.state.report
     }
 
     /// Walks one cell, or starts the next path; false once the ray is done (it left the mesh for good, its
@@ -257,15 +253,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
         scalars: Scalars<'_>,
         emit: &mut impl FnMut(&Segment) -> Flow,
     ) -> bool {
-        let mut walker = Walker {
-            frame,
-            scalars,
-            ray: &self.ray,
-            emit,
-            report: &mut self.report,
-            consumed: &mut self.consumed,
-            canonical: self.canonical,
-        };
+        let mut walker = Walker { frame, scalars, ray: &self.ray, emit, state: &mut self.state };
         let Some(path) = &mut self.path else {
             return self.start_next(frame, scalars, emit);
         };
@@ -284,7 +272,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
 
     /// Ends the walk (stopped by its consumer, or failed): later calls to `advance` do nothing.
     fn finish(&mut self, end: PathEnd) -> bool {
-        self.report.failed |= matches!(end, PathEnd::Failed);
+        self.state.report.failed |= matches!(end, PathEnd::Failed);
         self.path = None;
         self.eye_next = usize::MAX;
         self.next_entry = self.entries.len();
@@ -294,15 +282,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
     /// Sets up the next path (the eye's, then each entry not yet left through); false if there is none.
     #[inline(never)]
     fn start_next(&mut self, frame: &Frame<'_>, scalars: Scalars<'_>, emit: &mut impl FnMut(&Segment) -> Flow) -> bool {
-        let mut walker = Walker {
-            frame,
-            scalars,
-            ray: &self.ray,
-            emit,
-            report: &mut self.report,
-            consumed: &mut self.consumed,
-            canonical: self.canonical,
-        };
+        let mut walker = Walker { frame, scalars, ray: &self.ray, emit, state: &mut self.state };
         let eye_cells = frame.eye_cells();
         if self.eye_next < eye_cells.len() {
             // Rare (a camera inside the mesh): the eye's path is walked whole, one per piece it is in.
@@ -317,7 +297,7 @@ impl<'e, R: ViewRay> RayCursor<'e, R> {
         }
         while let Some(entry) = self.entries.get(self.next_entry) {
             self.next_entry += 1;
-            if walker.consumed.contains(&entry.boundary_face) {
+            if walker.state.consumed.contains(&entry.boundary_face) {
                 continue;
             }
             self.path = Some(walker.enter(entry));
@@ -364,9 +344,15 @@ struct Walker<'w, 'f, R, E> {
     scalars: Scalars<'w>,
     ray: &'w R,
     emit: &'w mut E,
-    report: &'w mut RayReport,
-    consumed: &'w mut Vec<u32>,
-    /// Where the ray crosses a boundary face, place it by [`canonical_crossing`] (see [`RayCursor::canonical_boundary`]).
+    state: &'w mut RayState,
+}
+
+/// What a ray's walk keeps from path to path: the listed boundary faces it has left through, its report,
+/// and whether it places boundary crossings canonically ([`RayCursor::canonical_boundary`]).
+#[derive(Clone, Debug, Default)]
+struct RayState {
+    consumed: Vec<u32>,
+    report: RayReport,
     canonical: bool,
 }
 
@@ -384,19 +370,19 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
             ids,
             points: ids.map(|v| points[v as usize]),
             scalars: ids.map(|v| point_scalar(self.scalars, v)),
-            sides: triangle_sides(self.ray, points, ids, &mut self.report.predicates),
+            sides: triangle_sides(self.ray, points, ids, &mut self.state.report.predicates),
         }
     }
 
     /// The path that starts at the listed boundary face of `entry`.
     fn enter(&mut self, entry: &crate::frame::Entry) -> Path {
-        self.report.active = true;
+        self.state.report.active = true;
         let bf = self.frame.topology.boundary_faces()[entry.boundary_face as usize];
         let face = self.face(face_vertices(self.frame.mesh, bf.cell, bf.face as usize));
         let w = crossing(self.ray, &self.frame.view_points, face.ids, face.sides).map(|(_, w)| w);
         let s_in = interpolate(self.scalars, bf.cell, face.ids, w);
-        let t_in = match self.canonical {
-            true => canonical_crossing(self.ray, face.points, &mut self.report.predicates)
+        let t_in = match self.state.canonical {
+            true => canonical_crossing(self.ray, face.points, &mut self.state.report.predicates)
                 .map_or(entry.t, |t| t.max(self.ray.start())),
             false => entry.t,
         };
@@ -424,7 +410,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
             self.ray,
             &self.frame.view_points,
             self.scalars,
-            &mut self.report.predicates,
+            &mut self.state.report.predicates,
         ) else {
             return Some(PathEnd::Failed);
         };
@@ -460,7 +446,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
                 (self.ray.distance_at_depth(z).max(t_in), s)
             }
             None => {
-                self.report.planar_crossings += 1;
+                self.state.report.planar_crossings += 1;
                 (t_in, interpolate_or(self.scalars, cell, s_in))
             }
         }
@@ -479,10 +465,10 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
         s_in: f64,
         s_out: f64,
     ) -> Next {
-        self.report.steps += 1;
+        self.state.report.steps += 1;
         let across = self.frame.topology.across(cell, exit_local);
-        if self.canonical && matches!(across, Across::Boundary(_)) {
-            if let Some(t) = canonical_crossing(self.ray, exit.points, &mut self.report.predicates) {
+        if self.state.canonical && matches!(across, Across::Boundary(_)) {
+            if let Some(t) = canonical_crossing(self.ray, exit.points, &mut self.state.report.predicates) {
                 t_out = t.max(t_in);
             }
         }
@@ -493,7 +479,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
             Across::Cell(next) => Next::Cell(next),
             Across::Boundary(b) => {
                 if self.frame.is_listed(b) {
-                    self.consumed.push(b);
+                    self.state.consumed.push(b);
                 }
                 Next::End(PathEnd::Boundary)
             }
@@ -521,7 +507,7 @@ impl<R: ViewRay, E: FnMut(&Segment) -> Flow> Walker<'_, '_, R, E> {
                 }
                 let Some((t, w)) = crossing(self.ray, points, face.ids, face.sides) else { continue };
                 let t = t.max(self.ray.start());
-                self.report.active = true;
+                self.state.report.active = true;
                 let s_eye = eye_scalar(self.scalars, cell, tet, points);
                 let s_out = interpolate(self.scalars, cell, face.ids, Some(w));
                 return match self.step(cell, local, &face, 0.0, t, s_eye, s_out) {

@@ -121,7 +121,7 @@ impl Lanes {
 
     /// Gives lane `l`'s state back to its cursor (its path, if `on_path`, and its step count).
     fn store(&self, l: usize, cursor: &mut RayCursor<'_, PerspectiveRay>, on_path: bool) {
-        cursor.report.steps += self.emitted[l];
+        cursor.state.report.steps += self.emitted[l];
         if !on_path {
             return;
         }
@@ -193,7 +193,7 @@ pub fn walk_pixels(frame: &Frame<'_>, scalars: Scalars<'_>, pixels: &[u32], cons
             consumer.begin(0, pixel);
             let mut cursor = RayCursor::new(frame, ray_of(pixel), frame.entries(pixel));
             while cursor.advance(frame, scalars, &mut |seg| consumer.segment(0, seg)) {}
-            consumer.end(0, pixel, &cursor.report);
+            consumer.end(0, pixel, &cursor.state.report);
         }
         return;
     };
@@ -231,7 +231,7 @@ pub fn walk_pixels(frame: &Frame<'_>, scalars: Scalars<'_>, pixels: &[u32], cons
                     }
                     careful[g] &= !(1 << l);
                     if !s.cursor.advance(frame, scalars, &mut |seg| consumer.segment(i, seg)) {
-                        consumer.end(i, s.pixel, &s.cursor.report);
+                        consumer.end(i, s.pixel, &s.cursor.state.report);
                         *slot = None;
                     }
                 }
@@ -279,13 +279,13 @@ pub fn walk_pixels(frame: &Frame<'_>, scalars: Scalars<'_>, pixels: &[u32], cons
                 } else if stopped & bit != 0 {
                     lanes[g].store(l, &mut s.cursor, false);
                     s.cursor.finish(PathEnd::Stopped);
-                    consumer.end(g * LANES + l, s.pixel, &s.cursor.report);
+                    consumer.end(g * LANES + l, s.pixel, &s.cursor.state.report);
                     *slot = None;
                 } else {
                     lanes[g].store(l, &mut s.cursor, false);
                     let b = (lanes[g].cell[l] as u32) & !BOUNDARY_BIT;
                     if frame.is_listed(b) {
-                        s.cursor.consumed.push(b);
+                        s.cursor.state.consumed.push(b);
                     }
                     s.cursor.path = None;
                 }
