@@ -17,9 +17,9 @@
 //! single-process colours.
 //!
 //! **What it does not do yet** (refused with the reason): orbits and series (`--frames`, `--time`),
-//! animations, the bunyk integrator, early termination, smooth normals (lighting and isosurfaces take
-//! `--normals flat`: a point's smooth normal needs the cells of other ranks around it), the paper's
-//! degenerate-pixel remedies. Clipping, isosurfaces and flat lighting are applied as on one process. Rank 0 writes the image (PNG, `.npy` or `.pfm`) and `--stats-json` (every
+//! animations, the bunyk integrator, early termination, the paper's degenerate-pixel remedies. Clipping,
+//! isosurfaces and lighting are applied as on one process (smooth normals from point gradients whose
+//! sums the ranks share at their common points). Rank 0 writes the image (PNG, `.npy` or `.pfm`) and `--stats-json` (every
 //! rank's figures); `--stats` prints each rank's figures on stderr. A rank that fails ends the whole job
 //! (`MPI_Abort`), after saying which rank and why, so that no rank waits forever.
 

@@ -1,7 +1,7 @@
 //! `mpiexec -n N tetray render --distributed` (the CLI built with `--features mpi`): the image of N
 //! ranks equals the single-process `tetray render` of the same arguments within 1e-6 per channel, for
 //! 1 to 4 ranks, compact (Morton curve, METIS), random and striped partitions, both projections, the camera inside the mesh,
-//! MIP, clipping with isosurfaces and flat lighting; a `.pvtu` of N pieces, or N files matched by a pattern, give each rank its own; bad input ends the
+//! MIP, clipping with isosurfaces and flat lighting, smooth lighting; a `.pvtu` of N pieces, or N files matched by a pattern, give each rank its own; bad input ends the
 //! whole job with a message. Needs
 //! an MPI launcher (`.ci/run` installs OpenMPI). Without the feature, `--distributed` is a clear error.
 
@@ -69,7 +69,8 @@ fn ranks_render_the_single_process_image() {
     let d = dir.path();
     // A transfer function file without a range: the range is the field's over all ranks.
     std::fs::write(d.join("tf.txt"), "0 0.1 0.2 1.0 0.0\n128 1.0 0.5 0.0 0.4\n255 1.0 1.0 0.8 0.9\n").unwrap();
-    let views: [(&str, &[&str]); 6] = [
+    let views: [(&str, &[&str]); 7] = [
+        ("smooth shade", &["--shade", "--iso", "0.4", "--azimuth", "-30"]),
         ("orbit", &["--azimuth", "40", "--elevation", "25"]),
         (
             "clip, iso, shade",
@@ -200,7 +201,6 @@ fn bad_input_ends_the_job_with_a_message_and_no_file() {
     for (args, says) in [
         (&["--frames", "3", "-o", "x.png"][..], "--frames"),
         (&["-o", "x.gif"][..], "one image"),
-        (&["--shade", "-o", "x.png"][..], "smooth normals"),
         (&["--early-termination", "0.99", "-o", "x.png"][..], "early termination"),
     ] {
         let out = mpiexec(1, args, d);

@@ -8,6 +8,7 @@
 
 use rayon::prelude::*;
 use tetray::frame::Frame;
+use tetray::gradients::PointGradients;
 use tetray::integrate::{AnyIntegrator, IntegratorKind, Shading};
 use tetray::render::{RayShader, Run};
 use tetray::{RenderError, RenderSettings, Scene};
@@ -66,14 +67,24 @@ pub fn supported(kind: IntegratorKind) -> bool {
 
 /// The fragments of every pixel through `scene` (one rank's cells). `settings` must give the range and
 /// the unit distance (the whole mesh's, the same on every rank: see [`crate::render::resolve`]).
-/// Clipping, isosurfaces and lighting are applied as on one process (with flat normals: a point's
-/// smooth normal would need the cells of other ranks around it; [`crate::render::render`] refuses smooth
-/// ones); early termination is not (a run does not know what lies in front of it).
+/// Clipping, isosurfaces and lighting are applied as on one process, with flat normals (each cell's own
+/// gradient; [`render_fragments_with`] takes smooth ones); early termination is not (a run does not know
+/// what lies in front of it).
 pub fn render_fragments(scene: &Scene, settings: &RenderSettings) -> Result<Fragments, RenderError> {
+    render_fragments_with(scene, settings, None)
+}
+
+/// As [`render_fragments`], lighting with the point gradients `gradients` (smooth normals; the whole
+/// mesh's at the points this rank shares with others: see [`crate::render::render`]).
+pub fn render_fragments_with(
+    scene: &Scene,
+    settings: &RenderSettings,
+    gradients: Option<&PointGradients>,
+) -> Result<Fragments, RenderError> {
     let (scalars, mapping) = scene.mapping(settings)?;
     let frame = Frame::new(&scene.mesh, &scene.topology, &settings.camera, settings.size);
     let integrator = AnyIntegrator::new(settings.options.integrator, Shading { transfer: &settings.transfer, mapping });
-    let shader = RayShader::new(&frame, scalars, &integrator, &settings.options, None);
+    let shader = RayShader::new(&frame, scalars, &integrator, &settings.options, gradients);
     let mip = settings.options.integrator == IntegratorKind::Mip;
     let (w, h) = (settings.size.width as usize, settings.size.height as usize);
     let rows: Vec<(Vec<Vec<Fragment>>, u64, u64)> = (0..h)

@@ -20,10 +20,13 @@
 //! the volume).
 
 use crate::comm::Communicator;
-use crate::fragment::{composite, render_fragments, supported, Fragment, FRAGMENT_BYTES};
+use crate::fragment::{composite, render_fragments_with, supported, Fragment, FRAGMENT_BYTES};
 use std::time::{Duration, Instant};
+use tetray::gradients::PointGradients;
 use tetray::image::Image;
 use tetray::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, Shading};
+use tetray::topology::FACE_VERTICES;
+use tetray::walk::Scalars;
 use tetray::{RenderError, RenderSettings, Scene};
 
 /// Tile edge, in pixels, of the compositing work shared out among the ranks.
@@ -172,16 +175,15 @@ pub fn render_with<C: Communicator>(
     if options.early_termination.is_some() {
         return Err(DistError::Unsupported("early termination"));
     }
-    if options.needs_point_gradients() {
-        return Err(DistError::Unsupported(
-            "smooth normals (a point's normal needs the cells of other ranks around it): use flat normals",
-        ));
-    }
     let settings = resolve(comm, scene, settings)?;
     let rank = comm.rank();
     let mut stats = RankStats { rank, ..Default::default() };
     let start = Instant::now();
-    let fragments = render_fragments(scene, &settings)?;
+    let gradients = match options.needs_point_gradients() {
+        true => point_gradients(comm, scene, &settings, &mut stats)?,
+        false => None,
+    };
+    let fragments = render_fragments_with(scene, &settings, gradients.as_ref())?;
     stats.render = start.elapsed();
     stats.fragments = fragments.fragments.len();
     stats.cell_steps = fragments.cell_steps;
@@ -247,6 +249,61 @@ pub fn render_with<C: Communicator>(
     };
     stats.gather = start.elapsed();
     Ok((image, stats))
+}
+
+/// The point gradients of the rendered field for smooth normals, as the whole mesh has them: each rank
+/// sums its own cells around each point ([`PointGradients::sums`]), and the sums at the points on its
+/// boundary (where other ranks' cells may meet it) are shared with every rank, matched by their
+/// coordinates, bit for bit, and added. `None` for cell data (no gradient inside a cell).
+fn point_gradients<C: Communicator>(
+    comm: &C,
+    scene: &Scene,
+    settings: &RenderSettings,
+    stats: &mut RankStats,
+) -> Result<Option<PointGradients>, DistError> {
+    let (scalars, _) = scene.mapping(settings)?;
+    let Scalars::Point(values) = scalars else { return Ok(None) };
+    let mesh = &scene.mesh;
+    let mut sums = PointGradients::sums(mesh, values);
+    let mut on_boundary = vec![false; mesh.points().len()];
+    for bf in scene.topology.boundary_faces() {
+        let tet = mesh.tets()[bf.cell as usize];
+        for l in FACE_VERTICES[bf.face as usize] {
+            on_boundary[tet[l] as usize] = true;
+        }
+    }
+    let key = |p: [f64; 3]| p.map(f64::to_bits);
+    let mut mine = Vec::new();
+    for (v, _) in on_boundary.iter().enumerate().filter(|(_, &b)| b) {
+        for x in mesh.points()[v].iter().chain(&sums[v]) {
+            mine.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    stats.bytes_sent += mine.len() * comm.size().saturating_sub(1);
+    let start = Instant::now();
+    let all = comm.all_gather(mine);
+    stats.exchange += start.elapsed();
+    let index: std::collections::HashMap<[u64; 3], usize> =
+        on_boundary.iter().enumerate().filter(|(_, &b)| b).map(|(v, _)| (key(mesh.points()[v]), v)).collect();
+    const RECORD: usize = 7 * 8;
+    for (from, bytes) in all.iter().enumerate() {
+        if from == comm.rank() {
+            continue;
+        }
+        if bytes.len() % RECORD != 0 {
+            let what = format!("rank {from} sent {} bytes of point gradients", bytes.len());
+            return Err(DistError::Protocol { rank: comm.rank(), what });
+        }
+        for record in bytes.chunks_exact(RECORD) {
+            let x = |k: usize| f64::from_le_bytes(record[8 * k..8 * k + 8].try_into().expect("8 bytes"));
+            if let Some(&v) = index.get(&key([x(0), x(1), x(2)])) {
+                for k in 0..4 {
+                    sums[v][k] += x(3 + k);
+                }
+            }
+        }
+    }
+    Ok(Some(PointGradients::from_sums(&sums)))
 }
 
 /// Fragments of pixels, keyed by pixel (row-major index), each list in no particular order.

@@ -1,7 +1,7 @@
 //! Distributed frames through the in-process communicator against the single-process render of the
 //! whole mesh: the same image within 1e-6 per channel, for 1 to 4 ranks, compact, random and striped
 //! partitions, both projections, the camera outside and inside the mesh, the exact and MIP integrators,
-//! and clipping, isosurfaces and lighting with flat normals.
+//! and clipping, isosurfaces and lighting (flat and smooth normals).
 
 use std::path::Path;
 use tetray::camera::{Camera, Orbit, Projection};
@@ -135,10 +135,11 @@ fn the_nasa_grids_in_pieces_are_the_whole() {
     }
 }
 
-/// Clipping planes, isosurfaces and lighting (flat normals) are applied per run and composite as on one
-/// process: the default dataset with a plane, two isosurfaces, lit volume, over every partition.
+/// Clipping planes, isosurfaces and lighting are applied per run and composite as on one process, with
+/// smooth normals too (the point gradients' sums shared at the ranks' common points): the default dataset
+/// with a plane, isosurfaces, lit volume, over every partition.
 #[test]
-fn clipping_isosurfaces_and_flat_lighting_composite_as_the_whole() {
+fn clipping_isosurfaces_and_lighting_composite_as_the_whole() {
     use tetray::integrate::surfaces::{ClipPlane, Isosurface, Lighting, Normals};
     let mesh = tetray::structured::default_dataset_with_size([14, 12, 10]);
     let whole = Scene::new(mesh.clone()).expect("scene");
@@ -148,7 +149,12 @@ fn clipping_isosurfaces_and_flat_lighting_composite_as_the_whole() {
         Camera::orbit(&bounds, &Orbit { azimuth_deg: 35.0, elevation_deg: 30.0, ..Orbit::default() }).expect("camera");
     let mut settings = RenderSettings::new(camera, ImageSize { width: 40, height: 40 });
     let centre = bounds.center();
-    let variants: [(&str, fn(&mut tetray::render::RenderOptions, [f64; 3], (f64, f64))); 3] = [
+    let variants: [(&str, fn(&mut tetray::render::RenderOptions, [f64; 3], (f64, f64))); 4] = [
+        ("smooth lighting and an isosurface", |o, _, (lo, hi)| {
+            o.isosurfaces = vec![Isosurface { value: lo + 0.4 * (hi - lo), rgb: [0.9, 0.6, 0.2], opacity: 0.5 }];
+            o.lighting = Some(Lighting::default());
+            o.normals = Normals::Smooth;
+        }),
         ("clip", |o, c, _| o.clip_planes = vec![ClipPlane { point: c, normal: [0.3, -1.0, 0.2] }]),
         ("isosurfaces", |o, _, (lo, hi)| {
             o.isosurfaces = vec![
@@ -264,10 +270,6 @@ fn what_does_not_composite_is_refused() {
     settings.options.early_termination = Some(0.99);
     let e = InProcess::run(2, |comm| tetray_dist::render(comm, &scene, &settings).err().map(|e| e.to_string()));
     assert_eq!(e[0].as_deref(), Some("distributed rendering does not apply early termination yet"));
-    settings.options.early_termination = None;
-    settings.options.lighting = Some(Default::default()); // smooth normals, the default
-    let e = InProcess::run(2, |comm| tetray_dist::render(comm, &scene, &settings).err().map(|e| e.to_string()));
-    assert!(e[0].as_deref().is_some_and(|e| e.contains("smooth normals")), "{e:?}");
 }
 
 #[test]

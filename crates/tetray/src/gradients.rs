@@ -53,6 +53,16 @@ impl PointGradients {
     /// # Panics
     /// When `values` does not have one value per point (a caller's bug: fields are checked on entry).
     pub fn compute(mesh: &Mesh, values: &[f64]) -> PointGradients {
+        PointGradients::from_sums(&PointGradients::sums(mesh, values))
+    }
+
+    /// The sums the average is made of, per point: `Σ w g` (three components) and `Σ w` over the cells
+    /// around it, `w` the cell's volume (times 6). Sums of the cells of several meshes that share points
+    /// (the parts of a partitioned mesh) add up to the whole mesh's, up to rounding.
+    ///
+    /// # Panics
+    /// When `values` does not have one value per point.
+    pub fn sums(mesh: &Mesh, values: &[f64]) -> Vec<[f64; 4]> {
         assert_eq!(values.len(), mesh.points().len(), "a point field has one value per point");
         let points = mesh.points();
         // Per point: Σ |6V| g and Σ |6V| (the 6 cancels).
@@ -78,6 +88,11 @@ impl PointGradients {
                 }
             }
         }
+        sums
+    }
+
+    /// The gradients of the per-point sums of [`PointGradients::sums`].
+    pub fn from_sums(sums: &[[f64; 4]]) -> PointGradients {
         let averages: Vec<[f64; 3]> = sums
             .par_iter()
             .map(|s| if s[3] > 0.0 { [s[0] / s[3], s[1] / s[3], s[2] / s[3]] } else { [0.0; 3] })
