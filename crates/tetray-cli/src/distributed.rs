@@ -106,30 +106,31 @@ fn run_rank(comm: &Mpi, args: &RenderArgs) -> Result<(), CliError> {
         None => global_range(comm, &mesh, &field),
     };
 
-    // This rank's cells, prepared (Prep I).
-    let whole = (!own_pieces).then(|| mesh.clone());
-    let part = match &whole {
-        Some(whole) => {
-            let scheme = match args.partition {
-                PartitionArg::Sfc => Scheme::SpaceFillingCurve,
-                PartitionArg::Random => Scheme::Random { seed: 11 },
-                PartitionArg::Striped => Scheme::Striped { stripes: 5 },
-                PartitionArg::Metis => Scheme::Metis,
-            };
-            let owner = partition(whole, ranks, scheme);
-            extract(whole, &owner, rank as u32).map_err(|e| fail(format!("{name}: rank {rank}'s part: {e}")))?
-        }
-        None => mesh,
+    // This rank's cells, prepared (Prep I). Rank 0 keeps the whole mesh only to make tetray's own transfer
+    // function from it, as on one process.
+    let own_transfer = loaded.chosen || matches!(choice, tetray::defaults::FieldChoice::Uniform { .. });
+    let (part, whole) = if own_pieces {
+        (mesh, None)
+    } else {
+        let scheme = match args.partition {
+            PartitionArg::Sfc => Scheme::SpaceFillingCurve,
+            PartitionArg::Random => Scheme::Random { seed: 11 },
+            PartitionArg::Striped => Scheme::Striped { stripes: 5 },
+            PartitionArg::Metis => Scheme::Metis,
+        };
+        let owner = partition(&mesh, ranks, scheme);
+        let part = extract(&mesh, &owner, rank as u32).map_err(|e| fail(format!("{name}: rank {rank}'s part: {e}")))?;
+        (part, (rank == 0 && own_transfer && ranks > 1).then_some(mesh))
     };
     let (scene, _) = prepare(part, args.no_reorder, &name)?;
 
     // Rank 0's view state, made as `tetray render` makes it, for every rank.
     let json = if rank == 0 {
-        if loaded.chosen || matches!(choice, tetray::defaults::FieldChoice::Uniform { .. }) {
+        if own_transfer {
             // tetray's own transfer function: from the whole mesh where every rank has it, else rank 0's piece.
             let whole_scene = match whole {
-                Some(whole) if ranks > 1 => Some(prepare(whole, args.no_reorder, &name)?.0),
-                _ => None,
+                Some(whole) => Some(prepare(whole, args.no_reorder, &name)?.0),
+                None => None,
             };
             let histogram_of = whole_scene.as_ref().unwrap_or(&scene);
             args.view.choose_transfer(&mut loaded, histogram_of, &choice, range, &name)?;
