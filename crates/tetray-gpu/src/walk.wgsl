@@ -1,0 +1,200 @@
+// One invocation per pixel: the ray's walk through the mesh from its entry list (Prep II, the CPU's),
+// with every edge side certified in f32 (see lib.rs, "Certificate"). A side whose sign the bound cannot
+// settle ends the ray as `FALLBACK`, for the exact CPU engine. Maximum intensity projection: the largest
+// scalar met (at the entry and at each exit point).
+
+struct Params {
+    width: u32,
+    height: u32,
+    perspective: u32,
+    max_steps: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+// View-space point and its scalar.
+@group(0) @binding(1) var<storage, read> points: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> tets: array<vec4<u32>>;
+// Per cell and local face: the neighbour cell, or BOUNDARY | the boundary face's index.
+@group(0) @binding(3) var<storage, read> across: array<vec4<u32>>;
+// Per boundary face: cell << 2 | local face.
+@group(0) @binding(4) var<storage, read> boundary: array<u32>;
+@group(0) @binding(5) var<storage, read> entry_offsets: array<u32>;
+@group(0) @binding(6) var<storage, read> entries: array<u32>;
+// Per pixel: the ray's x, y (view plane) and |d| (perspective).
+@group(0) @binding(7) var<storage, read> rays: array<vec4<f32>>;
+// Per pixel: status, cell steps, hash of the cell sequence, the largest scalar's bits.
+@group(0) @binding(8) var<storage, read_write> result: array<vec4<u32>>;
+
+const BOUNDARY: u32 = 0x80000000u;
+const DONE: u32 = 0u;
+const EMPTY: u32 = 1u;
+const FALLBACK: u32 = 2u;
+const MAX_CONSUMED: u32 = 16u;
+// 2^-24: the unit roundoff of f32.
+const U: f32 = 5.9604645e-8;
+
+var<private> ray: vec4<f32>;
+
+// The certified sign (+1, -1) of the side of the ray with respect to the directed edge a -> b, or 0 when
+// the bound cannot settle it. The bound covers the rounding of the inputs to f32 (from f64) and of the
+// arithmetic, with or without contraction into FMA, and flushed denormals.
+fn side_sign(a: vec3<f32>, b: vec3<f32>) -> vec2<f32> {
+    var det: f32;
+    var magnitude: f32;
+    if params.perspective != 0u {
+        let cx = a.y * b.z - a.z * b.y;
+        let cy = a.z * b.x - a.x * b.z;
+        let cz = a.x * b.y - a.y * b.x;
+        det = ray.x * cx + ray.y * cy + cz;
+        magnitude = abs(ray.x) * (abs(a.y * b.z) + abs(a.z * b.y)) + abs(ray.y) * (abs(a.z * b.x) + abs(a.x * b.z))
+            + abs(a.x * b.y) + abs(a.y * b.x);
+    } else {
+        let ax = a.x - ray.x;
+        let ay = a.y - ray.y;
+        let bx = b.x - ray.x;
+        let by = b.y - ray.y;
+        det = ax * by - ay * bx;
+        magnitude = (abs(a.x) + abs(ray.x)) * (abs(b.y) + abs(ray.y)) + (abs(a.y) + abs(ray.y)) * (abs(b.x) + abs(ray.x));
+    }
+    let bound = 16.0 * U * magnitude + 1e-30;
+    var sign = 0.0;
+    if det > bound {
+        sign = 1.0;
+    } else if det < -bound {
+        sign = -1.0;
+    }
+    return vec2<f32>(det, sign);
+}
+
+// The side of the edge between points i and j, evaluated in the order of their ids (canonical, as the
+// CPU's edge_side) and negated back.
+fn edge(i: u32, j: u32) -> vec2<f32> {
+    if i < j {
+        return side_sign(points[i].xyz, points[j].xyz);
+    }
+    let s = side_sign(points[j].xyz, points[i].xyz);
+    return -s;
+}
+
+fn face_local(face: u32, k: u32) -> u32 {
+    // FACE_VERTICES of tetray::topology: [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]].
+    var table = array<u32, 12>(1u, 2u, 3u, 0u, 3u, 2u, 0u, 1u, 3u, 0u, 2u, 1u);
+    return table[face * 3u + k];
+}
+
+fn vertex(tet: vec4<u32>, local: u32) -> u32 {
+    var v = array<u32, 4>(tet.x, tet.y, tet.z, tet.w);
+    return v[local];
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let pixel = gid.x;
+    if pixel >= params.width * params.height {
+        return;
+    }
+    ray = rays[pixel];
+    var status = EMPTY;
+    var steps = 0u;
+    var hash = 0u;
+    var largest = -3.4028235e38;
+    var consumed: array<u32, 16>;
+    var n_consumed = 0u;
+    let first = entry_offsets[pixel];
+    let last = entry_offsets[pixel + 1u];
+    for (var e = first; e < last; e++) {
+        if status == FALLBACK {
+            break;
+        }
+        let bf = entries[e];
+        var skip = false;
+        for (var c = 0u; c < n_consumed; c++) {
+            if consumed[c] == bf {
+                skip = true;
+            }
+        }
+        if skip {
+            continue;
+        }
+        var cell = boundary[bf] >> 2u;
+        let entry_local = boundary[bf] & 3u;
+        var tet = tets[cell];
+        var ids = array<u32, 3>(
+            vertex(tet, face_local(entry_local, 0u)),
+            vertex(tet, face_local(entry_local, 1u)),
+            vertex(tet, face_local(entry_local, 2u)),
+        );
+        var sides = array<vec2<f32>, 3>(edge(ids[0], ids[1]), edge(ids[1], ids[2]), edge(ids[2], ids[0]));
+        if sides[0].y == 0.0 || sides[0].y != sides[1].y || sides[1].y != sides[2].y {
+            status = FALLBACK;
+            break;
+        }
+        // The scalar where the ray enters: barycentric weights are the sides of the opposite edges.
+        let total = sides[0].x + sides[1].x + sides[2].x;
+        let s_in = (sides[1].x * points[ids[0]].w + sides[2].x * points[ids[1]].w + sides[0].x * points[ids[2]].w) / total;
+        largest = max(largest, s_in);
+        status = DONE;
+        var left = false;
+        for (var step = 0u; step < params.max_steps; step++) {
+            steps += 1u;
+            hash = hash * 31u + cell + 1u;
+            let apex = tet.x ^ tet.y ^ tet.z ^ tet.w ^ ids[0] ^ ids[1] ^ ids[2];
+            let a = array<vec2<f32>, 3>(edge(apex, ids[0]), edge(apex, ids[1]), edge(apex, ids[2]));
+            if a[0].y == 0.0 || a[1].y == 0.0 || a[2].y == 0.0 {
+                status = FALLBACK;
+                break;
+            }
+            // Candidate k, the face (apex, v[k], v[k+1]), is crossed when apex -> v[k] has the sign of
+            // v[k] -> v[k+1] and v[k+1] -> apex the same: exactly one is.
+            var k = 3u;
+            var crossings = 0u;
+            for (var c = 0u; c < 3u; c++) {
+                let n = (c + 1u) % 3u;
+                if a[c].y == sides[c].y && -a[n].y == sides[c].y {
+                    k = c;
+                    crossings += 1u;
+                }
+            }
+            if crossings != 1u {
+                status = FALLBACK;
+                break;
+            }
+            let n = (k + 1u) % 3u;
+            // The exit face (apex, v[k], v[k+1]) with sides apex -> v[k], v[k] -> v[k+1], v[k+1] -> apex.
+            let s01 = a[k].x;
+            let s12 = sides[k].x;
+            let s20 = -a[n].x;
+            let sum = s01 + s12 + s20;
+            let s_out = (s12 * points[apex].w + s20 * points[ids[k]].w + s01 * points[ids[n]].w) / sum;
+            largest = max(largest, s_out);
+            // The slot m = k - 1 (mod 3) takes the apex, as the CPU's exit_face does.
+            let m = (k + 2u) % 3u;
+            let left_out = ids[m];
+            ids[m] = apex;
+            sides[m] = a[k];
+            sides[(m + 2u) % 3u] = -a[n];
+            var local = 0u;
+            if tet.y == left_out { local = 1u; }
+            if tet.z == left_out { local = 2u; }
+            if tet.w == left_out { local = 3u; }
+            let next = across[cell][local];
+            if (next & BOUNDARY) != 0u {
+                if n_consumed == MAX_CONSUMED {
+                    status = FALLBACK;
+                } else {
+                    consumed[n_consumed] = next & ~BOUNDARY;
+                    n_consumed += 1u;
+                }
+                left = true;
+                break;
+            }
+            cell = next;
+            tet = tets[cell];
+        }
+        if !left && status != FALLBACK {
+            // Past the step budget: longer than the mesh, which a correct walk never is.
+            status = FALLBACK;
+        }
+    }
+    result[pixel] = vec4<u32>(status, steps, hash, bitcast<u32>(largest));
+}
