@@ -5,11 +5,13 @@
 //! through the face shared with the next cell chosen by the signs of the ray's sides to the new cell's
 //! three new edges, re-entering the mesh at the next listed face after it leaves.
 //!
-//! **Certificate.** The mesh's view-space points and the rays are rounded to f32. Each edge side is
-//! evaluated in canonical edge order (by vertex id, as the CPU does) with a bound on its error that
-//! covers the rounding of the inputs from f64 and of the arithmetic, whether or not the driver contracts
-//! it into fused multiply-adds, and flushed denormals: `16 u P + 1e-30`, `u = 2^-24`, `P` the sum of the
-//! magnitudes of the products. A sign larger than the bound is the sign of the CPU's exact predicate
+//! **Certificate.** The mesh's view-space points and the rays go to the GPU as pairs of f32 (`hi + lo`,
+//! about 48 bits of the f64 values). Each edge side is evaluated in canonical edge order (by vertex id,
+//! as the CPU does), the edge vector formed from both parts so that a small cell far from the eye keeps
+//! its shape, with a bound on its error that covers the rounding of the arithmetic (whether or not the
+//! driver contracts it into fused multiply-adds), of the inputs, and flushed denormals (`walk.wgsl`,
+//! `side_sign`: `16 u P` plus the edge's own error, `u = 2^-24`, `P` the sum of the products'
+//! magnitudes). A sign larger than the bound is the sign of the CPU's exact predicate
 //! on its f64 points, so a ray whose every sign is certified takes the CPU's path, cell for cell. A ray
 //! with any sign inside the bound (through or next to an edge or vertex), a path longer than the mesh or
 //! more than 16 exits is flagged, and the CPU engine renders that pixel: every pixel's path is the exact
@@ -266,6 +268,8 @@ impl Gpu {
             entries.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: b.as_entire_binding() });
         }
         entries.push(wgpu::BindGroupEntry { binding: 8, resource: result.as_entire_binding() });
+        let points_lo = storage("points (low parts)", bytemuck::cast_slice(&inputs.points_lo))?;
+        entries.push(wgpu::BindGroupEntry { binding: 9, resource: points_lo.as_entire_binding() });
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("walk"),
             layout: &self.pipeline.get_bind_group_layout(0),
@@ -297,6 +301,7 @@ impl Gpu {
 /// The frame's arrays as the shader reads them.
 struct Inputs {
     points: Vec<[f32; 4]>,
+    points_lo: Vec<[f32; 4]>,
     across: Vec<[u32; 4]>,
     boundary: Vec<u32>,
     entry_offsets: Vec<u32>,
@@ -312,6 +317,7 @@ impl Inputs {
             .zip(values)
             .map(|(p, &s)| [p[0] as f32, p[1] as f32, p[2] as f32, s as f32])
             .collect();
+        let points_lo = frame.view_points.iter().map(|p| [low(p[0]), low(p[1]), low(p[2]), 0.0]).collect();
         let topology = frame.topology;
         let across = (0..frame.mesh.tets().len() as u32)
             .map(|c| {
@@ -332,12 +338,18 @@ impl Inputs {
                 let p = (y * w + x) as usize;
                 entries.extend(frame.entries(p).iter().map(|e| e.boundary_face));
                 entry_offsets.push(entries.len() as u32);
-                rays.push(match frame.ray(x, y) {
-                    AnyRay::Perspective(r) => [r.x as f32, r.y as f32, r.length as f32, 0.0],
-                    AnyRay::Ortho(r) => [r.x as f32, r.y as f32, 1.0, 0.0],
-                });
+                let (rx, ry) = match frame.ray(x, y) {
+                    AnyRay::Perspective(r) => (r.x, r.y),
+                    AnyRay::Ortho(r) => (r.x, r.y),
+                };
+                rays.push([rx as f32, ry as f32, low(rx), low(ry)]);
             }
         }
-        Inputs { points, across, boundary, entry_offsets, entries, rays }
+        Inputs { points, points_lo, across, boundary, entry_offsets, entries, rays }
     }
+}
+
+/// What f32 leaves of `x`: `x - (x as f32)`, so that the pair holds `x` to about 2^-48 of it.
+fn low(x: f64) -> f32 {
+    (x - f64::from(x as f32)) as f32
 }

@@ -20,10 +20,12 @@ struct Params {
 @group(0) @binding(4) var<storage, read> boundary: array<u32>;
 @group(0) @binding(5) var<storage, read> entry_offsets: array<u32>;
 @group(0) @binding(6) var<storage, read> entries: array<u32>;
-// Per pixel: the ray's x, y (view plane) and |d| (perspective).
+// Per pixel: the ray's x, y (view plane) as f32 pairs: x hi, y hi, x lo, y lo.
 @group(0) @binding(7) var<storage, read> rays: array<vec4<f32>>;
 // Per pixel: status, cell steps, hash of the cell sequence, the largest scalar's bits.
 @group(0) @binding(8) var<storage, read_write> result: array<vec4<u32>>;
+// The low parts of the view-space points (x, y, z, 0): point = hi + lo.
+@group(0) @binding(9) var<storage, read> points_lo: array<vec4<f32>>;
 
 const BOUNDARY: u32 = 0x80000000u;
 const DONE: u32 = 0u;
@@ -35,28 +37,43 @@ const U: f32 = 5.9604645e-8;
 
 var<private> ray: vec4<f32>;
 
-// The certified sign (+1, -1) of the side of the ray with respect to the directed edge a -> b, or 0 when
-// the bound cannot settle it. The bound covers the rounding of the inputs to f32 (from f64) and of the
-// arithmetic, with or without contraction into FMA, and flushed denormals.
-fn side_sign(a: vec3<f32>, b: vec3<f32>) -> vec2<f32> {
+// The certified sign (+1, -1) of the side of the ray with respect to the directed edge from point i to
+// point j, with its value, or sign 0 when the bound cannot settle it. Points (and the rays' x, y) come as
+// f32 pairs hi + lo that hold their f64 values to about 2^-48: the edge e = b - a is formed from both
+// parts, so that a small cell far from the eye keeps its shape, and the side is d · (a × e) (perspective,
+// equal to d · (a × b)) or the 2D cross product of a - r and b - r (orthographic). The bound covers the
+// rounding of the arithmetic, with or without contraction into FMA, of the inputs, and flushed denormals.
+fn side_sign(i: u32, j: u32) -> vec2<f32> {
+    let ah = points[i].xyz;
+    let al = points_lo[i].xyz;
+    let bh = points[j].xyz;
+    let bl = points_lo[j].xyz;
     var det: f32;
-    var magnitude: f32;
+    var bound: f32;
     if params.perspective != 0u {
-        let cx = a.y * b.z - a.z * b.y;
-        let cy = a.z * b.x - a.x * b.z;
-        let cz = a.x * b.y - a.y * b.x;
+        let e = (bh - ah) + (bl - al);
+        let cx = ah.y * e.z - ah.z * e.y;
+        let cy = ah.z * e.x - ah.x * e.z;
+        let cz = ah.x * e.y - ah.y * e.x;
         det = ray.x * cx + ray.y * cy + cz;
-        magnitude = abs(ray.x) * (abs(a.y * b.z) + abs(a.z * b.y)) + abs(ray.y) * (abs(a.z * b.x) + abs(a.x * b.z))
-            + abs(a.x * b.y) + abs(a.y * b.x);
+        let magnitude = abs(ray.x) * (abs(ah.y * e.z) + abs(ah.z * e.y)) + abs(ray.y) * (abs(ah.z * e.x) + abs(ah.x * e.z))
+            + abs(ah.x * e.y) + abs(ah.y * e.x);
+        // |d| |a| times the error of e: its rounding, and the pairs' own.
+        let reach = (abs(ray.x) + abs(ray.y) + 1.0) * (abs(ah.x) + abs(ah.y) + abs(ah.z));
+        let e_error = 2.0 * U * (abs(e.x) + abs(e.y) + abs(e.z))
+            + 4.0 * U * U * (abs(ah.x) + abs(ah.y) + abs(ah.z) + abs(bh.x) + abs(bh.y) + abs(bh.z));
+        bound = 16.0 * U * magnitude + 2.0 * reach * e_error + 1e-30;
     } else {
-        let ax = a.x - ray.x;
-        let ay = a.y - ray.y;
-        let bx = b.x - ray.x;
-        let by = b.y - ray.y;
+        let ax = (ah.x - ray.x) + (al.x - ray.z);
+        let ay = (ah.y - ray.y) + (al.y - ray.w);
+        let bx = (bh.x - ray.x) + (bl.x - ray.z);
+        let by = (bh.y - ray.y) + (bl.y - ray.w);
         det = ax * by - ay * bx;
-        magnitude = (abs(a.x) + abs(ray.x)) * (abs(b.y) + abs(ray.y)) + (abs(a.y) + abs(ray.y)) * (abs(b.x) + abs(ray.x));
+        let magnitude = abs(ax * by) + abs(ay * bx);
+        let far = 4.0 * U * U * (abs(ah.x) + abs(ah.y) + abs(bh.x) + abs(bh.y) + 2.0 * (abs(ray.x) + abs(ray.y)));
+        let error = 2.0 * U * (abs(ax) + abs(ay) + abs(bx) + abs(by)) + far;
+        bound = 16.0 * U * magnitude + 2.0 * (abs(ax) + abs(ay) + abs(bx) + abs(by)) * error + 1e-30;
     }
-    let bound = 16.0 * U * magnitude + 1e-30;
     var sign = 0.0;
     if det > bound {
         sign = 1.0;
@@ -70,9 +87,9 @@ fn side_sign(a: vec3<f32>, b: vec3<f32>) -> vec2<f32> {
 // CPU's edge_side) and negated back.
 fn edge(i: u32, j: u32) -> vec2<f32> {
     if i < j {
-        return side_sign(points[i].xyz, points[j].xyz);
+        return side_sign(i, j);
     }
-    let s = side_sign(points[j].xyz, points[i].xyz);
+    let s = side_sign(j, i);
     return -s;
 }
 
