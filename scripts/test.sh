@@ -35,6 +35,9 @@ else
     missing "mpiexec and mpicc" "apt-get install openmpi-bin libopenmpi-dev libclang-dev" "the MPI tests of tetray-dist"
 fi
 
+section "cargo test -p tetray-cli --features gpu (tetray render --backend gpu on the machine's adapter: lavapipe in CI)"
+cargo test --release -p tetray-cli --features gpu --test gpu
+
 web=crates/tetray-view/web
 section "the viewer page's unit tests: node --test $web/tests/*.test.js"
 if command -v node >/dev/null; then

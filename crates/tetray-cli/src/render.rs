@@ -23,6 +23,62 @@ pub enum WalkArg {
     OneRay,
 }
 
+/// Where frames are rendered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    /// The exact CPU engine (default).
+    Cpu,
+    /// The walk on a GPU through wgpu, every ray it cannot certify rendered by the CPU engine (a build with
+    /// the `gpu` feature; maximum intensity projection for now).
+    Gpu,
+}
+
+/// The back end a render uses, opened once.
+enum Backend {
+    Cpu,
+    #[cfg(feature = "gpu")]
+    Gpu(tetray_gpu::Gpu),
+}
+
+impl Backend {
+    fn open(arg: BackendArg) -> Result<Backend, CliError> {
+        match arg {
+            BackendArg::Cpu => Ok(Backend::Cpu),
+            #[cfg(feature = "gpu")]
+            BackendArg::Gpu => Ok(Backend::Gpu(tetray_gpu::Gpu::new()?)),
+            #[cfg(not(feature = "gpu"))]
+            BackendArg::Gpu => Err(fail(
+                "this tetray was built without the GPU back end: build it with `cargo build --release -p tetray-cli \
+                 --features gpu`",
+            )),
+        }
+    }
+}
+
+/// One frame on the GPU, as a [`tetray::Rendered`] for the statistics, and the line that says what the GPU
+/// did.
+#[cfg(feature = "gpu")]
+fn gpu_frame(
+    gpu: &tetray_gpu::Gpu,
+    scene: &Scene,
+    settings: &tetray::RenderSettings,
+) -> Result<(tetray::Rendered, String), tetray_gpu::GpuError> {
+    let (image, gpu_stats) = gpu.render(scene, settings)?;
+    let mut stats = tetray::FrameStats { ray_casting: gpu_stats.gpu_time + gpu_stats.cpu_time, ..Default::default() };
+    stats.rays.rays = image.pixels.len() as u64;
+    stats.rays.cell_steps = gpu_stats.gpu_cell_steps;
+    stats.mapping = scene.mapping(settings).ok().map(|(_, m)| m);
+    let note = format!(
+        "gpu: {}: {} of {} pixels handed back to the CPU; GPU {:.3} s, CPU {:.3} s",
+        gpu_stats.adapter,
+        gpu_stats.fallback_pixels,
+        image.pixels.len(),
+        gpu_stats.gpu_time.as_secs_f64(),
+        gpu_stats.cpu_time.as_secs_f64()
+    );
+    Ok((tetray::Rendered { image, stats }, note))
+}
+
 /// How `--distributed` splits one mesh that every rank reads.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum PartitionArg {
@@ -115,6 +171,10 @@ pub struct RenderArgs {
     /// No progress output.
     #[arg(short, long)]
     pub quiet: bool,
+    /// Where frames are rendered: cpu (the exact engine) or gpu (the walk on a GPU through wgpu, uncertain
+    /// rays on the CPU; a build with the `gpu` feature, maximum intensity projection for now).
+    #[arg(long, value_enum, default_value_t = BackendArg::Cpu)]
+    pub backend: BackendArg,
     /// Render with the ranks of an MPI job: `mpiexec -n N tetray render --distributed ...` (a build with
     /// the `mpi` feature). A file of N pieces gives each rank its piece; otherwise every rank reads the
     /// mesh and keeps its part (--partition). Rank 0 writes the image.
@@ -250,6 +310,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         (None, _) => Source::Single,
     };
 
+    let backend = Backend::open(args.backend)?;
     // From here on, Ctrl-C stops the render cleanly (see `interrupt`).
     interrupt::install();
     let (mut mesh, name, read_time, mut warnings, first_geometry) = match &source {
@@ -415,10 +476,21 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             let large = state.size.width as u64 * state.size.height as u64 >= 1 << 20;
             let on_tile = |t: &TileReport<'_>| progress.tiles(frame as u64, t.tiles_done, t.tiles_total, large);
             let control = RenderControl { cancel: Some(&interrupt::INTERRUPTED), on_tile: Some(&on_tile) };
-            let rendered = scene.render(&settings, control).map_err(|e| match e {
-                RenderError::Cancelled(_) => Box::new(Interrupted) as CliError,
-                e => fail(format!("{name}: {e}")),
-            })?;
+            let rendered = match &backend {
+                Backend::Cpu => scene.render(&settings, control).map_err(|e| match e {
+                    RenderError::Cancelled(_) => Box::new(Interrupted) as CliError,
+                    e => fail(format!("{name}: {e}")),
+                })?,
+                #[cfg(feature = "gpu")]
+                Backend::Gpu(gpu) => {
+                    let (rendered, note) =
+                        gpu_frame(gpu, &scene, &settings).map_err(|e| fail(format!("{name}: {e}")))?;
+                    if !args.quiet {
+                        progress.note(&note);
+                    }
+                    rendered
+                }
+            };
             let out = match format {
                 OutputFormat::Png | OutputFormat::Float => numbered(&args.output, frame as u32, frame_count),
                 _ => args.output.clone(),
