@@ -1,7 +1,8 @@
 //! GPU against CPU, maximum intensity projection, in one run: for each mesh (the NASA grids of
 //! ../shared/data when present, and the default dataset grown to `--tets` cells), best of `--reps` frames
-//! at each size, the wall time of a frame on each back end, cell steps per second and the fraction of rays
-//! the GPU handed back to the CPU. bench/gpu.sh runs it.
+//! at each size, the wall time of a frame on each back end, cell steps per second, the fraction of pixels
+//! the GPU handed back to the CPU, and the fraction whose ray needed exact arithmetic on the CPU (f64),
+//! the floor below which no f32 certificate can go. bench/gpu.sh runs it.
 //!
 //! `cargo run --release -p tetray-gpu --example bench -- [--sizes 512,1024] [--reps 3] [--tets N]`
 
@@ -49,8 +50,8 @@ fn main() {
         "density".into(),
     ));
     println!(
-        "{:<26} {:>10} {:>6} {:>10} {:>10} {:>8} {:>14} {:>10}",
-        "mesh", "tets", "size", "cpu s", "gpu s", "cpu/gpu", "gpu steps/s", "fallback"
+        "{:<26} {:>10} {:>6} {:>10} {:>10} {:>8} {:>14} {:>10} {:>16}",
+        "mesh", "tets", "size", "cpu s", "gpu s", "cpu/gpu", "gpu steps/s", "fallback", "cpu exact rays"
     );
     for (name, mesh, field) in meshes {
         let count = mesh.tets().len();
@@ -70,8 +71,9 @@ fn main() {
                     })
                     .fold(f64::INFINITY, f64::min)
             };
+            let mut exact_rays = 0;
             let cpu = best(&mut || {
-                scene.render(&settings, Default::default()).expect("cpu");
+                exact_rays = scene.render(&settings, Default::default()).expect("cpu").stats.rays.exact_rays;
             });
             let mut stats = None;
             let gpu_s = best(&mut || {
@@ -80,10 +82,11 @@ fn main() {
             let stats = stats.expect("a frame");
             let active = (size as usize * size as usize).max(1);
             println!(
-                "{name:<26} {count:>10} {size:>6} {cpu:>10.3} {gpu_s:>10.3} {:>8.2} {:>14.3e} {:>9.4}%",
+                "{name:<26} {count:>10} {size:>6} {cpu:>10.3} {gpu_s:>10.3} {:>8.2} {:>14.3e} {:>9.4}% {:>15.4}%",
                 cpu / gpu_s,
                 stats.gpu_cell_steps as f64 / stats.gpu_time.as_secs_f64(),
-                100.0 * stats.fallback_pixels as f64 / active as f64
+                100.0 * stats.fallback_pixels as f64 / active as f64,
+                100.0 * exact_rays as f64 / active as f64
             );
         }
     }
