@@ -1,6 +1,6 @@
 //! `tetray render --backend gpu` (the CLI built with `--features gpu`): the image equals `--backend cpu`'s
-//! within 1e-4, the line on stderr says how many pixels went back to the CPU, and what the GPU does not
-//! render yet is a clear error with no file. Needs a GPU adapter (CI: Mesa's lavapipe). Without the
+//! within 1e-4 (exact and MIP, both projections), the line on stderr says how many pixels went back to the
+//! CPU, and what the GPU does not render is a clear error with no file. Needs a GPU adapter (CI: Mesa's lavapipe). Without the
 //! feature, `--backend gpu` says how to build it.
 
 use std::path::Path;
@@ -37,8 +37,13 @@ fn npy(path: &Path) -> Vec<f32> {
 fn the_gpu_renders_the_cpus_image() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    for view in [&["--azimuth", "20"][..], &["--ortho", "--azimuth", "-50", "--elevation", "35"][..]] {
-        let base = [&["--integrator", "mip", "--size", "64x48"][..], view].concat();
+    for view in [
+        &["--integrator", "mip", "--azimuth", "20"][..],
+        &["--integrator", "mip", "--ortho", "--azimuth", "-50", "--elevation", "35"][..],
+        &["--azimuth", "70", "--elevation", "-20"][..],
+        &["--ortho", "--colormap", "inferno"][..],
+    ] {
+        let base = [&["--size", "64x48"][..], view].concat();
         let out = tetray(&[&base[..], &["-q", "-o", "c.png", "--float-output", "c.npy"]].concat(), d);
         assert!(out.status.success(), "{}", stderr(&out));
         let out = tetray(&[&base[..], &["--backend", "gpu", "-o", "g.png", "--float-output", "g.npy"]].concat(), d);
@@ -50,9 +55,9 @@ fn the_gpu_renders_the_cpus_image() {
         assert!(e <= 1e-4, "{view:?}: {e:.3e} from the CPU's image");
         assert!(cpu.iter().any(|&v| v > 0.0), "the view misses the mesh");
     }
-    // The exact integral is not on the GPU yet: an error, and no file.
-    let out = tetray(&["--backend", "gpu", "-o", "x.png"], d);
+    // The paper's additive integrator is not on the GPU: an error, and no file.
+    let out = tetray(&["--backend", "gpu", "--integrator", "bunyk", "-o", "x.png"], d);
     assert_eq!(out.status.code(), Some(1));
-    assert!(stderr(&out).contains("maximum intensity projection only"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("the bunyk integrator"), "{}", stderr(&out));
     assert!(!d.join("x.png").exists());
 }

@@ -1,10 +1,10 @@
-//! GPU against CPU, maximum intensity projection, in one run: for each mesh (the NASA grids of
+//! GPU against CPU (the exact integrator, or `--integrator mip`), in one run: for each mesh (the NASA grids of
 //! ../shared/data when present, and the default dataset grown to `--tets` cells), best of `--reps` frames
 //! at each size, the wall time of a frame on each back end, cell steps per second, the fraction of pixels
 //! the GPU handed back to the CPU, and the fraction whose ray needed exact arithmetic on the CPU (f64),
 //! the floor below which no f32 certificate can go. bench/gpu.sh runs it.
 //!
-//! `cargo run --release -p tetray-gpu --example bench -- [--sizes 512,1024] [--reps 3] [--tets N]`
+//! `cargo run --release -p tetray-gpu --example bench -- [--sizes 512,1024] [--reps 3] [--tets N] [--integrator exact|mip]`
 
 use std::time::Instant;
 use tetray::camera::{Camera, Orbit};
@@ -15,6 +15,7 @@ use tetray::{RenderSettings, Scene};
 fn main() {
     let mut sizes = vec![512u32, 1024];
     let (mut reps, mut tets) = (3usize, 1_000_000usize);
+    let mut kind = IntegratorKind::Exact;
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         let mut value = || it.next().unwrap_or_else(|| panic!("{a} needs a value"));
@@ -22,11 +23,18 @@ fn main() {
             "--sizes" => sizes = value().split(',').map(|s| s.parse().expect("a size")).collect(),
             "--reps" => reps = value().parse().expect("a count"),
             "--tets" => tets = value().parse().expect("a count"),
+            "--integrator" => {
+                kind = match value().as_str() {
+                    "exact" => IntegratorKind::Exact,
+                    "mip" => IntegratorKind::Mip,
+                    other => panic!("--integrator: '{other}' is not exact or mip"),
+                }
+            }
             other => panic!("unknown argument {other}"),
         }
     }
     let gpu = tetray_gpu::Gpu::new().unwrap_or_else(|e| panic!("{e}"));
-    println!("adapter: {}", gpu.adapter());
+    println!("adapter: {}; integrator {kind:?}", gpu.adapter());
     let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
     let mut meshes: Vec<(String, tetray::Mesh, String)> = Vec::new();
     for (folder, grid, q, field) in [
@@ -60,7 +68,7 @@ fn main() {
             Camera::orbit(&scene.mesh.bounds(), &Orbit { azimuth_deg: 30.0, ..Orbit::default() }).expect("camera");
         for &size in &sizes {
             let mut settings = RenderSettings::new(camera, ImageSize { width: size, height: size });
-            settings.options.integrator = IntegratorKind::Mip;
+            settings.options.integrator = kind;
             settings.field = Some(field.clone());
             let best = |f: &mut dyn FnMut()| {
                 (0..reps)

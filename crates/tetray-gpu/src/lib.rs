@@ -17,11 +17,14 @@
 //! more than 16 exits is flagged, and the CPU engine renders that pixel: every pixel's path is the exact
 //! one. [`GpuStats::fallback_pixels`] counts them.
 //!
-//! **What it renders today:** maximum intensity projection of a point field (the largest scalar met, at
-//! the entry and exit points, then mapped by the transfer function on the CPU), perspective and
-//! orthographic, with the camera outside the mesh (inside it, every pixel falls back). The exact
-//! emission-absorption integral, cell data, clipping, isosurfaces and lighting are refused with
-//! [`GpuError::Unsupported`] for now.
+//! **Integral.** The exact integrator's model (emission `c τ`, both linear inside a cell): each segment is
+//! cut at the transfer function's breakpoints, and each piece is integrated by the 8-point Gauss-Legendre
+//! rule on sub-pieces of optical depth at most 1, composited front to back, in f32. A segment's length
+//! comes from view depths taken relative to a point of its entry face (both parts of each pair), so a
+//! small cell far from the eye keeps its length. Maximum intensity projection keeps the largest scalar
+//! met. Point data, perspective and orthographic views, with the camera outside the mesh (inside it,
+//! every pixel falls back); the bunyk integrator, early termination, cell data, clipping, isosurfaces and
+//! lighting are refused with [`GpuError::Unsupported`] for now.
 //!
 //! ```no_run
 //! use tetray::camera::{Camera, Orbit};
@@ -32,7 +35,7 @@
 //! let scene = Scene::new(tetray::structured::default_dataset()).unwrap();
 //! let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit::default()).unwrap();
 //! let mut settings = RenderSettings::new(camera, ImageSize { width: 256, height: 256 });
-//! settings.options.integrator = IntegratorKind::Mip;
+//! settings.options.integrator = IntegratorKind::Exact;
 //! let gpu = tetray_gpu::Gpu::new().unwrap(); // an error naming what is missing where there is no adapter
 //! let (image, stats) = gpu.render(&scene, &settings).unwrap();
 //! println!("{} of {} pixels on the CPU", stats.fallback_pixels, image.pixels.len());
@@ -150,8 +153,11 @@ impl Gpu {
     /// module documentation says; anything else is [`GpuError::Unsupported`].
     pub fn render(&self, scene: &Scene, settings: &RenderSettings) -> Result<(Image, GpuStats), GpuError> {
         let o = &settings.options;
-        if o.integrator != IntegratorKind::Mip {
-            return Err(GpuError::Unsupported("the exact and bunyk integrators (maximum intensity projection only)"));
+        if o.integrator == IntegratorKind::Bunyk {
+            return Err(GpuError::Unsupported("the bunyk integrator (exact and maximum intensity projection only)"));
+        }
+        if o.early_termination.is_some() {
+            return Err(GpuError::Unsupported("early termination"));
         }
         for (used, what) in [
             (!o.clip_planes.is_empty(), "clipping planes"),
@@ -173,14 +179,14 @@ impl Gpu {
         let pixels = w as usize * h as usize;
         let integrator = AnyIntegrator::new(o.integrator, Shading { transfer: &settings.transfer, mapping });
         let mut stats = GpuStats { adapter: self.adapter.clone(), ..Default::default() };
-        let inputs = Inputs::of(&frame, values);
+        let inputs = Inputs::of(&frame, values, settings, &mapping);
         let mut cpu_time = cpu_start.elapsed();
 
         let gpu_start = Instant::now();
-        let results = if frame.eye_cells().is_empty() {
+        let (results, lights) = if frame.eye_cells().is_empty() {
             self.walk(&inputs, w, h, &frame)?
         } else {
-            vec![[FALLBACK, 0, 0, 0]; pixels]
+            (vec![[FALLBACK, 0, 0, 0]; pixels], vec![[0.0; 4]; pixels])
         };
         stats.gpu_time = gpu_start.elapsed();
 
@@ -196,9 +202,14 @@ impl Gpu {
             .collect();
         for (p, r) in results.iter().enumerate() {
             if r[0] == DONE {
-                let mut light = PixelLight::default();
-                light.max_scalar = f64::from(f32::from_bits(r[3]));
-                image.pixels[p] = integrator.finish(&light).map(|c| c as f32);
+                image.pixels[p] = match o.integrator {
+                    IntegratorKind::Mip => {
+                        let mut light = PixelLight::default();
+                        light.max_scalar = f64::from(f32::from_bits(r[3]));
+                        integrator.finish(&light).map(|c| c as f32)
+                    }
+                    _ => lights[p],
+                };
                 stats.gpu_cell_steps += u64::from(r[1]);
             }
         }
@@ -213,13 +224,21 @@ impl Gpu {
 
     /// The shader's result per pixel: status, steps, hash of the cell sequence, the largest scalar's bits.
     pub fn walk_results(&self, scene: &Scene, settings: &RenderSettings) -> Result<Vec<[u32; 4]>, GpuError> {
-        let (scalars, _) = scene.mapping(settings)?;
+        let (scalars, mapping) = scene.mapping(settings)?;
         let Scalars::Point(values) = scalars else { return Err(GpuError::Unsupported("cell data")) };
         let frame = Frame::new(&scene.mesh, &scene.topology, &settings.camera, settings.size);
-        self.walk(&Inputs::of(&frame, values), settings.size.width, settings.size.height, &frame)
+        let inputs = Inputs::of(&frame, values, settings, &mapping);
+        Ok(self.walk(&inputs, settings.size.width, settings.size.height, &frame)?.0)
     }
 
-    fn walk(&self, inputs: &Inputs, w: u32, h: u32, frame: &Frame<'_>) -> Result<Vec<[u32; 4]>, GpuError> {
+    /// The shader's per-pixel results and lights (the exact integrator's premultiplied RGBA).
+    fn walk(
+        &self,
+        inputs: &Inputs,
+        w: u32,
+        h: u32,
+        frame: &Frame<'_>,
+    ) -> Result<(Vec<[u32; 4]>, Vec<[f32; 4]>), GpuError> {
         let pixels = w as usize * h as usize;
         let storage = |what: &'static str, bytes: &[u8]| -> Result<wgpu::Buffer, GpuError> {
             if bytes.len() as u64 > self.max_binding {
@@ -235,7 +254,20 @@ impl Gpu {
         };
         let perspective = matches!(frame.camera.projection, tetray::camera::Projection::Perspective { .. });
         let max_steps = u32::try_from(frame.mesh.tets().len() + 1).unwrap_or(u32::MAX);
-        let params: [u32; 4] = [w, h, perspective as u32, max_steps];
+        let params: [u32; 12] = [
+            w,
+            h,
+            perspective as u32,
+            max_steps,
+            inputs.mapping[0].to_bits(),
+            inputs.mapping[1].to_bits(),
+            inputs.mapping[2].to_bits(),
+            inputs.exact as u32,
+            inputs.breakpoints.len() as u32,
+            0,
+            0,
+            0,
+        ];
         let params = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::cast_slice(&params),
@@ -270,6 +302,23 @@ impl Gpu {
         entries.push(wgpu::BindGroupEntry { binding: 8, resource: result.as_entire_binding() });
         let points_lo = storage("points (low parts)", bytemuck::cast_slice(&inputs.points_lo))?;
         entries.push(wgpu::BindGroupEntry { binding: 9, resource: points_lo.as_entire_binding() });
+        let breakpoints = storage("breakpoints", bytemuck::cast_slice(&inputs.breakpoints))?;
+        entries.push(wgpu::BindGroupEntry { binding: 10, resource: breakpoints.as_entire_binding() });
+        let intervals = storage("intervals", bytemuck::cast_slice(&inputs.intervals))?;
+        entries.push(wgpu::BindGroupEntry { binding: 11, resource: intervals.as_entire_binding() });
+        let light = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("light"),
+            size: result_bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        entries.push(wgpu::BindGroupEntry { binding: 12, resource: light.as_entire_binding() });
+        let light_readback = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("light readback"),
+            size: result_bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("walk"),
             layout: &self.pipeline.get_bind_group_layout(0),
@@ -284,8 +333,19 @@ impl Gpu {
             pass.dispatch_workgroups((pixels as u32).div_ceil(64), 1, 1);
         }
         encoder.copy_buffer_to_buffer(&result, 0, &readback, 0, result_bytes);
+        encoder.copy_buffer_to_buffer(&light, 0, &light_readback, 0, result_bytes);
         self.queue.submit([encoder.finish()]);
-        let slice = readback.slice(..);
+        let results: Vec<u32> = self.read_back(&readback)?;
+        let lights: Vec<f32> = self.read_back(&light_readback)?;
+        Ok((
+            results.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
+            lights.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
+        ))
+    }
+
+    /// The contents of a mappable buffer, once the GPU is done with it.
+    fn read_back<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer) -> Result<Vec<T>, GpuError> {
+        let slice = buffer.slice(..);
         let (send, receive) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = send.send(r);
@@ -293,8 +353,7 @@ impl Gpu {
         self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::Failed(e.to_string()))?;
         receive.recv().map_err(|e| GpuError::Failed(e.to_string()))?.map_err(|e| GpuError::Failed(e.to_string()))?;
         let data = slice.get_mapped_range().map_err(|e| GpuError::Failed(e.to_string()))?;
-        let words: &[u32] = bytemuck::cast_slice(&data);
-        Ok(words.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect())
+        Ok(bytemuck::cast_slice(&data).to_vec())
     }
 }
 
@@ -302,6 +361,12 @@ impl Gpu {
 struct Inputs {
     points: Vec<[f32; 4]>,
     points_lo: Vec<[f32; 4]>,
+    /// lo, 1 / width of the scalar range, 1 / the unit distance.
+    mapping: [f32; 3],
+    exact: bool,
+    breakpoints: Vec<f32>,
+    /// Per interval: (u at its start, width, opacity at both ends), colour at its start, at its end.
+    intervals: Vec<[f32; 12]>,
     across: Vec<[u32; 4]>,
     boundary: Vec<u32>,
     entry_offsets: Vec<u32>,
@@ -310,7 +375,33 @@ struct Inputs {
 }
 
 impl Inputs {
-    fn of(frame: &Frame<'_>, values: &[f64]) -> Inputs {
+    fn of(
+        frame: &Frame<'_>,
+        values: &[f64],
+        settings: &RenderSettings,
+        mapping: &tetray::transfer::ScalarMapping,
+    ) -> Inputs {
+        let width = mapping.hi - mapping.lo;
+        let inv_width = if width > 0.0 { 1.0 / width } else { 0.0 };
+        let mapping_f32 = [mapping.lo as f32, inv_width as f32, (1.0 / mapping.unit_distance) as f32];
+        let transfer = &settings.transfer;
+        let breakpoints = transfer.breakpoints().iter().map(|&b| b as f32).collect();
+        let intervals = transfer
+            .intervals()
+            .iter()
+            .map(|iv| {
+                let (c0, c1) = (iv.rgb[0], iv.rgb[1]);
+                let w = iv.u[1] - iv.u[0];
+                let w = if w.is_finite() { w as f32 } else { 0.0 };
+                [iv.u[0] as f32, w, iv.opacity[0] as f32, iv.opacity[1] as f32, c0[0] as f32, c0[1] as f32]
+                    .into_iter()
+                    .chain([c0[2] as f32, 0.0, c1[0] as f32, c1[1] as f32, c1[2] as f32, 0.0])
+                    .collect::<Vec<f32>>()
+                    .try_into()
+                    .expect("12 values")
+            })
+            .collect();
+        let exact = settings.options.integrator == IntegratorKind::Exact;
         let points = frame
             .view_points
             .iter()
@@ -345,7 +436,19 @@ impl Inputs {
                 rays.push([rx as f32, ry as f32, low(rx), low(ry)]);
             }
         }
-        Inputs { points, points_lo, across, boundary, entry_offsets, entries, rays }
+        Inputs {
+            points,
+            points_lo,
+            mapping: mapping_f32,
+            exact,
+            breakpoints,
+            intervals,
+            across,
+            boundary,
+            entry_offsets,
+            entries,
+            rays,
+        }
     }
 }
 

@@ -1,13 +1,33 @@
 // One invocation per pixel: the ray's walk through the mesh from its entry list (Prep II, the CPU's),
 // with every edge side certified in f32 (see lib.rs, "Certificate"). A side whose sign the bound cannot
 // settle ends the ray as `FALLBACK`, for the exact CPU engine. Maximum intensity projection: the largest
-// scalar met (at the entry and at each exit point).
+// scalar met (at the entry and at each exit point). The exact integrator: each segment cut at the transfer
+// function's breakpoints into pieces where colour and extinction are linear, each piece integrated by the
+// 8-point Gauss-Legendre rule on sub-pieces of optical depth at most 1, composited front to back.
 
 struct Params {
     width: u32,
     height: u32,
     perspective: u32,
     max_steps: u32,
+    // The scalar mapping u = (s - lo) * inv_width, and 1 / the unit distance.
+    lo: f32,
+    inv_width: f32,
+    inv_unit: f32,
+    // 0: maximum intensity projection; 1: the exact emission-absorption integral.
+    exact: u32,
+    breakpoints: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+// One interval of the transfer function: (u at its start, its width, opacity at both ends), and the
+// colours at both ends. Values are linear in u inside it and constant beyond its ends.
+struct Interval {
+    ends: vec4<f32>,
+    rgb0: vec4<f32>,
+    rgb1: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -26,6 +46,109 @@ struct Params {
 @group(0) @binding(8) var<storage, read_write> result: array<vec4<u32>>;
 // The low parts of the view-space points (x, y, z, 0): point = hi + lo.
 @group(0) @binding(9) var<storage, read> points_lo: array<vec4<f32>>;
+// The transfer function: its breakpoints (u, ascending) and the intervals between them (one more).
+@group(0) @binding(10) var<storage, read> breakpoints: array<f32>;
+@group(0) @binding(11) var<storage, read> intervals: array<Interval>;
+// Per pixel, the exact integrator's premultiplied RGBA.
+@group(0) @binding(12) var<storage, read_write> light_out: array<vec4<f32>>;
+
+var<private> color: vec3<f32>;
+var<private> opacity: f32;
+
+// Colour (rgb) and opacity (w) of interval k at u.
+fn interval_at(k: u32, u: f32) -> vec4<f32> {
+    let iv = intervals[k];
+    if !(iv.ends.y > 0.0) {
+        return vec4<f32>(iv.rgb0.xyz, iv.ends.z);
+    }
+    let w = clamp((u - iv.ends.x) / iv.ends.y, 0.0, 1.0);
+    return vec4<f32>(mix(iv.rgb0.xyz, iv.rgb1.xyz, w), mix(iv.ends.z, iv.ends.w, w));
+}
+
+// Composites a piece of length `len` whose colour goes from c0 to c1 and extinction from k0 to k1
+// (per unit length), behind what the ray holds: Gauss-Legendre on sub-pieces of optical depth at most 1.
+fn add_piece(len: f32, k0: f32, k1: f32, c0: vec3<f32>, c1: vec3<f32>) {
+    if !(len > 0.0) || (k0 <= 0.0 && k1 <= 0.0) {
+        return;
+    }
+    var x = array<f32, 8>(0.019855072, 0.10166676, 0.2372338, 0.40828268, 0.5917173, 0.7627662, 0.89833325, 0.9801449);
+    var wt = array<f32, 8>(0.050614268, 0.11119052, 0.15685332, 0.18134189, 0.18134189, 0.15685332, 0.11119052, 0.050614268);
+    let depth = 0.5 * (k0 + k1) * len;
+    let n = u32(clamp(ceil(depth), 1.0, 64.0));
+    let step = len / f32(n);
+    for (var j = 0u; j < n; j++) {
+        if opacity > 0.9999999 {
+            return;
+        }
+        let fa = f32(j) / f32(n);
+        let fb = f32(j + 1u) / f32(n);
+        let ka = mix(k0, k1, fa);
+        let kb = mix(k0, k1, fb);
+        let ca = mix(c0, c1, fa);
+        let cb = mix(c0, c1, fb);
+        let b0 = ka * step;
+        let b1 = kb * step;
+        let alpha = 0.5 * (b1 - b0);
+        var w0 = 0.0;
+        var w1 = 0.0;
+        for (var i = 0u; i < 8u; i++) {
+            let u = x[i];
+            let e = wt[i] * (b0 + 2.0 * alpha * u) * exp(-(b0 * u + alpha * u * u));
+            w0 += (1.0 - u) * e;
+            w1 += u * e;
+        }
+        let t = exp(-0.5 * (b0 + b1));
+        let keep = 1.0 - opacity;
+        color += keep * (ca * w0 + cb * w1);
+        opacity = 1.0 - keep * t;
+    }
+}
+
+// A segment of length `len` from scalar s0 to s1: cut at the breakpoints, each piece composited.
+fn add_segment(len: f32, s0: f32, s1: f32) {
+    let u0 = (s0 - params.lo) * params.inv_width;
+    let u1 = (s1 - params.lo) * params.inv_width;
+    let lo = min(u0, u1);
+    let hi = max(u0, u1);
+    var first = 0u;
+    while first < params.breakpoints && breakpoints[first] <= lo {
+        first += 1u;
+    }
+    var last = first;
+    while last < params.breakpoints && breakpoints[last] < hi {
+        last += 1u;
+    }
+    let inner = last - first;
+    let increasing = u1 >= u0;
+    var ua = u0;
+    var fa = 0.0;
+    for (var k = 0u; k <= inner; k++) {
+        var ub = u1;
+        var fb = 1.0;
+        if k < inner {
+            var b = breakpoints[first + k];
+            if !increasing {
+                b = breakpoints[last - 1u - k];
+            }
+            ub = b;
+            fb = clamp((b - u0) / (u1 - u0), fa, 1.0);
+        }
+        var interval = first + k;
+        if !increasing {
+            interval = last - k;
+        }
+        let a = interval_at(interval, ua);
+        let z = interval_at(interval, ub);
+        add_piece((fb - fa) * len, a.w * params.inv_unit, z.w * params.inv_unit, a.xyz, z.xyz);
+        ua = ub;
+        fa = fb;
+    }
+}
+
+// View depth of point i relative to point r, from both parts of each (small for nearby points).
+fn depth_from(i: u32, r: u32) -> f32 {
+    return (points[i].z - points[r].z) + (points_lo[i].z - points_lo[r].z);
+}
 
 const BOUNDARY: u32 = 0x80000000u;
 const DONE: u32 = 0u;
@@ -111,6 +234,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     ray = rays[pixel];
+    color = vec3<f32>(0.0);
+    opacity = 0.0;
+    var length = 1.0;
+    if params.perspective != 0u {
+        length = sqrt(ray.x * ray.x + ray.y * ray.y + 1.0);
+    }
     var status = EMPTY;
     var steps = 0u;
     var hash = 0u;
@@ -148,7 +277,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         // The scalar where the ray enters: barycentric weights are the sides of the opposite edges.
         let total = sides[0].x + sides[1].x + sides[2].x;
-        let s_in = (sides[1].x * points[ids[0]].w + sides[2].x * points[ids[1]].w + sides[0].x * points[ids[2]].w) / total;
+        var w_in = array<f32, 3>(sides[1].x / total, sides[2].x / total, sides[0].x / total);
+        var s_in = w_in[0] * points[ids[0]].w + w_in[1] * points[ids[1]].w + w_in[2] * points[ids[2]].w;
         largest = max(largest, s_in);
         status = DONE;
         var left = false;
@@ -182,11 +312,25 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let s12 = sides[k].x;
             let s20 = -a[n].x;
             let sum = s01 + s12 + s20;
-            let s_out = (s12 * points[apex].w + s20 * points[ids[k]].w + s01 * points[ids[n]].w) / sum;
+            let w_out = vec3<f32>(s12 / sum, s20 / sum, s01 / sum);
+            let s_out = w_out.x * points[apex].w + w_out.y * points[ids[k]].w + w_out.z * points[ids[n]].w;
             largest = max(largest, s_out);
+            if params.exact != 0u {
+                // The segment's length from depths relative to one of the entry face's points, so that a
+                // small cell far from the eye keeps its length.
+                let r = ids[0];
+                let z_in = w_in[0] * depth_from(ids[0], r) + w_in[1] * depth_from(ids[1], r) + w_in[2] * depth_from(ids[2], r);
+                let z_out = w_out.x * depth_from(apex, r) + w_out.y * depth_from(ids[k], r) + w_out.z * depth_from(ids[n], r);
+                add_segment(max(z_out - z_in, 0.0) * length, s_in, s_out);
+            }
+            s_in = s_out;
             // The slot m = k - 1 (mod 3) takes the apex, as the CPU's exit_face does.
             let m = (k + 2u) % 3u;
             let left_out = ids[m];
+            // The exit face's weights in its slots (m, m + 1, m + 2) = (apex, v[k], v[k+1]).
+            w_in[m] = w_out.x;
+            w_in[(m + 1u) % 3u] = w_out.y;
+            w_in[(m + 2u) % 3u] = w_out.z;
             ids[m] = apex;
             sides[m] = a[k];
             sides[(m + 2u) % 3u] = -a[n];
@@ -214,4 +358,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     result[pixel] = vec4<u32>(status, steps, hash, bitcast<u32>(largest));
+    light_out[pixel] = vec4<f32>(color, opacity);
 }

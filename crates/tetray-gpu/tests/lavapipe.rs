@@ -1,8 +1,8 @@
 //! The GPU walk against the CPU engine, on whatever adapter wgpu finds (CI: Mesa's lavapipe, installed by
 //! `.ci/run`; without an adapter these tests fail, naming what is missing, rather than skip): certified
 //! rays follow the CPU's cells exactly (the same number of steps and the same hash of the cell sequence),
-//! the image is the CPU's maximum intensity projection within 1e-4, fallback pixels are the CPU's bit for
-//! bit, for both projections and views along the grid's axes (rays through edges and vertices).
+//! the image is the CPU's within 1e-4 (and 1e-5 at the 99.9th percentile), maximum intensity projection
+//! and the exact integral, fallback pixels are the CPU's bit for bit, for both projections.
 
 use tetray::camera::{Camera, Orbit};
 use tetray::frame::{Frame, ImageSize};
@@ -48,18 +48,22 @@ fn check(name: &str, scene: &Scene, settings: &RenderSettings) -> (usize, usize)
     }
     let (image, stats) = gpu.render(scene, settings).unwrap();
     let single = scene.render(settings, Default::default()).unwrap().image;
-    let mut worst = 0.0f32;
+    let mut errors = Vec::new();
     for (p, (a, b)) in image.pixels.iter().zip(&single.pixels).enumerate() {
         if results[p][0] == tetray_gpu::FALLBACK {
             assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "{name}: fallback pixel {p}");
         }
-        worst = (0..4).map(|k| (a[k] - b[k]).abs()).fold(worst, f32::max);
+        errors.extend((0..4).map(|k| (a[k] - b[k]).abs()));
     }
+    errors.sort_by(f32::total_cmp);
+    let worst = errors.last().copied().unwrap_or(0.0);
+    let p999 = errors[(errors.len() as f64 * 0.999) as usize - 1];
     eprintln!(
-        "{name} on {}: {certified} certified rays, {} fallback pixels, max error {worst:.3e}",
+        "{name} on {}: {certified} certified rays, {} fallback pixels, max error {worst:.3e}, 99.9th percentile {p999:.3e}",
         stats.adapter, stats.fallback_pixels
     );
     assert!(worst <= 1e-4, "{name}: max error {worst:.3e} against the CPU");
+    assert!(p999 <= 1e-5, "{name}: 99.9th percentile error {p999:.3e} against the CPU");
     assert!(certified > 0, "{name}: no ray was certified");
     (certified, stats.fallback_pixels)
 }
@@ -81,7 +85,9 @@ fn certified_rays_take_the_cpus_cells_and_the_image_is_the_cpus() {
         ("along an axis", Orbit { azimuth_deg: 0.0, elevation_deg: 0.0, orthographic: true, ..Orbit::default() }),
     ] {
         let camera = Camera::orbit(&bounds, &orbit).unwrap();
-        check(name, &scene, &mip(camera, 64));
+        check(&format!("{name}, mip"), &scene, &mip(camera, 64));
+        let exact = RenderSettings::new(camera, ImageSize { width: 64, height: 64 });
+        check(&format!("{name}, exact"), &scene, &exact);
     }
 }
 
@@ -102,9 +108,12 @@ fn the_nasa_grids_take_the_cpus_cells() {
         let options = tetray_io::ReadOptions { q_file: Some(data.join(folder).join(q)) };
         let scene = Scene::new(tetray_io::read(&path, &options).unwrap()).unwrap();
         let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit { azimuth_deg: 30.0, ..Orbit::default() }).unwrap();
-        let mut settings = mip(camera, 48);
-        settings.field = Some(field.into());
-        check(folder, &scene, &settings);
+        for kind in [IntegratorKind::Mip, IntegratorKind::Exact] {
+            let mut settings = mip(camera, 48);
+            settings.options.integrator = kind;
+            settings.field = Some(field.into());
+            check(&format!("{folder}, {kind:?}"), &scene, &settings);
+        }
     }
 }
 
@@ -134,7 +143,12 @@ fn a_camera_inside_hands_every_ray_back() {
 fn what_is_not_built_yet_is_refused() {
     let scene = Scene::new(tetray::structured::default_dataset_with_size([6, 5, 4])).unwrap();
     let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit::default()).unwrap();
-    let settings = RenderSettings::new(camera, ImageSize { width: 8, height: 8 });
+    let mut settings = RenderSettings::new(camera, ImageSize { width: 8, height: 8 });
+    settings.options.integrator = IntegratorKind::Bunyk;
     let e = gpu().render(&scene, &settings).unwrap_err();
-    assert!(e.to_string().contains("maximum intensity projection only"), "{e}");
+    assert!(e.to_string().contains("the bunyk integrator"), "{e}");
+    settings.options.integrator = IntegratorKind::Exact;
+    settings.options.early_termination = Some(0.99);
+    let e = gpu().render(&scene, &settings).unwrap_err();
+    assert!(e.to_string().contains("early termination"), "{e}");
 }
