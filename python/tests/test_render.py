@@ -178,3 +178,20 @@ def test_normals_are_smooth_by_default_and_flat_on_request(small):
     state = {"tetray_state": 1, "camera": {"position": [0, 0, 5], "focal_point": [0, 0, 0]}}
     with pytest.raises(TypeError, match="state fixes normals"):
         tetray.render(small, state=state, normals="flat")
+
+
+def test_the_gpu_backend_renders_the_cpus_image(small):
+    """backend="gpu" (the walk on the machine's GPU adapter: Mesa's lavapipe in CI) gives the CPU's image
+    within 1e-4, exact and MIP, and says in the statistics how many pixels went back to the CPU."""
+    for integrator in ("exact", "mip"):
+        cpu = tetray.render(small, size=(40, 30), integrator=integrator)
+        gpu = tetray.render(small, size=(40, 30), integrator=integrator, backend="gpu")
+        assert np.abs(cpu.rgba - gpu.rgba).max() <= 1e-4
+        assert cpu.rgba[..., 3].max() > 0
+        assert 0 <= gpu.stats["gpu"]["fallback_pixels"] <= 40 * 30
+        assert gpu.stats["gpu"]["adapter"]
+        assert "gpu" not in cpu.stats
+    with pytest.raises(ValueError, match="backend must be 'cpu' or 'gpu'"):
+        tetray.render(small, size=8, backend="cuda")
+    with pytest.raises(ValueError, match="the bunyk integrator"):
+        tetray.render(small, size=8, integrator="bunyk", backend="gpu")

@@ -225,6 +225,7 @@ def render(
     clip_planes: Optional[Sequence[Tuple[Sequence[float], Sequence[float]]]] = None,
     degenerate_fix: str = "none",
     state: Union[None, str, Dict[str, Any], "os.PathLike[str]"] = None,
+    backend: str = "cpu",
 ) -> Image:
     """Renders one frame of ``mesh``; the same inputs give the command line's image bit for bit.
 
@@ -258,6 +259,11 @@ def render(
       its JSON text, or the path of its file. It fixes the field, camera, transfer function, range, unit
       distance, integrator and modes (so those cannot be given with it); ``size`` may change its size.
       The pixels are the CLI's ``tetray render --state FILE``, bit for bit.
+    - ``backend``: ``"cpu"`` (the exact engine) or ``"gpu"``: the walk on a GPU through wgpu, every ray it
+      cannot certify rendered by the CPU engine (the CLI's ``--backend gpu``; within 1e-4 of the CPU's
+      image). The GPU renders point data with the exact integrator or MIP, without clipping, isosurfaces,
+      lighting or early termination; ``progress`` and ``cancel`` are not followed there.
+      ``image.stats["gpu"]`` says how many pixels went back to the CPU.
 
     These are the CLI's ``--scalar``, ``--tf``, ``--size``, ``--integrator``, ``--range``,
     ``--unit-distance``, ``--early-termination``, ``--progressive``, ``--iso``, ``--shade``, ``--normals``, ``--clip`` and
@@ -345,6 +351,7 @@ def render(
             degenerate_fix=degenerate_fix,
             progress=callback,
             cancel=cancel,
+            backend=backend,
         )
     finally:
         if bar is not None:

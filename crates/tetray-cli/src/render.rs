@@ -55,28 +55,23 @@ impl Backend {
     }
 }
 
-/// One frame on the GPU, as a [`tetray::Rendered`] for the statistics, and the line that says what the GPU
-/// did.
+/// One frame on the GPU, and the line that says what the GPU did.
 #[cfg(feature = "gpu")]
 fn gpu_frame(
     gpu: &tetray_gpu::Gpu,
     scene: &Scene,
     settings: &tetray::RenderSettings,
 ) -> Result<(tetray::Rendered, String), tetray_gpu::GpuError> {
-    let (image, gpu_stats) = gpu.render(scene, settings)?;
-    let mut stats = tetray::FrameStats { ray_casting: gpu_stats.gpu_time + gpu_stats.cpu_time, ..Default::default() };
-    stats.rays.rays = image.pixels.len() as u64;
-    stats.rays.cell_steps = gpu_stats.gpu_cell_steps;
-    stats.mapping = scene.mapping(settings).ok().map(|(_, m)| m);
+    let (rendered, gpu_stats) = gpu.render_frame(scene, settings)?;
     let note = format!(
         "gpu: {}: {} of {} pixels handed back to the CPU; GPU {:.3} s, CPU {:.3} s",
         gpu_stats.adapter,
         gpu_stats.fallback_pixels,
-        image.pixels.len(),
+        rendered.image.pixels.len(),
         gpu_stats.gpu_time.as_secs_f64(),
         gpu_stats.cpu_time.as_secs_f64()
     );
-    Ok((tetray::Rendered { image, stats }, note))
+    Ok((rendered, note))
 }
 
 /// How `--distributed` splits one mesh that every rank reads.

@@ -222,6 +222,22 @@ impl Gpu {
         Ok((image, stats))
     }
 
+    /// [`Gpu::render`] as the CPU engine's [`tetray::Rendered`] (its statistics: the frame's time, the rays
+    /// and the GPU's cell steps, the mapping), for code that handles both back ends alike; with the GPU's
+    /// own figures.
+    pub fn render_frame(
+        &self,
+        scene: &Scene,
+        settings: &RenderSettings,
+    ) -> Result<(tetray::Rendered, GpuStats), GpuError> {
+        let (image, gpu) = self.render(scene, settings)?;
+        let mut stats = tetray::FrameStats { ray_casting: gpu.gpu_time + gpu.cpu_time, ..Default::default() };
+        stats.rays.rays = image.pixels.len() as u64;
+        stats.rays.cell_steps = gpu.gpu_cell_steps;
+        stats.mapping = scene.mapping(settings).ok().map(|(_, m)| m);
+        Ok((tetray::Rendered { image, stats }, gpu))
+    }
+
     /// The shader's result per pixel: status, steps, hash of the cell sequence, the largest scalar's bits.
     pub fn walk_results(&self, scene: &Scene, settings: &RenderSettings) -> Result<Vec<[u32; 4]>, GpuError> {
         let (scalars, mapping) = scene.mapping(settings)?;

@@ -90,7 +90,7 @@ fn stats_dict<'py>(
 /// every `poll_interval` seconds, and when the render ends (all tiles, or fewer if it was stopped). Raises ValueError (the CLI's message), `Cancelled`
 /// when `cancel` was set, KeyboardInterrupt on Ctrl-C, or whatever `progress` raised.
 #[pyfunction]
-#[pyo3(signature = (mesh, camera, transfer, width, height, scalar = None, state = None, integrator = "exact", range = None, unit_distance = None, early_termination = None, progressive = false, tile_size = 16, isosurfaces = Vec::new(), shade = false, lighting = None, normals = "smooth", clip_planes = Vec::new(), degenerate_fix = "none", progress = None, cancel = None, poll_interval = 0.02))]
+#[pyo3(signature = (mesh, camera, transfer, width, height, scalar = None, state = None, integrator = "exact", range = None, unit_distance = None, early_termination = None, progressive = false, tile_size = 16, isosurfaces = Vec::new(), shade = false, lighting = None, normals = "smooth", clip_planes = Vec::new(), degenerate_fix = "none", progress = None, cancel = None, poll_interval = 0.02, backend = "cpu"))]
 #[allow(clippy::too_many_arguments)]
 pub fn render<'py>(
     py: Python<'py>,
@@ -116,7 +116,11 @@ pub fn render<'py>(
     progress: Option<Py<PyAny>>,
     cancel: Option<&CancelToken>,
     poll_interval: f64,
+    backend: &str,
 ) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
+    if !matches!(backend, "cpu" | "gpu") {
+        return Err(value_error(format!("backend must be 'cpu' or 'gpu', not '{backend}'")));
+    }
     let integrator = match integrator {
         "exact" => IntegratorKind::Exact,
         "bunyk" => IntegratorKind::Bunyk,
@@ -235,6 +239,9 @@ pub fn render<'py>(
         field_name = resolved.field;
     }
     let (width, height) = (settings.size.width, settings.size.height);
+    if backend == "gpu" {
+        return render_on_gpu(py, mesh, &scene, &settings, &field_name);
+    }
 
     // The engine's flag is this render's own: Ctrl-C or a failing callback must not leave the caller's
     // token set. The token is copied into it now and at every poll.
@@ -314,4 +321,43 @@ pub fn render<'py>(
     };
     let stats = stats_dict(py, mesh, &settings, &field_name, &rendered)?;
     Ok((image_array(py, rendered.image)?, stats))
+}
+
+/// The GPU back end's frame ([`tetray_gpu::Gpu`], opened once per process), as `render` returns it, with
+/// `stats["gpu"]`: the adapter and the pixels handed back to the CPU.
+#[cfg(feature = "gpu")]
+fn render_on_gpu<'py>(
+    py: Python<'py>,
+    mesh: &Mesh,
+    scene: &tetray::Scene,
+    settings: &RenderSettings,
+    field_name: &str,
+) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
+    use std::sync::OnceLock;
+    static GPU: OnceLock<Result<tetray_gpu::Gpu, String>> = OnceLock::new();
+    let gpu = GPU.get_or_init(|| tetray_gpu::Gpu::new().map_err(|e| e.to_string()));
+    let gpu = gpu.as_ref().map_err(|e| PyRuntimeError::new_err(e.clone()))?;
+    let (rendered, gpu_stats) = py.detach(|| gpu.render_frame(scene, settings)).map_err(|e| match e {
+        tetray_gpu::GpuError::Unsupported(_) => value_error(mesh.prefixed(e)),
+        e => PyRuntimeError::new_err(mesh.prefixed(e)),
+    })?;
+    let stats = stats_dict(py, mesh, settings, field_name, &rendered)?;
+    let gpu_dict = PyDict::new(py);
+    gpu_dict.set_item("adapter", &gpu_stats.adapter)?;
+    gpu_dict.set_item("fallback_pixels", gpu_stats.fallback_pixels)?;
+    gpu_dict.set_item("gpu_s", gpu_stats.gpu_time.as_secs_f64())?;
+    gpu_dict.set_item("cpu_s", gpu_stats.cpu_time.as_secs_f64())?;
+    stats.set_item("gpu", gpu_dict)?;
+    Ok((image_array(py, rendered.image)?, stats))
+}
+
+#[cfg(not(feature = "gpu"))]
+fn render_on_gpu<'py>(
+    _: Python<'py>,
+    _: &Mesh,
+    _: &tetray::Scene,
+    _: &RenderSettings,
+    _: &str,
+) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
+    Err(PyRuntimeError::new_err("this tetray was built without the GPU back end (the native module's `gpu` feature)"))
 }
