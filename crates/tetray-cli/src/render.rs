@@ -29,7 +29,7 @@ pub enum BackendArg {
     /// The exact CPU engine (default).
     Cpu,
     /// The walk on a GPU through wgpu, every ray it cannot certify rendered by the CPU engine (a build with
-    /// the `gpu` feature; the exact integrator and MIP, point data).
+    /// the `gpu` feature; the exact integrator and MIP).
     Gpu,
 }
 
@@ -167,7 +167,7 @@ pub struct RenderArgs {
     #[arg(short, long)]
     pub quiet: bool,
     /// Where frames are rendered: cpu (the exact engine) or gpu (the walk on a GPU through wgpu, uncertain
-    /// rays on the CPU; a build with the `gpu` feature: the exact integrator and MIP of point data).
+    /// rays on the CPU; a build with the `gpu` feature: the exact integrator and MIP).
     #[arg(long, value_enum, default_value_t = BackendArg::Cpu)]
     pub backend: BackendArg,
     /// Render with the ranks of an MPI job: `mpiexec -n N tetray render --distributed ...` (a build with

@@ -22,8 +22,8 @@
 //! rule on sub-pieces of optical depth at most 1, composited front to back, in f32. A segment's length
 //! comes from view depths taken relative to a point of its entry face (both parts of each pair), so a
 //! small cell far from the eye keeps its length. Maximum intensity projection keeps the largest scalar
-//! met. Point data, perspective and orthographic views, with the camera outside the mesh (inside it,
-//! every pixel falls back); the bunyk integrator, early termination, cell data, clipping, isosurfaces and
+//! met. Point and cell data, perspective and orthographic views, with the camera outside the mesh (inside
+//! it, every pixel falls back); the bunyk integrator, early termination, clipping, isosurfaces and
 //! lighting are refused with [`GpuError::Unsupported`] for now.
 //!
 //! ```no_run
@@ -170,7 +170,9 @@ impl Gpu {
         }
         let cpu_start = Instant::now();
         let (scalars, mapping) = scene.mapping(settings)?;
-        let Scalars::Point(values) = scalars else { return Err(GpuError::Unsupported("cell data")) };
+        let values = match scalars {
+            Scalars::Point(v) | Scalars::Cell(v) => v,
+        };
         if values.iter().any(|v| v.is_nan()) {
             return Err(GpuError::Unsupported("fields with NaN values"));
         }
@@ -179,7 +181,7 @@ impl Gpu {
         let pixels = w as usize * h as usize;
         let integrator = AnyIntegrator::new(o.integrator, Shading { transfer: &settings.transfer, mapping });
         let mut stats = GpuStats { adapter: self.adapter.clone(), ..Default::default() };
-        let inputs = Inputs::of(&frame, values, settings, &mapping);
+        let inputs = Inputs::of(&frame, scalars, settings, &mapping);
         let mut cpu_time = cpu_start.elapsed();
 
         let gpu_start = Instant::now();
@@ -241,9 +243,8 @@ impl Gpu {
     /// The shader's result per pixel: status, steps, hash of the cell sequence, the largest scalar's bits.
     pub fn walk_results(&self, scene: &Scene, settings: &RenderSettings) -> Result<Vec<[u32; 4]>, GpuError> {
         let (scalars, mapping) = scene.mapping(settings)?;
-        let Scalars::Point(values) = scalars else { return Err(GpuError::Unsupported("cell data")) };
         let frame = Frame::new(&scene.mesh, &scene.topology, &settings.camera, settings.size);
-        let inputs = Inputs::of(&frame, values, settings, &mapping);
+        let inputs = Inputs::of(&frame, scalars, settings, &mapping);
         Ok(self.walk(&inputs, settings.size.width, settings.size.height, &frame)?.0)
     }
 
@@ -280,7 +281,7 @@ impl Gpu {
             inputs.mapping[2].to_bits(),
             inputs.exact as u32,
             inputs.breakpoints.len() as u32,
-            0,
+            inputs.cell_values.is_some() as u32,
             0,
             0,
         ];
@@ -329,6 +330,8 @@ impl Gpu {
             mapped_at_creation: false,
         });
         entries.push(wgpu::BindGroupEntry { binding: 12, resource: light.as_entire_binding() });
+        let cells = storage("cell values", bytemuck::cast_slice(inputs.cell_values.as_deref().unwrap_or(&[])))?;
+        entries.push(wgpu::BindGroupEntry { binding: 13, resource: cells.as_entire_binding() });
         let light_readback = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("light readback"),
             size: result_bytes,
@@ -383,6 +386,8 @@ struct Inputs {
     breakpoints: Vec<f32>,
     /// Per interval: (u at its start, width, opacity at both ends), colour at its start, at its end.
     intervals: Vec<[f32; 12]>,
+    /// The field's value per cell, for cell data.
+    cell_values: Option<Vec<f32>>,
     across: Vec<[u32; 4]>,
     boundary: Vec<u32>,
     entry_offsets: Vec<u32>,
@@ -393,7 +398,7 @@ struct Inputs {
 impl Inputs {
     fn of(
         frame: &Frame<'_>,
-        values: &[f64],
+        scalars: Scalars<'_>,
         settings: &RenderSettings,
         mapping: &tetray::transfer::ScalarMapping,
     ) -> Inputs {
@@ -418,11 +423,18 @@ impl Inputs {
             })
             .collect();
         let exact = settings.options.integrator == IntegratorKind::Exact;
+        let (point_values, cell_values) = match scalars {
+            Scalars::Point(v) => (Some(v), None),
+            Scalars::Cell(v) => (None, Some(v.iter().map(|&x| x as f32).collect())),
+        };
         let points = frame
             .view_points
             .iter()
-            .zip(values)
-            .map(|(p, &s)| [p[0] as f32, p[1] as f32, p[2] as f32, s as f32])
+            .enumerate()
+            .map(|(i, p)| {
+                let s = point_values.map_or(0.0, |v| v[i]);
+                [p[0] as f32, p[1] as f32, p[2] as f32, s as f32]
+            })
             .collect();
         let points_lo = frame.view_points.iter().map(|p| [low(p[0]), low(p[1]), low(p[2]), 0.0]).collect();
         let topology = frame.topology;
@@ -459,6 +471,7 @@ impl Inputs {
             exact,
             breakpoints,
             intervals,
+            cell_values,
             across,
             boundary,
             entry_offsets,

@@ -17,7 +17,8 @@ struct Params {
     // 0: maximum intensity projection; 1: the exact emission-absorption integral.
     exact: u32,
     breakpoints: u32,
-    _pad0: u32,
+    // 1: the field is cell data (`cell_values`), constant in each cell; 0: point data (`points[i].w`).
+    cell_data: u32,
     _pad1: u32,
     _pad2: u32,
 }
@@ -51,6 +52,8 @@ struct Interval {
 @group(0) @binding(11) var<storage, read> intervals: array<Interval>;
 // Per pixel, the exact integrator's premultiplied RGBA.
 @group(0) @binding(12) var<storage, read_write> light_out: array<vec4<f32>>;
+// Per cell, its value (cell data).
+@group(0) @binding(13) var<storage, read> cell_values: array<f32>;
 
 var<private> color: vec3<f32>;
 var<private> opacity: f32;
@@ -279,6 +282,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let total = sides[0].x + sides[1].x + sides[2].x;
         var w_in = array<f32, 3>(sides[1].x / total, sides[2].x / total, sides[0].x / total);
         var s_in = w_in[0] * points[ids[0]].w + w_in[1] * points[ids[1]].w + w_in[2] * points[ids[2]].w;
+        if params.cell_data != 0u {
+            s_in = cell_values[cell];
+        }
         largest = max(largest, s_in);
         status = DONE;
         var left = false;
@@ -313,7 +319,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let s20 = -a[n].x;
             let sum = s01 + s12 + s20;
             let w_out = vec3<f32>(s12 / sum, s20 / sum, s01 / sum);
-            let s_out = w_out.x * points[apex].w + w_out.y * points[ids[k]].w + w_out.z * points[ids[n]].w;
+            var s_out = w_out.x * points[apex].w + w_out.y * points[ids[k]].w + w_out.z * points[ids[n]].w;
+            if params.cell_data != 0u {
+                s_out = s_in;
+            }
             largest = max(largest, s_out);
             if params.exact != 0u {
                 // The segment's length from depths relative to one of the entry face's points, so that a
@@ -351,6 +360,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             cell = next;
             tet = tets[cell];
+            if params.cell_data != 0u {
+                s_in = cell_values[cell];
+            }
         }
         if !left && status != FALLBACK {
             // Past the step budget: longer than the mesh, which a correct walk never is.

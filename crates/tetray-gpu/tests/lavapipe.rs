@@ -91,6 +91,22 @@ fn certified_rays_take_the_cpus_cells_and_the_image_is_the_cpus() {
     }
 }
 
+/// Cell data: each cell's value, constant along its segment.
+#[test]
+fn cell_data_takes_the_cpus_cells_and_colours() {
+    let mut mesh = tetray::structured::default_dataset_with_size([16, 12, 10]);
+    let values: Vec<f64> = (0..mesh.tets().len()).map(|c| ((c * 7919) % 1000) as f64 / 1000.0).collect();
+    mesh.add_field(tetray::Field::cell("c", values)).unwrap();
+    let scene = Scene::new(mesh).unwrap();
+    let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit { azimuth_deg: 50.0, ..Orbit::default() }).unwrap();
+    for kind in [IntegratorKind::Mip, IntegratorKind::Exact] {
+        let mut settings = mip(camera, 48);
+        settings.options.integrator = kind;
+        settings.field = Some("c".into());
+        check(&format!("cell data, {kind:?}"), &scene, &settings);
+    }
+}
+
 /// The seed paper's NASA grids (../shared/data), when they are there.
 #[test]
 fn the_nasa_grids_take_the_cpus_cells() {
