@@ -300,18 +300,9 @@ impl Gpu {
             storage("rays", bytemuck::cast_slice(&inputs.rays))?,
         ];
         let result_bytes = (pixels * 16) as u64;
-        let result = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("result"),
-            size: result_bytes,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: result_bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let result = self.buffer("result", result_bytes, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC);
+        let readback =
+            self.buffer("readback", result_bytes, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
         let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
         for (k, b) in buffers.iter().enumerate() {
             entries.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: b.as_entire_binding() });
@@ -323,21 +314,12 @@ impl Gpu {
         entries.push(wgpu::BindGroupEntry { binding: 10, resource: breakpoints.as_entire_binding() });
         let intervals = storage("intervals", bytemuck::cast_slice(&inputs.intervals))?;
         entries.push(wgpu::BindGroupEntry { binding: 11, resource: intervals.as_entire_binding() });
-        let light = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("light"),
-            size: result_bytes,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
+        let light = self.buffer("light", result_bytes, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC);
         entries.push(wgpu::BindGroupEntry { binding: 12, resource: light.as_entire_binding() });
         let cells = storage("cell values", bytemuck::cast_slice(inputs.cell_values.as_deref().unwrap_or(&[])))?;
         entries.push(wgpu::BindGroupEntry { binding: 13, resource: cells.as_entire_binding() });
-        let light_readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("light readback"),
-            size: result_bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let light_readback =
+            self.buffer("light readback", result_bytes, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("walk"),
             layout: &self.pipeline.get_bind_group_layout(0),
@@ -360,6 +342,16 @@ impl Gpu {
             results.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
             lights.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
         ))
+    }
+
+    /// A buffer of `size` bytes for `usage`, not mapped.
+    fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        })
     }
 
     /// The contents of a mappable buffer, once the GPU is done with it.

@@ -324,8 +324,7 @@ pub fn render<'py>(
 }
 
 /// The GPU back end's frame ([`tetray_gpu::Gpu`], opened once per process), as `render` returns it, with
-/// `stats["gpu"]`: the adapter and the pixels handed back to the CPU.
-#[cfg(feature = "gpu")]
+/// `stats["gpu"]`: the adapter and the pixels handed back to the CPU. Without the `gpu` feature, an error.
 fn render_on_gpu<'py>(
     py: Python<'py>,
     mesh: &Mesh,
@@ -333,31 +332,30 @@ fn render_on_gpu<'py>(
     settings: &RenderSettings,
     field_name: &str,
 ) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
-    use std::sync::OnceLock;
-    static GPU: OnceLock<Result<tetray_gpu::Gpu, String>> = OnceLock::new();
-    let gpu = GPU.get_or_init(|| tetray_gpu::Gpu::new().map_err(|e| e.to_string()));
-    let gpu = gpu.as_ref().map_err(|e| PyRuntimeError::new_err(e.clone()))?;
-    let (rendered, gpu_stats) = py.detach(|| gpu.render_frame(scene, settings)).map_err(|e| match e {
-        tetray_gpu::GpuError::Unsupported(_) => value_error(mesh.prefixed(e)),
-        e => PyRuntimeError::new_err(mesh.prefixed(e)),
-    })?;
-    let stats = stats_dict(py, mesh, settings, field_name, &rendered)?;
-    let gpu_dict = PyDict::new(py);
-    gpu_dict.set_item("adapter", &gpu_stats.adapter)?;
-    gpu_dict.set_item("fallback_pixels", gpu_stats.fallback_pixels)?;
-    gpu_dict.set_item("gpu_s", gpu_stats.gpu_time.as_secs_f64())?;
-    gpu_dict.set_item("cpu_s", gpu_stats.cpu_time.as_secs_f64())?;
-    stats.set_item("gpu", gpu_dict)?;
-    Ok((image_array(py, rendered.image)?, stats))
-}
-
-#[cfg(not(feature = "gpu"))]
-fn render_on_gpu<'py>(
-    _: Python<'py>,
-    _: &Mesh,
-    _: &tetray::Scene,
-    _: &RenderSettings,
-    _: &str,
-) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
-    Err(PyRuntimeError::new_err("this tetray was built without the GPU back end (the native module's `gpu` feature)"))
+    #[cfg(not(feature = "gpu"))]
+    {
+        let _ = (py, mesh, scene, settings, field_name);
+        Err(PyRuntimeError::new_err(
+            "this tetray was built without the GPU back end (the native module's `gpu` feature)",
+        ))
+    }
+    #[cfg(feature = "gpu")]
+    {
+        use std::sync::OnceLock;
+        static GPU: OnceLock<Result<tetray_gpu::Gpu, String>> = OnceLock::new();
+        let gpu = GPU.get_or_init(|| tetray_gpu::Gpu::new().map_err(|e| e.to_string()));
+        let gpu = gpu.as_ref().map_err(|e| PyRuntimeError::new_err(e.clone()))?;
+        let (rendered, gpu_stats) = py.detach(|| gpu.render_frame(scene, settings)).map_err(|e| match e {
+            tetray_gpu::GpuError::Unsupported(_) => value_error(mesh.prefixed(e)),
+            e => PyRuntimeError::new_err(mesh.prefixed(e)),
+        })?;
+        let stats = stats_dict(py, mesh, settings, field_name, &rendered)?;
+        let gpu_dict = PyDict::new(py);
+        gpu_dict.set_item("adapter", &gpu_stats.adapter)?;
+        gpu_dict.set_item("fallback_pixels", gpu_stats.fallback_pixels)?;
+        gpu_dict.set_item("gpu_s", gpu_stats.gpu_time.as_secs_f64())?;
+        gpu_dict.set_item("cpu_s", gpu_stats.cpu_time.as_secs_f64())?;
+        stats.set_item("gpu", gpu_dict)?;
+        Ok((image_array(py, rendered.image)?, stats))
+    }
 }
