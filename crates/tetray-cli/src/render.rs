@@ -61,15 +61,22 @@ fn gpu_frame(
     gpu: &tetray_gpu::Gpu,
     scene: &Scene,
     settings: &tetray::RenderSettings,
+    control: RenderControl<'_>,
 ) -> Result<(tetray::Rendered, String), tetray_gpu::GpuError> {
-    let (rendered, gpu_stats) = gpu.render_frame(scene, settings)?;
+    let (rendered, gpu_stats) = gpu.render_frame(scene, settings, control)?;
+    let passes = match gpu_stats.pass_time {
+        Some(t) => format!(" (compute passes {:.3} s)", t.as_secs_f64()),
+        None => String::new(),
+    };
     let note = format!(
-        "gpu: {}: {} of {} pixels handed back to the CPU; GPU {:.3} s, CPU {:.3} s",
+        "gpu: {}: {} of {} pixels handed back to the CPU; GPU {:.3} s{passes}, CPU {:.3} s; {} chunks, {} dispatches",
         gpu_stats.adapter,
         gpu_stats.fallback_pixels,
         rendered.image.pixels.len(),
         gpu_stats.gpu_time.as_secs_f64(),
-        gpu_stats.cpu_time.as_secs_f64()
+        gpu_stats.cpu_time.as_secs_f64(),
+        gpu_stats.chunks,
+        gpu_stats.dispatches,
     );
     Ok((rendered, note))
 }
@@ -478,8 +485,10 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
                 })?,
                 #[cfg(feature = "gpu")]
                 Backend::Gpu(gpu) => {
-                    let (rendered, note) =
-                        gpu_frame(gpu, &scene, &settings).map_err(|e| fail(format!("{name}: {e}")))?;
+                    let (rendered, note) = gpu_frame(gpu, &scene, &settings, control).map_err(|e| match e {
+                        tetray_gpu::GpuError::Render(RenderError::Cancelled(_)) => Box::new(Interrupted) as CliError,
+                        e => fail(format!("{name}: {e}")),
+                    })?;
                     if !args.quiet {
                         progress.note(&note);
                     }

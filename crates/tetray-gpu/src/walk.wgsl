@@ -1,14 +1,16 @@
-// One invocation per pixel: the ray's walk through the mesh from its entry list (Prep II, the CPU's),
-// with every edge side certified in f32 (see lib.rs, "Certificate"). A side whose sign the bound cannot
-// settle ends the ray as `FALLBACK`, for the exact CPU engine. Maximum intensity projection: the largest
-// scalar met (at the entry and at each exit point). The exact integrator: each segment cut at the transfer
-// function's breakpoints into pieces where colour and extinction are linear, each piece integrated by the
-// 8-point Gauss-Legendre rule on sub-pieces of optical depth at most 1, composited front to back.
+// The walk of one pixel's ray per invocation, from its entry list (Prep II, the CPU's), every edge side
+// certified in f32 (see lib.rs, "Certificate"), resumable: a dispatch takes at most `budget` cell steps
+// per ray and leaves the rest of the ray in `state` for the next round. A side whose sign the bound
+// cannot settle ends the ray as FALLBACK, for the exact CPU engine. Maximum intensity projection: the
+// largest scalar met (at the entry and at each exit point). The exact integrator: each segment cut at the
+// transfer function's breakpoints into pieces where colour and extinction are linear, each piece
+// integrated by the 8-point Gauss-Legendre rule on sub-pieces of optical depth at most 1, front to back.
 
 struct Params {
     width: u32,
     height: u32,
     perspective: u32,
+    // Cell steps of one ray beyond which it is handed back (a correct walk never takes more).
     max_steps: u32,
     // The scalar mapping u = (s - lo) * inv_width, and 1 / the unit distance.
     lo: f32,
@@ -17,10 +19,17 @@ struct Params {
     // 0: maximum intensity projection; 1: the exact emission-absorption integral.
     exact: u32,
     breakpoints: u32,
-    // 1: the field is cell data (`cell_values`), constant in each cell; 0: point data (`points[i].w`).
+    // 1: the field is cell data (`cell_values`), constant in each cell; 0: point data.
     cell_data: u32,
-    _pad1: u32,
-    _pad2: u32,
+    // log2 of the vec4s in each part of the cell and point records (the parts are bindings 1-4, 5-8).
+    cell_shift: u32,
+    point_shift: u32,
+    // This dispatch: the chunk's `chunk_len` rays (one per slot of `pixels`, `out` and `state`), round
+    // `round` of them, at most `budget` cell steps each.
+    _pad: u32,
+    chunk_len: u32,
+    budget: u32,
+    round: u32,
 }
 
 // One interval of the transfer function: (u at its start, its width, opacity at both ends), and the
@@ -32,28 +41,174 @@ struct Interval {
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
-// View-space point and its scalar.
-@group(0) @binding(1) var<storage, read> points: array<vec4<f32>>;
-@group(0) @binding(2) var<storage, read> tets: array<vec4<u32>>;
-// Per cell and local face: the neighbour cell, or BOUNDARY | the boundary face's index.
-@group(0) @binding(3) var<storage, read> across: array<vec4<u32>>;
-// Per boundary face: cell << 2 | local face.
-@group(0) @binding(4) var<storage, read> boundary: array<u32>;
-@group(0) @binding(5) var<storage, read> entry_offsets: array<u32>;
-@group(0) @binding(6) var<storage, read> entries: array<u32>;
-// Per pixel: the ray's x, y (view plane) as f32 pairs: x hi, y hi, x lo, y lo.
-@group(0) @binding(7) var<storage, read> rays: array<vec4<f32>>;
-// Per pixel: status, cell steps, hash of the cell sequence, the largest scalar's bits.
-@group(0) @binding(8) var<storage, read_write> result: array<vec4<u32>>;
-// The low parts of the view-space points (x, y, z, 0): point = hi + lo.
-@group(0) @binding(9) var<storage, read> points_lo: array<vec4<f32>>;
-// The transfer function: its breakpoints (u, ascending) and the intervals between them (one more).
-@group(0) @binding(10) var<storage, read> breakpoints: array<f32>;
-@group(0) @binding(11) var<storage, read> intervals: array<Interval>;
-// Per pixel, the exact integrator's premultiplied RGBA.
-@group(0) @binding(12) var<storage, read_write> light_out: array<vec4<f32>>;
+// Per cell, two vec4s: its four vertex ids, and across each local face the neighbour cell or
+// BOUNDARY | the boundary face's index. Split into parts of 2^cell_shift vec4s (one storage binding
+// each), so that a mesh larger than one binding still goes up.
+@group(0) @binding(1) var<storage, read> cells0: array<vec4<u32>>;
+@group(0) @binding(2) var<storage, read> cells1: array<vec4<u32>>;
+@group(0) @binding(3) var<storage, read> cells2: array<vec4<u32>>;
+@group(0) @binding(4) var<storage, read> cells3: array<vec4<u32>>;
+// Per point, two vec4s of its view-space position (see `project`): (x hi, y hi, z1, z2) and
+// (x lo, y lo, z lo, scalar). In parts of 2^point_shift vec4s.
+@group(0) @binding(5) var<storage, read> points0: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> points1: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read> points2: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> points3: array<vec4<f32>>;
 // Per cell, its value (cell data).
-@group(0) @binding(13) var<storage, read> cell_values: array<f32>;
+@group(0) @binding(9) var<storage, read> cell_values: array<f32>;
+// Per boundary face: cell << 2 | local face.
+@group(0) @binding(10) var<storage, read> boundary: array<u32>;
+// Per ray of the chunk, two vec4s: its x in three pieces and the index of its first entry in `entries`
+// (bits), its y in three pieces and the end of its entries (bits).
+@group(0) @binding(11) var<storage, read> pixels: array<vec4<f32>>;
+// The chunk's entry lists, one after the other: boundary faces in order of depth.
+@group(0) @binding(12) var<storage, read> entries: array<u32>;
+// The transfer function: its breakpoints (u, ascending) and the intervals between them (one more).
+@group(0) @binding(13) var<storage, read> breakpoints: array<f32>;
+@group(0) @binding(14) var<storage, read> intervals: array<Interval>;
+// Per ray of the chunk, two vec4s: (status, cell steps, hash of the cell sequence, the largest scalar's bits), and
+// the exact integrator's premultiplied RGBA (bits).
+@group(0) @binding(16) var<storage, read_write> out: array<vec4<u32>>;
+// Per ray of the chunk, STATE_WORDS / 4 vec4s: where an unfinished ray stands (see `save`).
+@group(0) @binding(17) var<storage, read_write> state: array<vec4<u32>>;
+// The rays of this dispatch left unfinished.
+@group(0) @binding(18) var<storage, read_write> pending: array<atomic<u32>>;
+
+const BOUNDARY: u32 = 0x80000000u;
+const DONE: u32 = 0u;
+const EMPTY: u32 = 1u;
+const FALLBACK: u32 = 2u;
+const MAX_CONSUMED: u32 = 16u;
+// vec4s of state per ray: 24 words of the walk, 16 consumed boundary faces.
+const STATE_VEC4S: u32 = 10u;
+// 2^-24: the unit roundoff of f32.
+const U: f32 = 5.9604645e-8;
+// Absolute error allowances for flushed denormals: per projected coordinate, per side.
+const TINY_COORD: f32 = 1e-36;
+const TINY_SIDE: f32 = 1e-30;
+
+fn cell_vec4(i: u32) -> vec4<u32> {
+    let j = i & ((1u << params.cell_shift) - 1u);
+    switch i >> params.cell_shift {
+        case 0u: { return cells0[j]; }
+        case 1u: { return cells1[j]; }
+        case 2u: { return cells2[j]; }
+        default: { return cells3[j]; }
+    }
+}
+
+fn point_vec4(i: u32) -> vec4<f32> {
+    let j = i & ((1u << params.point_shift) - 1u);
+    switch i >> params.point_shift {
+        case 0u: { return points0[j]; }
+        case 1u: { return points1[j]; }
+        case 2u: { return points2[j]; }
+        default: { return points3[j]; }
+    }
+}
+
+fn tet_of(cell: u32) -> vec4<u32> {
+    return cell_vec4(2u * cell);
+}
+
+fn across_of(cell: u32) -> vec4<u32> {
+    return cell_vec4(2u * cell + 1u);
+}
+
+fn scalar_of(i: u32) -> f32 {
+    return point_vec4(2u * i + 1u).w;
+}
+
+// View depth of point i as a pair (hi, lo): z1 + z2 is exact in f32.
+fn depth_of(i: u32) -> vec2<f32> {
+    return vec2<f32>(point_vec4(2u * i).z + point_vec4(2u * i).w, point_vec4(2u * i + 1u).z);
+}
+
+// The ray, in pieces: x = rx.x + rx.y + rx.z, the same for y. rx.x and rx.y have at most 12 significant
+// bits each (so their products with a point's z1, z2 are exact in f32), rx.z is an f32.
+var<private> rx: vec3<f32>;
+var<private> ry: vec3<f32>;
+
+// One coordinate of a point's projection along the ray, with a bound on its error: perspective,
+// h + l - z r (the point's offset from the ray at its own depth, z = z1 + z2 + zl); orthographic,
+// h + l - r. The products z_i r_j of the 12-bit pieces are exact, so the large cancellation of a point
+// near the ray far from the eye costs nothing, whether or not the driver contracts into FMA; each sum
+// rounds by at most u of itself, and the inputs' pieces are within 4 u^2 of the f64 values.
+fn project_coord(h: f32, l: f32, z1: f32, z2: f32, zl: f32, r: vec3<f32>) -> vec2<f32> {
+    var s: f32;
+    var e: f32;
+    var input: f32;
+    if params.perspective != 0u {
+        s = h - z1 * r.x;
+        e = abs(s);
+        s = s - z1 * r.y;
+        e += abs(s);
+        s = s - z2 * r.x;
+        e += abs(s);
+        s = s + l;
+        e += abs(s);
+        s = s - z2 * r.y;
+        e += abs(s);
+        let zh = z1 + z2;
+        let rh = r.x + r.y;
+        let t1 = zh * r.z;
+        let t2 = zl * rh;
+        s = s - t1;
+        e += abs(s);
+        s = s - t2;
+        e += abs(s);
+        // The rounded products, the dropped zl * r.z, and the inputs' own error.
+        input = U * (abs(t1) + abs(t2)) + abs(zl * r.z) + 16.0 * U * U * (abs(h) + abs(zh * rh));
+    } else {
+        s = h - r.x;
+        e = abs(s);
+        s = s - r.y;
+        e += abs(s);
+        s = s + l;
+        e += abs(s);
+        s = s - r.z;
+        e += abs(s);
+        input = 16.0 * U * U * (abs(h) + abs(r.x + r.y));
+    }
+    return vec2<f32>(s, 2.0 * U * e + 1.001 * input + TINY_COORD);
+}
+
+// Point i projected along the ray: (x, y, the error bound of each).
+fn project(i: u32) -> vec3<f32> {
+    let a = point_vec4(2u * i);
+    let b = point_vec4(2u * i + 1u);
+    let x = project_coord(a.x, b.x, a.z, a.w, b.z, rx);
+    let y = project_coord(a.y, b.y, a.z, a.w, b.z, ry);
+    return vec3<f32>(x.x, y.x, max(x.y, y.y));
+}
+
+// The certified sign (+1, -1) of the side of the edge from projected point a to projected point b, with
+// its value, or sign 0 when the bound cannot settle it. The side (det[a, b, d] in perspective,
+// orient2d(a, b, ray) in orthographic views) is the 2D cross product of the projections; the bound covers
+// its rounding, with or without FMA, and the projections' errors.
+fn side_of(a: vec3<f32>, b: vec3<f32>) -> vec2<f32> {
+    let l = a.x * b.y;
+    let r = a.y * b.x;
+    let det = l - r;
+    let carried = a.z * (abs(b.x) + abs(b.y)) + b.z * (abs(a.x) + abs(a.y)) + 2.0 * a.z * b.z;
+    let bound = 4.0 * U * (abs(l) + abs(r)) + 1.001 * carried + TINY_SIDE;
+    var sign = 0.0;
+    if det > bound {
+        sign = 1.0;
+    } else if det < -bound {
+        sign = -1.0;
+    }
+    return vec2<f32>(det, sign);
+}
+
+// The side of the edge between points i and j (projected as pi, pj), evaluated in the order of their ids
+// (canonical, as the CPU's edge_side) and negated back.
+fn edge(i: u32, j: u32, pi: vec3<f32>, pj: vec3<f32>) -> vec2<f32> {
+    if i < j {
+        return side_of(pi, pj);
+    }
+    return -side_of(pj, pi);
+}
 
 var<private> color: vec3<f32>;
 var<private> opacity: f32;
@@ -148,75 +303,9 @@ fn add_segment(len: f32, s0: f32, s1: f32) {
     }
 }
 
-// View depth of point i relative to point r, from both parts of each (small for nearby points).
-fn depth_from(i: u32, r: u32) -> f32 {
-    return (points[i].z - points[r].z) + (points_lo[i].z - points_lo[r].z);
-}
-
-const BOUNDARY: u32 = 0x80000000u;
-const DONE: u32 = 0u;
-const EMPTY: u32 = 1u;
-const FALLBACK: u32 = 2u;
-const MAX_CONSUMED: u32 = 16u;
-// 2^-24: the unit roundoff of f32.
-const U: f32 = 5.9604645e-8;
-
-var<private> ray: vec4<f32>;
-
-// The certified sign (+1, -1) of the side of the ray with respect to the directed edge from point i to
-// point j, with its value, or sign 0 when the bound cannot settle it. Points (and the rays' x, y) come as
-// f32 pairs hi + lo that hold their f64 values to about 2^-48: the edge e = b - a is formed from both
-// parts, so that a small cell far from the eye keeps its shape, and the side is d · (a × e) (perspective,
-// equal to d · (a × b)) or the 2D cross product of a - r and b - r (orthographic). The bound covers the
-// rounding of the arithmetic, with or without contraction into FMA, of the inputs, and flushed denormals.
-fn side_sign(i: u32, j: u32) -> vec2<f32> {
-    let ah = points[i].xyz;
-    let al = points_lo[i].xyz;
-    let bh = points[j].xyz;
-    let bl = points_lo[j].xyz;
-    var det: f32;
-    var bound: f32;
-    if params.perspective != 0u {
-        let e = (bh - ah) + (bl - al);
-        let cx = ah.y * e.z - ah.z * e.y;
-        let cy = ah.z * e.x - ah.x * e.z;
-        let cz = ah.x * e.y - ah.y * e.x;
-        det = ray.x * cx + ray.y * cy + cz;
-        let magnitude = abs(ray.x) * (abs(ah.y * e.z) + abs(ah.z * e.y)) + abs(ray.y) * (abs(ah.z * e.x) + abs(ah.x * e.z))
-            + abs(ah.x * e.y) + abs(ah.y * e.x);
-        // |d| |a| times the error of e: its rounding, and the pairs' own.
-        let reach = (abs(ray.x) + abs(ray.y) + 1.0) * (abs(ah.x) + abs(ah.y) + abs(ah.z));
-        let e_error = 2.0 * U * (abs(e.x) + abs(e.y) + abs(e.z))
-            + 4.0 * U * U * (abs(ah.x) + abs(ah.y) + abs(ah.z) + abs(bh.x) + abs(bh.y) + abs(bh.z));
-        bound = 16.0 * U * magnitude + 2.0 * reach * e_error + 1e-30;
-    } else {
-        let ax = (ah.x - ray.x) + (al.x - ray.z);
-        let ay = (ah.y - ray.y) + (al.y - ray.w);
-        let bx = (bh.x - ray.x) + (bl.x - ray.z);
-        let by = (bh.y - ray.y) + (bl.y - ray.w);
-        det = ax * by - ay * bx;
-        let magnitude = abs(ax * by) + abs(ay * bx);
-        let far = 4.0 * U * U * (abs(ah.x) + abs(ah.y) + abs(bh.x) + abs(bh.y) + 2.0 * (abs(ray.x) + abs(ray.y)));
-        let error = 2.0 * U * (abs(ax) + abs(ay) + abs(bx) + abs(by)) + far;
-        bound = 16.0 * U * magnitude + 2.0 * (abs(ax) + abs(ay) + abs(bx) + abs(by)) * error + 1e-30;
-    }
-    var sign = 0.0;
-    if det > bound {
-        sign = 1.0;
-    } else if det < -bound {
-        sign = -1.0;
-    }
-    return vec2<f32>(det, sign);
-}
-
-// The side of the edge between points i and j, evaluated in the order of their ids (canonical, as the
-// CPU's edge_side) and negated back.
-fn edge(i: u32, j: u32) -> vec2<f32> {
-    if i < j {
-        return side_sign(i, j);
-    }
-    let s = side_sign(j, i);
-    return -s;
+// Depth of point i relative to point r, from both parts of each (small for nearby points).
+fn depth_from(i: vec2<f32>, r: vec2<f32>) -> f32 {
+    return (i.x - r.x) + (i.y - r.y);
 }
 
 fn face_local(face: u32, k: u32) -> u32 {
@@ -230,145 +319,298 @@ fn vertex(tet: vec4<u32>, local: u32) -> u32 {
     return v[local];
 }
 
+// Where a ray stands between rounds (the `state` words, in this order).
+struct Walk {
+    status: u32,
+    finished: u32,
+    // Inside cell `cell`, entered through the face `ids` with weights `w_in` and scalar `s_in`; or
+    // between two runs of cells, at entry `e` of the list.
+    inside: u32,
+    e: u32,
+    cell: u32,
+    ids: array<u32, 3>,
+    steps: u32,
+    hash: u32,
+    largest: f32,
+    n_consumed: u32,
+    s_in: f32,
+    w_in: array<f32, 3>,
+    consumed: array<u32, 16>,
+}
+
+var<private> walk: Walk;
+
+fn save(slot: u32) {
+    let b = slot * STATE_VEC4S;
+    state[b] = vec4<u32>(walk.status, walk.finished, walk.inside, walk.e);
+    state[b + 1u] = vec4<u32>(walk.cell, walk.ids[0], walk.ids[1], walk.ids[2]);
+    state[b + 2u] = vec4<u32>(walk.steps, walk.hash, bitcast<u32>(walk.largest), walk.n_consumed);
+    state[b + 3u] = bitcast<vec4<u32>>(vec4<f32>(walk.s_in, walk.w_in[0], walk.w_in[1], walk.w_in[2]));
+    state[b + 4u] = bitcast<vec4<u32>>(vec4<f32>(color, opacity));
+    for (var k = 0u; k < 4u; k++) {
+        state[b + 5u + k] = vec4<u32>(walk.consumed[4u * k], walk.consumed[4u * k + 1u], walk.consumed[4u * k + 2u], walk.consumed[4u * k + 3u]);
+    }
+}
+
+fn load(slot: u32) {
+    let b = slot * STATE_VEC4S;
+    let s0 = state[b];
+    let s1 = state[b + 1u];
+    let s2 = state[b + 2u];
+    let s3 = bitcast<vec4<f32>>(state[b + 3u]);
+    let s4 = bitcast<vec4<f32>>(state[b + 4u]);
+    walk.status = s0.x;
+    walk.finished = s0.y;
+    walk.inside = s0.z;
+    walk.e = s0.w;
+    walk.cell = s1.x;
+    walk.ids = array<u32, 3>(s1.y, s1.z, s1.w);
+    walk.steps = s2.x;
+    walk.hash = s2.y;
+    walk.largest = bitcast<f32>(s2.z);
+    walk.n_consumed = s2.w;
+    walk.s_in = s3.x;
+    walk.w_in = array<f32, 3>(s3.y, s3.z, s3.w);
+    color = s4.xyz;
+    opacity = s4.w;
+    for (var k = 0u; k < 4u; k++) {
+        let c = state[b + 5u + k];
+        walk.consumed[4u * k] = c.x;
+        walk.consumed[4u * k + 1u] = c.y;
+        walk.consumed[4u * k + 2u] = c.z;
+        walk.consumed[4u * k + 3u] = c.w;
+    }
+}
+
+// Ends the ray as FALLBACK.
+fn give_up() {
+    walk.status = FALLBACK;
+    walk.finished = 1u;
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let pixel = gid.x;
-    if pixel >= params.width * params.height {
+    let slot = gid.x;
+    if slot >= params.chunk_len {
         return;
     }
-    ray = rays[pixel];
-    color = vec3<f32>(0.0);
-    opacity = 0.0;
+    let r0 = pixels[2u * slot];
+    let r1 = pixels[2u * slot + 1u];
+    rx = r0.xyz;
+    ry = r1.xyz;
+    let last = bitcast<u32>(r1.w);
+    if params.round == 0u {
+        walk.status = EMPTY;
+        walk.finished = 0u;
+        walk.inside = 0u;
+        walk.e = bitcast<u32>(r0.w);
+        walk.steps = 0u;
+        walk.hash = 0u;
+        walk.largest = -3.4028235e38;
+        walk.n_consumed = 0u;
+        color = vec3<f32>(0.0);
+        opacity = 0.0;
+    } else {
+        load(slot);
+        if walk.finished != 0u {
+            return;
+        }
+    }
     var length = 1.0;
     if params.perspective != 0u {
-        length = sqrt(ray.x * ray.x + ray.y * ray.y + 1.0);
+        let x = rx.x + rx.y + rx.z;
+        let y = ry.x + ry.y + ry.z;
+        length = sqrt(x * x + y * y + 1.0);
     }
-    var status = EMPTY;
-    var steps = 0u;
-    var hash = 0u;
-    var largest = -3.4028235e38;
-    var consumed: array<u32, 16>;
-    var n_consumed = 0u;
-    let first = entry_offsets[pixel];
-    let last = entry_offsets[pixel + 1u];
-    for (var e = first; e < last; e++) {
-        if status == FALLBACK {
+    // The entry face's vertices: projected, their depths, and the sides of its edges (in winding order,
+    // ids[0] -> ids[1], ids[1] -> ids[2], ids[2] -> ids[0]).
+    var proj: array<vec3<f32>, 3>;
+    var depth: array<vec2<f32>, 3>;
+    var sides: array<vec2<f32>, 3>;
+    var tet = vec4<u32>(0u);
+    if walk.inside != 0u {
+        tet = tet_of(walk.cell);
+        for (var c = 0u; c < 3u; c++) {
+            proj[c] = project(walk.ids[c]);
+            depth[c] = depth_of(walk.ids[c]);
+        }
+        for (var c = 0u; c < 3u; c++) {
+            let n = (c + 1u) % 3u;
+            sides[c] = edge(walk.ids[c], walk.ids[n], proj[c], proj[n]);
+        }
+    }
+    var budget = params.budget;
+    loop {
+        if walk.finished != 0u {
             break;
         }
-        let bf = entries[e];
-        var skip = false;
-        for (var c = 0u; c < n_consumed; c++) {
-            if consumed[c] == bf {
-                skip = true;
+        if walk.inside == 0u {
+            // The next listed entry face the ray has not already left through.
+            var found = false;
+            while walk.e < last && !found {
+                let bf = entries[walk.e];
+                walk.e += 1u;
+                found = true;
+                for (var c = 0u; c < walk.n_consumed; c++) {
+                    if walk.consumed[c] == bf {
+                        found = false;
+                    }
+                }
+                if found {
+                    walk.cell = boundary[bf] >> 2u;
+                    let entry_local = boundary[bf] & 3u;
+                    tet = tet_of(walk.cell);
+                    for (var c = 0u; c < 3u; c++) {
+                        walk.ids[c] = vertex(tet, face_local(entry_local, c));
+                        proj[c] = project(walk.ids[c]);
+                        depth[c] = depth_of(walk.ids[c]);
+                    }
+                }
             }
-        }
-        if skip {
-            continue;
-        }
-        var cell = boundary[bf] >> 2u;
-        let entry_local = boundary[bf] & 3u;
-        var tet = tets[cell];
-        var ids = array<u32, 3>(
-            vertex(tet, face_local(entry_local, 0u)),
-            vertex(tet, face_local(entry_local, 1u)),
-            vertex(tet, face_local(entry_local, 2u)),
-        );
-        var sides = array<vec2<f32>, 3>(edge(ids[0], ids[1]), edge(ids[1], ids[2]), edge(ids[2], ids[0]));
-        if sides[0].y == 0.0 || sides[0].y != sides[1].y || sides[1].y != sides[2].y {
-            status = FALLBACK;
-            break;
-        }
-        // The scalar where the ray enters: barycentric weights are the sides of the opposite edges.
-        let total = sides[0].x + sides[1].x + sides[2].x;
-        var w_in = array<f32, 3>(sides[1].x / total, sides[2].x / total, sides[0].x / total);
-        var s_in = w_in[0] * points[ids[0]].w + w_in[1] * points[ids[1]].w + w_in[2] * points[ids[2]].w;
-        if params.cell_data != 0u {
-            s_in = cell_values[cell];
-        }
-        largest = max(largest, s_in);
-        status = DONE;
-        var left = false;
-        for (var step = 0u; step < params.max_steps; step++) {
-            steps += 1u;
-            hash = hash * 31u + cell + 1u;
-            let apex = tet.x ^ tet.y ^ tet.z ^ tet.w ^ ids[0] ^ ids[1] ^ ids[2];
-            let a = array<vec2<f32>, 3>(edge(apex, ids[0]), edge(apex, ids[1]), edge(apex, ids[2]));
-            if a[0].y == 0.0 || a[1].y == 0.0 || a[2].y == 0.0 {
-                status = FALLBACK;
+            if !found {
+                walk.finished = 1u;
                 break;
             }
-            // Candidate k, the face (apex, v[k], v[k+1]), is crossed when apex -> v[k] has the sign of
-            // v[k] -> v[k+1] and v[k+1] -> apex the same: exactly one is.
-            var k = 3u;
-            var crossings = 0u;
             for (var c = 0u; c < 3u; c++) {
                 let n = (c + 1u) % 3u;
-                if a[c].y == sides[c].y && -a[n].y == sides[c].y {
-                    k = c;
-                    crossings += 1u;
-                }
+                sides[c] = edge(walk.ids[c], walk.ids[n], proj[c], proj[n]);
             }
-            if crossings != 1u {
-                status = FALLBACK;
+            if sides[0].y == 0.0 || sides[0].y != sides[1].y || sides[1].y != sides[2].y {
+                give_up();
                 break;
             }
-            let n = (k + 1u) % 3u;
-            // The exit face (apex, v[k], v[k+1]) with sides apex -> v[k], v[k] -> v[k+1], v[k+1] -> apex.
-            let s01 = a[k].x;
-            let s12 = sides[k].x;
-            let s20 = -a[n].x;
-            let sum = s01 + s12 + s20;
-            let w_out = vec3<f32>(s12 / sum, s20 / sum, s01 / sum);
-            var s_out = w_out.x * points[apex].w + w_out.y * points[ids[k]].w + w_out.z * points[ids[n]].w;
+            // The scalar where the ray enters: barycentric weights are the sides of the opposite edges.
+            let total = sides[0].x + sides[1].x + sides[2].x;
+            walk.w_in = array<f32, 3>(sides[1].x / total, sides[2].x / total, sides[0].x / total);
+            walk.s_in = walk.w_in[0] * scalar_of(walk.ids[0]) + walk.w_in[1] * scalar_of(walk.ids[1])
+                + walk.w_in[2] * scalar_of(walk.ids[2]);
             if params.cell_data != 0u {
-                s_out = s_in;
+                walk.s_in = cell_values[walk.cell];
             }
-            largest = max(largest, s_out);
-            if params.exact != 0u {
-                // The segment's length from depths relative to one of the entry face's points, so that a
-                // small cell far from the eye keeps its length.
-                let r = ids[0];
-                let z_in = w_in[0] * depth_from(ids[0], r) + w_in[1] * depth_from(ids[1], r) + w_in[2] * depth_from(ids[2], r);
-                let z_out = w_out.x * depth_from(apex, r) + w_out.y * depth_from(ids[k], r) + w_out.z * depth_from(ids[n], r);
-                add_segment(max(z_out - z_in, 0.0) * length, s_in, s_out);
-            }
-            s_in = s_out;
-            // The slot m = k - 1 (mod 3) takes the apex, as the CPU's exit_face does.
-            let m = (k + 2u) % 3u;
-            let left_out = ids[m];
-            // The exit face's weights in its slots (m, m + 1, m + 2) = (apex, v[k], v[k+1]).
-            w_in[m] = w_out.x;
-            w_in[(m + 1u) % 3u] = w_out.y;
-            w_in[(m + 2u) % 3u] = w_out.z;
-            ids[m] = apex;
-            sides[m] = a[k];
-            sides[(m + 2u) % 3u] = -a[n];
-            var local = 0u;
-            if tet.y == left_out { local = 1u; }
-            if tet.z == left_out { local = 2u; }
-            if tet.w == left_out { local = 3u; }
-            let next = across[cell][local];
-            if (next & BOUNDARY) != 0u {
-                if n_consumed == MAX_CONSUMED {
-                    status = FALLBACK;
-                } else {
-                    consumed[n_consumed] = next & ~BOUNDARY;
-                    n_consumed += 1u;
-                }
-                left = true;
-                break;
-            }
-            cell = next;
-            tet = tets[cell];
-            if params.cell_data != 0u {
-                s_in = cell_values[cell];
+            walk.largest = max(walk.largest, walk.s_in);
+            walk.status = DONE;
+            walk.inside = 1u;
+        }
+        if budget == 0u {
+            break;
+        }
+        budget -= 1u;
+        walk.steps += 1u;
+        if walk.steps > params.max_steps {
+            // Longer than the mesh, which a correct walk never is.
+            give_up();
+            break;
+        }
+        walk.hash = walk.hash * 31u + walk.cell + 1u;
+        let apex = tet.x ^ tet.y ^ tet.z ^ tet.w ^ walk.ids[0] ^ walk.ids[1] ^ walk.ids[2];
+        let pa = project(apex);
+        let a = array<vec2<f32>, 3>(
+            edge(apex, walk.ids[0], pa, proj[0]),
+            edge(apex, walk.ids[1], pa, proj[1]),
+            edge(apex, walk.ids[2], pa, proj[2]),
+        );
+        if a[0].y == 0.0 || a[1].y == 0.0 || a[2].y == 0.0 {
+            give_up();
+            break;
+        }
+        // Candidate k, the face (apex, v[k], v[k+1]), is crossed when apex -> v[k] has the sign of
+        // v[k] -> v[k+1] and v[k+1] -> apex the same: exactly one is.
+        var k = 3u;
+        var crossings = 0u;
+        for (var c = 0u; c < 3u; c++) {
+            let n = (c + 1u) % 3u;
+            if a[c].y == sides[c].y && -a[n].y == sides[c].y {
+                k = c;
+                crossings += 1u;
             }
         }
-        if !left && status != FALLBACK {
-            // Past the step budget: longer than the mesh, which a correct walk never is.
-            status = FALLBACK;
+        if crossings != 1u {
+            give_up();
+            break;
+        }
+        let n = (k + 1u) % 3u;
+        // The exit face (apex, v[k], v[k+1]) with sides apex -> v[k], v[k] -> v[k+1], v[k+1] -> apex.
+        let s01 = a[k].x;
+        let s12 = sides[k].x;
+        let s20 = -a[n].x;
+        let sum = s01 + s12 + s20;
+        let w_out = vec3<f32>(s12 / sum, s20 / sum, s01 / sum);
+        var s_out = w_out.x * scalar_of(apex) + w_out.y * scalar_of(walk.ids[k]) + w_out.z * scalar_of(walk.ids[n]);
+        if params.cell_data != 0u {
+            s_out = walk.s_in;
+        }
+        walk.largest = max(walk.largest, s_out);
+        let da = depth_of(apex);
+        if params.exact != 0u {
+            // The segment's length from depths relative to one of the entry face's points, so that a
+            // small cell far from the eye keeps its length.
+            let r = depth[0];
+            let z_in = walk.w_in[0] * depth_from(depth[0], r) + walk.w_in[1] * depth_from(depth[1], r)
+                + walk.w_in[2] * depth_from(depth[2], r);
+            let z_out = w_out.x * depth_from(da, r) + w_out.y * depth_from(depth[k], r) + w_out.z * depth_from(depth[n], r);
+            add_segment(max(z_out - z_in, 0.0) * length, walk.s_in, s_out);
+        }
+        walk.s_in = s_out;
+        // The slot m = k - 1 (mod 3) takes the apex, as the CPU's exit_face does.
+        let m = (k + 2u) % 3u;
+        let left_out = walk.ids[m];
+        // The exit face's weights in its slots (m, m + 1, m + 2) = (apex, v[k], v[k+1]).
+        walk.w_in[m] = w_out.x;
+        walk.w_in[(m + 1u) % 3u] = w_out.y;
+        walk.w_in[(m + 2u) % 3u] = w_out.z;
+        walk.ids[m] = apex;
+        proj[m] = pa;
+        depth[m] = da;
+        sides[m] = a[k];
+        sides[(m + 2u) % 3u] = -a[n];
+        var local = 0u;
+        if tet.y == left_out { local = 1u; }
+        if tet.z == left_out { local = 2u; }
+        if tet.w == left_out { local = 3u; }
+        let next = vertex(across_of(walk.cell), local);
+        if (next & BOUNDARY) != 0u {
+            if walk.n_consumed == MAX_CONSUMED {
+                give_up();
+                break;
+            }
+            walk.consumed[walk.n_consumed] = next & ~BOUNDARY;
+            walk.n_consumed += 1u;
+            walk.inside = 0u;
+            continue;
+        }
+        walk.cell = next;
+        tet = tet_of(walk.cell);
+        if params.cell_data != 0u {
+            walk.s_in = cell_values[walk.cell];
         }
     }
-    result[pixel] = vec4<u32>(status, steps, hash, bitcast<u32>(largest));
-    light_out[pixel] = vec4<f32>(color, opacity);
+    if walk.finished != 0u {
+        out[2u * slot] = vec4<u32>(walk.status, walk.steps, walk.hash, bitcast<u32>(walk.largest));
+        out[2u * slot + 1u] = bitcast<vec4<u32>>(vec4<f32>(color, opacity));
+        // So that a later round's `load` sees the ray finished.
+        state[slot * STATE_VEC4S] = vec4<u32>(walk.status, 1u, 0u, 0u);
+    } else {
+        atomicAdd(&pending[0], 1u);
+        save(slot);
+    }
+}
+
+// The certificate alone, for the tests: per probe, a ray (x and y in three pieces, as in `pixels`) and
+// an edge (i, j); out, the certified side (value, sign or 0).
+@group(0) @binding(20) var<storage, read> probes: array<vec4<f32>>;
+@group(0) @binding(21) var<storage, read_write> probed: array<vec2<f32>>;
+
+@compute @workgroup_size(64)
+fn probe(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let k = gid.x;
+    if k >= arrayLength(&probed) {
+        return;
+    }
+    let a = probes[2u * k];
+    let b = probes[2u * k + 1u];
+    rx = a.xyz;
+    ry = vec3<f32>(a.w, b.x, b.y);
+    let i = bitcast<u32>(b.z);
+    let j = bitcast<u32>(b.w);
+    probed[k] = edge(i, j, project(i), project(j));
 }

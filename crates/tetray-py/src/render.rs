@@ -345,7 +345,7 @@ fn render_on_gpu<'py>(
         static GPU: OnceLock<Result<tetray_gpu::Gpu, String>> = OnceLock::new();
         let gpu = GPU.get_or_init(|| tetray_gpu::Gpu::new().map_err(|e| e.to_string()));
         let gpu = gpu.as_ref().map_err(|e| PyRuntimeError::new_err(e.clone()))?;
-        let (rendered, gpu_stats) = py.detach(|| gpu.render_frame(scene, settings)).map_err(|e| match e {
+        let (rendered, gpu_stats) = py.detach(|| gpu.render_frame(scene, settings, Default::default())).map_err(|e| match e {
             tetray_gpu::GpuError::Unsupported(_) => value_error(mesh.prefixed(e)),
             e => PyRuntimeError::new_err(mesh.prefixed(e)),
         })?;
@@ -355,6 +355,8 @@ fn render_on_gpu<'py>(
         gpu_dict.set_item("fallback_pixels", gpu_stats.fallback_pixels)?;
         gpu_dict.set_item("gpu_s", gpu_stats.gpu_time.as_secs_f64())?;
         gpu_dict.set_item("cpu_s", gpu_stats.cpu_time.as_secs_f64())?;
+        gpu_dict.set_item("pass_s", gpu_stats.pass_time.map(|t| t.as_secs_f64()))?;
+        gpu_dict.set_item("dispatches", gpu_stats.dispatches)?;
         stats.set_item("gpu", gpu_dict)?;
         Ok((image_array(py, rendered.image)?, stats))
     }

@@ -830,8 +830,10 @@ fn fix_degenerate_pixels(shader: &RayShader<'_>, fix: DegenerateFix, image: &mut
     fixed.len() as u64
 }
 
-/// The pass (0 = coarsest) that pixel `(x, y)` belongs to in a coarse-to-fine render.
-fn progressive_pass(x: u32, y: u32) -> usize {
+/// The pass (0 = coarsest, 3 = finest) that pixel `(x, y)` belongs to in a coarse-to-fine render:
+/// every 8th pixel of every 8th row first, then every 4th, 2nd, and the rest. Other back ends (the GPU's)
+/// order their progressive frames by it too.
+pub fn progressive_pass(x: u32, y: u32) -> usize {
     match (x | y).trailing_zeros() {
         z if z >= 3 => 0,
         2 => 1,
