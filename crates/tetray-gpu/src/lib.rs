@@ -101,6 +101,10 @@ pub struct GpuStats {
     /// Chunks of rays, and dispatches (rounds of all chunks together).
     pub chunks: usize,
     pub dispatches: usize,
+    /// Storage bindings the cells and the points went up in (more than one where an array is larger
+    /// than the adapter's largest binding).
+    pub cell_parts: usize,
+    pub point_parts: usize,
     /// The CPU's share: Prep II before, the fallback rays and the colours after.
     pub cpu_time: Duration,
 }
@@ -262,6 +266,9 @@ impl Gpu {
         let order = pixel_order(w, h, o.progressive);
         let on_gpu = frame.eye_cells().is_empty() && !too_far(&frame);
         let mut walk = if on_gpu { Some(self.start_walk(&frame, scalars, settings, &mapping)?) } else { None };
+        if let Some(walk) = &walk {
+            (stats.cell_parts, stats.point_parts) = (walk.parts.0, walk.parts.1);
+        }
         let chunk = self.chunk_rays();
         let chunks = split_chunks(&order, chunk, w, o.progressive);
         let tiles_total = chunks.len();
@@ -446,7 +453,9 @@ impl Gpu {
                 return Err(GpuError::TooLarge { what, bytes, limit: self.max_binding });
             }
         }
+        let used = |shift: u32, vec4s: usize| vec4s.div_ceil(1 << shift);
         let walk = Walk {
+            parts: (used(cell_shift, 2 * frame.mesh.tets().len()), used(point_shift, 2 * frame.view_points.len())),
             params_template: (point_shift, cell_shift, map, exact, breakpoints.len() as u32, !cell_values.is_empty()),
             points,
             cells,
@@ -575,6 +584,8 @@ impl Gpu {
 struct Walk {
     /// point_shift, cell_shift, the scalar mapping, exact, breakpoints, cell data.
     params_template: (u32, u32, [f32; 3], bool, u32, bool),
+    /// Non-empty parts of the cells and of the points.
+    parts: (usize, usize),
     points: Vec<wgpu::Buffer>,
     cells: Vec<wgpu::Buffer>,
     cell_values: wgpu::Buffer,
