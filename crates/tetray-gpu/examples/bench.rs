@@ -1,10 +1,12 @@
 //! GPU against CPU (the exact integrator, or `--integrator mip`), in one run: for each mesh (the NASA grids of
-//! ../shared/data when present, and the default dataset grown to `--tets` cells), best of `--reps` frames
-//! at each size, the wall time of a frame on each back end, cell steps per second, the fraction of pixels
-//! the GPU handed back to the CPU, and the fraction whose ray needed exact arithmetic on the CPU (f64),
-//! the floor below which no f32 certificate can go. bench/gpu.sh runs it.
+//! ../shared/data when present, and the default dataset grown to each of `--tets` cells), best of `--reps`
+//! frames at each size: the wall time of a frame on each back end and the GPU's frames per second; the
+//! GPU's compute passes as its timestamps saw them, where the adapter has timestamp queries; GPU cell
+//! steps per second of pass time (of the GPU's wall time without timestamps); the fraction of pixels the
+//! GPU handed back to the CPU, and the fraction whose ray needed exact arithmetic on the CPU (f64), the
+//! floor below which no f32 certificate can go; the bindings the cells went up in. bench/gpu.sh runs it.
 //!
-//! `cargo run --release -p tetray-gpu --example bench -- [--sizes 512,1024] [--reps 3] [--tets N] [--integrator exact|mip]`
+//! `cargo run --release -p tetray-gpu --example bench -- [--sizes 512,1024] [--reps 3] [--tets N[,N...]] [--integrator exact|mip]`
 
 use std::time::Instant;
 use tetray::camera::{Camera, Orbit};
@@ -14,7 +16,7 @@ use tetray::{RenderSettings, Scene};
 
 fn main() {
     let mut sizes = vec![512u32, 1024];
-    let (mut reps, mut tets) = (3usize, 1_000_000usize);
+    let (mut reps, mut tets) = (3usize, vec![1_000_000usize]);
     let mut kind = IntegratorKind::Exact;
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
@@ -22,7 +24,7 @@ fn main() {
         match a.as_str() {
             "--sizes" => sizes = value().split(',').map(|s| s.parse().expect("a size")).collect(),
             "--reps" => reps = value().parse().expect("a count"),
-            "--tets" => tets = value().parse().expect("a count"),
+            "--tets" => tets = value().split(',').map(|s| s.parse().expect("a count")).collect(),
             "--integrator" => {
                 kind = match value().as_str() {
                     "exact" => IntegratorKind::Exact,
@@ -50,18 +52,32 @@ fn main() {
             println!("{folder}: absent, skipped");
         }
     }
-    // The default dataset at about `tets` cells (5 tets per hexahedron of an n x n x n/2 grid).
-    let n = ((tets as f64 / 2.5).cbrt().round() as usize).max(4);
-    meshes.push((
-        format!("default {n}x{n}x{}", n / 2),
-        tetray::structured::default_dataset_with_size([n, n, n / 2]),
-        "density".into(),
-    ));
     println!(
-        "{:<26} {:>10} {:>6} {:>10} {:>10} {:>8} {:>14} {:>10} {:>16}",
-        "mesh", "tets", "size", "cpu s", "gpu s", "cpu/gpu", "gpu steps/s", "fallback", "cpu exact rays"
+        "{:<26} {:>10} {:>6} {:>9} {:>9} {:>8} {:>8} {:>9} {:>12} {:>10} {:>11} {:>5}",
+        "mesh",
+        "tets",
+        "size",
+        "cpu s",
+        "gpu s",
+        "gpu fps",
+        "cpu/gpu",
+        "pass s",
+        "gpu steps/s",
+        "fallback",
+        "cpu exact",
+        "parts"
     );
-    for (name, mesh, field) in meshes {
+    let generated = tets.iter().map(|&t| {
+        // The default dataset at about `t` cells (5 tets per hexahedron of an n x n x n/2 grid), made
+        // when its turn comes so that only one is in memory.
+        let n = ((t as f64 / 2.5).cbrt().round() as usize).max(4);
+        (
+            format!("default {n}x{n}x{}", n / 2),
+            tetray::structured::default_dataset_with_size([n, n, n / 2]),
+            "density".to_string(),
+        )
+    });
+    for (name, mesh, field) in meshes.into_iter().chain(generated) {
         let count = mesh.tets().len();
         let scene = Scene::new(mesh).expect("scene");
         let camera =
@@ -89,12 +105,16 @@ fn main() {
             });
             let stats = stats.expect("a frame");
             let active = (size as usize * size as usize).max(1);
+            let pass = stats.pass_time.map_or("-".to_string(), |t| format!("{:.4}", t.as_secs_f64()));
+            let walk_time = stats.pass_time.unwrap_or(stats.gpu_time).as_secs_f64();
             println!(
-                "{name:<26} {count:>10} {size:>6} {cpu:>10.3} {gpu_s:>10.3} {:>8.2} {:>14.3e} {:>9.4}% {:>15.4}%",
+                "{name:<26} {count:>10} {size:>6} {cpu:>9.3} {gpu_s:>9.3} {:>8.2} {:>8.2} {pass:>9} {:>12.3e} {:>9.4}% {:>10.4}% {:>5}",
+                1.0 / gpu_s,
                 cpu / gpu_s,
-                stats.gpu_cell_steps as f64 / stats.gpu_time.as_secs_f64(),
+                stats.gpu_cell_steps as f64 / walk_time,
                 100.0 * stats.fallback_pixels as f64 / active as f64,
-                100.0 * exact_rays as f64 / active as f64
+                100.0 * exact_rays as f64 / active as f64,
+                stats.cell_parts,
             );
         }
     }

@@ -318,7 +318,14 @@ impl Gpu {
             stats.cpu_time += cpu_start.elapsed();
             if let Some(cb) = control.on_tile {
                 let rect = bounding_rect(pixels, w);
-                cb(&TileReport { pass, passes: if o.progressive { 4 } else { 1 }, rect, pixels: &report, tiles_done: done + 1, tiles_total });
+                cb(&TileReport {
+                    pass,
+                    passes: if o.progressive { 4 } else { 1 },
+                    rect,
+                    pixels: &report,
+                    tiles_done: done + 1,
+                    tiles_total,
+                });
             }
             check_cancel(control)?;
         }
@@ -384,7 +391,8 @@ impl Gpu {
         let input = self.storage("probes", bytemuck::cast_slice(&records))?;
         let bytes = probes.len() as u64 * 8;
         let output = self.buffer("probed", bytes, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC);
-        let readback = self.buffer("probed readback", bytes, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
+        let readback =
+            self.buffer("probed readback", bytes, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
         let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
         for (k, b) in points.iter().enumerate() {
             entries.push(wgpu::BindGroupEntry { binding: 5 + k as u32, resource: b.as_entire_binding() });
@@ -466,17 +474,26 @@ impl Gpu {
             pixels: self.buffer("rays", rays * 32, storage | copy),
             entries: self.buffer("entries", most_entries * 4, storage | copy),
             out: self.buffer("out", rays * 32, storage | copy),
-            out_readback: self.buffer("out readback", rays * 32, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST),
+            out_readback: self.buffer(
+                "out readback",
+                rays * 32,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
             state: self.buffer("state", rays * STATE_BYTES, storage),
             pending: self.buffer("pending", 4, storage | copy),
-            small_readback: self.buffer("pending readback", 32, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST),
+            small_readback: self.buffer(
+                "pending readback",
+                32,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
             timestamps: self.timestamps.then(|| {
                 let set = self.device.create_query_set(&wgpu::QuerySetDescriptor {
                     label: Some("walk pass"),
                     ty: wgpu::QueryType::Timestamp,
                     count: 2,
                 });
-                let resolve = self.buffer("timestamps", 256, wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC);
+                let resolve =
+                    self.buffer("timestamps", 256, wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC);
                 (set, resolve)
             }),
         };
@@ -497,7 +514,18 @@ impl Gpu {
         breakpoints: u32,
         cell_data: bool,
     ) -> wgpu::Buffer {
-        let words = params_words(frame, point_shift, cell_shift, chunk_len, round, self.options.step_budget, map, exact, breakpoints, cell_data);
+        let words = params_words(
+            frame,
+            point_shift,
+            cell_shift,
+            chunk_len,
+            round,
+            self.options.step_budget,
+            map,
+            exact,
+            breakpoints,
+            cell_data,
+        );
         self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::cast_slice(&words),
@@ -530,10 +558,8 @@ impl Gpu {
         if records.len().div_ceil(part_len) > PARTS {
             return Err(GpuError::TooLarge { what, bytes, limit: PARTS as u64 * part_len as u64 * 16 });
         }
-        let mut buffers: Vec<wgpu::Buffer> = records
-            .chunks(part_len)
-            .map(|c| self.storage(what, bytemuck::cast_slice(c)))
-            .collect::<Result<_, _>>()?;
+        let mut buffers: Vec<wgpu::Buffer> =
+            records.chunks(part_len).map(|c| self.storage(what, bytemuck::cast_slice(c))).collect::<Result<_, _>>()?;
         while buffers.len() < PARTS {
             buffers.push(self.storage(what, &[])?);
         }
@@ -555,7 +581,12 @@ impl Gpu {
 
     /// A buffer of `size` bytes for `usage`, not mapped.
     fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
-        self.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        })
     }
 
     /// The contents of a mappable buffer, once the GPU is done with it.
@@ -653,7 +684,8 @@ impl Walk {
             let words = params_words(frame, ps, cs, n, round, gpu.options.step_budget, map, exact, nb, cell_data);
             gpu.queue.write_buffer(&params, 0, bytemuck::cast_slice(&words));
             gpu.queue.write_buffer(&self.pending, 0, &[0; 4]);
-            let mut encoder = gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("walk") });
+            let mut encoder =
+                gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("walk") });
             {
                 let timestamp_writes = self.timestamps.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites {
                     query_set: set,

@@ -115,15 +115,6 @@ fn across_of(cell: u32) -> vec4<u32> {
     return cell_vec4(2u * cell + 1u);
 }
 
-fn scalar_of(i: u32) -> f32 {
-    return point_vec4(2u * i + 1u).w;
-}
-
-// View depth of point i as a pair (hi, lo): z1 + z2 is exact in f32.
-fn depth_of(i: u32) -> vec2<f32> {
-    return vec2<f32>(point_vec4(2u * i).z + point_vec4(2u * i).w, point_vec4(2u * i + 1u).z);
-}
-
 // The ray, in pieces: x = rx.x + rx.y + rx.z, the same for y. rx.x and rx.y have at most 12 significant
 // bits each (so their products with a point's z1, z2 are exact in f32), rx.z is an f32.
 var<private> rx: vec3<f32>;
@@ -175,11 +166,23 @@ fn project_coord(h: f32, l: f32, z1: f32, z2: f32, zl: f32, r: vec3<f32>) -> vec
 
 // Point i projected along the ray: (x, y, the error bound of each).
 fn project(i: u32) -> vec3<f32> {
+    return vertex_at(i).p;
+}
+
+// What the walk needs of a vertex, from one read of its two records: its projection along the ray
+// (x, y, the error bound of each), its depth as a pair (hi, lo; z1 + z2 is exact in f32), its scalar.
+struct Vertex {
+    p: vec3<f32>,
+    z: vec2<f32>,
+    s: f32,
+}
+
+fn vertex_at(i: u32) -> Vertex {
     let a = point_vec4(2u * i);
     let b = point_vec4(2u * i + 1u);
     let x = project_coord(a.x, b.x, a.z, a.w, b.z, rx);
     let y = project_coord(a.y, b.y, a.z, a.w, b.z, ry);
-    return vec3<f32>(x.x, y.x, max(x.y, y.y));
+    return Vertex(vec3<f32>(x.x, y.x, max(x.y, y.y)), vec2<f32>(a.z + a.w, b.z), b.w);
 }
 
 // The certified sign (+1, -1) of the side of the edge from projected point a to projected point b, with
@@ -422,17 +425,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let y = ry.x + ry.y + ry.z;
         length = sqrt(x * x + y * y + 1.0);
     }
-    // The entry face's vertices: projected, their depths, and the sides of its edges (in winding order,
-    // ids[0] -> ids[1], ids[1] -> ids[2], ids[2] -> ids[0]).
+    // The entry face's vertices (projected, depth, scalar), and the sides of its edges (in winding
+    // order, ids[0] -> ids[1], ids[1] -> ids[2], ids[2] -> ids[0]).
     var proj: array<vec3<f32>, 3>;
     var depth: array<vec2<f32>, 3>;
+    var scalar: array<f32, 3>;
     var sides: array<vec2<f32>, 3>;
     var tet = vec4<u32>(0u);
     if walk.inside != 0u {
         tet = tet_of(walk.cell);
         for (var c = 0u; c < 3u; c++) {
-            proj[c] = project(walk.ids[c]);
-            depth[c] = depth_of(walk.ids[c]);
+            let v = vertex_at(walk.ids[c]);
+            proj[c] = v.p;
+            depth[c] = v.z;
+            scalar[c] = v.s;
         }
         for (var c = 0u; c < 3u; c++) {
             let n = (c + 1u) % 3u;
@@ -462,8 +468,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                     tet = tet_of(walk.cell);
                     for (var c = 0u; c < 3u; c++) {
                         walk.ids[c] = vertex(tet, face_local(entry_local, c));
-                        proj[c] = project(walk.ids[c]);
-                        depth[c] = depth_of(walk.ids[c]);
+                        let v = vertex_at(walk.ids[c]);
+                        proj[c] = v.p;
+                        depth[c] = v.z;
+                        scalar[c] = v.s;
                     }
                 }
             }
@@ -482,8 +490,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             // The scalar where the ray enters: barycentric weights are the sides of the opposite edges.
             let total = sides[0].x + sides[1].x + sides[2].x;
             walk.w_in = array<f32, 3>(sides[1].x / total, sides[2].x / total, sides[0].x / total);
-            walk.s_in = walk.w_in[0] * scalar_of(walk.ids[0]) + walk.w_in[1] * scalar_of(walk.ids[1])
-                + walk.w_in[2] * scalar_of(walk.ids[2]);
+            walk.s_in = walk.w_in[0] * scalar[0] + walk.w_in[1] * scalar[1] + walk.w_in[2] * scalar[2];
             if params.cell_data != 0u {
                 walk.s_in = cell_values[walk.cell];
             }
@@ -503,7 +510,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         walk.hash = walk.hash * 31u + walk.cell + 1u;
         let apex = tet.x ^ tet.y ^ tet.z ^ tet.w ^ walk.ids[0] ^ walk.ids[1] ^ walk.ids[2];
-        let pa = project(apex);
+        let va = vertex_at(apex);
+        let pa = va.p;
         let a = array<vec2<f32>, 3>(
             edge(apex, walk.ids[0], pa, proj[0]),
             edge(apex, walk.ids[1], pa, proj[1]),
@@ -535,12 +543,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let s20 = -a[n].x;
         let sum = s01 + s12 + s20;
         let w_out = vec3<f32>(s12 / sum, s20 / sum, s01 / sum);
-        var s_out = w_out.x * scalar_of(apex) + w_out.y * scalar_of(walk.ids[k]) + w_out.z * scalar_of(walk.ids[n]);
+        var s_out = w_out.x * va.s + w_out.y * scalar[k] + w_out.z * scalar[n];
         if params.cell_data != 0u {
             s_out = walk.s_in;
         }
         walk.largest = max(walk.largest, s_out);
-        let da = depth_of(apex);
+        let da = va.z;
         if params.exact != 0u {
             // The segment's length from depths relative to one of the entry face's points, so that a
             // small cell far from the eye keeps its length.
@@ -561,6 +569,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         walk.ids[m] = apex;
         proj[m] = pa;
         depth[m] = da;
+        scalar[m] = va.s;
         sides[m] = a[k];
         sides[(m + 2u) % 3u] = -a[n];
         var local = 0u;

@@ -100,6 +100,19 @@ fn certified_rays_take_the_cpus_cells_and_the_image_is_the_cpus() {
     }
 }
 
+/// The largest case: about 45 000 tets at 256², perspective, the exact integral.
+#[test]
+fn a_mesh_of_45_000_tets_at_256_squared() {
+    let scene = Scene::new(tetray::structured::default_dataset_with_size([30, 24, 14])).unwrap();
+    assert!(scene.mesh.tets().len() > 40_000);
+    let camera =
+        Camera::orbit(&scene.mesh.bounds(), &Orbit { azimuth_deg: -20.0, elevation_deg: 30.0, ..Orbit::default() })
+            .unwrap();
+    let (certified, fallback) =
+        check("45 000 tets, 256², exact", &scene, &RenderSettings::new(camera, ImageSize { width: 256, height: 256 }));
+    assert!(fallback * 1000 <= certified + fallback, "{fallback} of {} rays handed back", certified + fallback);
+}
+
 /// Cell data: each cell's value, constant along its segment.
 #[test]
 fn cell_data_takes_the_cpus_cells_and_colours() {
@@ -226,7 +239,8 @@ fn certified_signs_are_the_exact_predicates() {
                 [0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1]), 0.5 * (p[2] + q[2])]
             }));
             for (k, target) in targets.iter().enumerate() {
-                let (x, y) = if orthographic { (target[0], target[1]) } else { (target[0] / target[2], target[1] / target[2]) };
+                let (x, y) =
+                    if orthographic { (target[0], target[1]) } else { (target[0] / target[2], target[1] / target[2]) };
                 let scale = x.abs().max(y.abs()).max(1e-3);
                 for offset in [0.0, 1e-16, -3e-15, 1e-12, -1e-9, 1e-7, 1e-5, -1e-3] {
                     let (x, y) = (x + offset * scale, y - 0.5 * offset * scale * (k % 3) as f64);
@@ -260,7 +274,11 @@ fn certified_signs_are_the_exact_predicates() {
                 assert_eq!(*sign, 0.0, "an exact zero was certified as {sign} (ray {ray:?}, edge {a} -> {b})");
             } else if *sign != 0.0 {
                 certified += 1;
-                assert_eq!(*sign, exact.signum() as f32, "wrong sign: GPU {value} against {exact} (ray {ray:?}, edge {a} -> {b})");
+                assert_eq!(
+                    *sign,
+                    exact.signum() as f32,
+                    "wrong sign: GPU {value} against {exact} (ray {ray:?}, edge {a} -> {b})"
+                );
             }
         }
         let total = probes.len();
@@ -293,8 +311,13 @@ fn grid_aligned_views_and_flat_cells_lose_no_ray() {
         ("body diagonal", ortho([1.0, 1.0, 1.0], [0.0, 0.0, 1.0])),
         (
             "perspective from a lattice point",
-            Camera::look_at([c, c, c + 16.0], [c; 3], [0.0, 1.0, 0.0], Projection::Perspective { view_angle_deg: 40.0 })
-                .unwrap(),
+            Camera::look_at(
+                [c, c, c + 16.0],
+                [c; 3],
+                [0.0, 1.0, 0.0],
+                Projection::Perspective { view_angle_deg: 40.0 },
+            )
+            .unwrap(),
         ),
     ];
     let gpu = gpu();
@@ -339,14 +362,25 @@ fn a_split_mesh_a_small_budget_and_small_chunks_change_nothing() {
     assert_eq!(sa.fallback_pixels, sb.fallback_pixels);
     assert_eq!(sa.chunks, (40 * 36usize).div_ceil(300));
     assert_eq!((sa.cell_parts, sb.cell_parts), (4, 1));
-    assert!(sa.dispatches > 5 * sa.chunks, "{} dispatches for {} chunks: the budget did not bite", sa.dispatches, sa.chunks);
+    assert!(
+        sa.dispatches > 5 * sa.chunks,
+        "{} dispatches for {} chunks: the budget did not bite",
+        sa.dispatches,
+        sa.chunks
+    );
     assert_eq!(sb.dispatches, 1);
     check_on(&split, "split, small budget", &scene, &settings);
     // Too large for four parts: a clear error, not a crash.
-    let tiny = tetray_gpu::Gpu::with_options(tetray_gpu::GpuOptions { max_binding: Some(cells_bytes / 16), ..Default::default() })
-        .unwrap();
+    let tiny = tetray_gpu::Gpu::with_options(tetray_gpu::GpuOptions {
+        max_binding: Some(cells_bytes / 16),
+        ..Default::default()
+    })
+    .unwrap();
     let e = tiny.render(&scene, &settings).unwrap_err();
-    assert!(matches!(e, tetray_gpu::GpuError::TooLarge { .. }) && e.to_string().contains("too large for this adapter"), "{e}");
+    assert!(
+        matches!(e, tetray_gpu::GpuError::TooLarge { .. }) && e.to_string().contains("too large for this adapter"),
+        "{e}"
+    );
 }
 
 /// A progressive frame walks the coarse pixels first and reports each pixel once, with the image of a
@@ -363,7 +397,8 @@ fn progressive_frames_report_every_pixel_once_and_cancel_stops() {
     let (plain, _) = gpu.render(&scene, &settings).unwrap();
     settings.options.progressive = true;
     let reports = Mutex::new(Vec::new());
-    let on_tile = |t: &TileReport<'_>| reports.lock().unwrap().push((t.pass, t.tiles_done, t.tiles_total, t.pixels.to_vec()));
+    let on_tile =
+        |t: &TileReport<'_>| reports.lock().unwrap().push((t.pass, t.tiles_done, t.tiles_total, t.pixels.to_vec()));
     let control = RenderControl { cancel: None, on_tile: Some(&on_tile) };
     let (image, _) = gpu.render_with(&scene, &settings, control).unwrap();
     assert!(image.pixels.iter().zip(&plain.pixels).all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits)));
