@@ -6,7 +6,7 @@
 # apt-get install mesa-vulkan-drivers; its figures say nothing of GPU speed).
 #
 #   bench/gpu.sh                          # 1 M generated tets
-#   BENCH_GPU_TETS=10000000 bench/gpu.sh  # 10 M
+#   BENCH_GPU_TETS=10000000,100000000 bench/gpu.sh  # 10 M and 100 M
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"

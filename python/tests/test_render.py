@@ -193,5 +193,14 @@ def test_the_gpu_backend_renders_the_cpus_image(small):
         assert "gpu" not in cpu.stats
     with pytest.raises(ValueError, match="backend must be 'cpu' or 'gpu'"):
         tetray.render(small, size=8, backend="cuda")
+    # Progressive on the GPU: one chunk of rays per pass at this size, each reported; a set token stops it.
+    calls = []
+    progressive = tetray.render(small, size=(40, 30), backend="gpu", progressive=True, progress=lambda d, t: calls.append((d, t)))
+    assert calls[-1] == (4, 4), calls
+    np.testing.assert_array_equal(progressive.rgba, tetray.render(small, size=(40, 30), backend="gpu").rgba)
+    token = tetray.CancelToken()
+    token.cancel()
+    with pytest.raises(tetray.Cancelled):
+        tetray.render(small, size=16, backend="gpu", cancel=token)
     with pytest.raises(ValueError, match="the bunyk integrator"):
         tetray.render(small, size=8, integrator="bunyk", backend="gpu")

@@ -37,7 +37,10 @@ fn main() {
     }
     let gpu = tetray_gpu::Gpu::new().unwrap_or_else(|e| panic!("{e}"));
     println!("adapter: {}; integrator {kind:?}", gpu.adapter());
-    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    // TETRAY_SHARED_DATA: where bench/gpu_device.sh carries the grids to a machine without ../shared.
+    let data = std::env::var_os("TETRAY_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
     let mut meshes: Vec<(String, tetray::Mesh, String)> = Vec::new();
     for (folder, grid, q, field) in [
         ("blunt_fin", "bluntfinxyz.bin", "bluntfinq.bin", "density"),

@@ -249,6 +249,7 @@ impl Gpu {
                 return Err(GpuError::Unsupported(what));
             }
         }
+        check_cancel(control)?;
         let cpu_start = Instant::now();
         let (scalars, mapping) = scene.mapping(settings)?;
         let values = match scalars {

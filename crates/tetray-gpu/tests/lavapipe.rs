@@ -132,7 +132,10 @@ fn cell_data_takes_the_cpus_cells_and_colours() {
 /// The seed paper's NASA grids (../shared/data), when they are there.
 #[test]
 fn the_nasa_grids_take_the_cpus_cells() {
-    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    // TETRAY_SHARED_DATA: where bench/gpu_device.sh carries the grids to a machine without ../shared.
+    let data = std::env::var_os("TETRAY_SHARED_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
     for (folder, grid, q, field) in [
         ("blunt_fin", "bluntfinxyz.bin", "bluntfinq.bin", "density"),
         ("combustion_chamber", "combxyz.bin", "combq.bin", "density"),

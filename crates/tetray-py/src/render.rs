@@ -239,9 +239,7 @@ pub fn render<'py>(
         field_name = resolved.field;
     }
     let (width, height) = (settings.size.width, settings.size.height);
-    if backend == "gpu" {
-        return render_on_gpu(py, mesh, &scene, &settings, &field_name);
-    }
+    let gpu = if backend == "gpu" { Some(open_gpu()?) } else { None };
 
     // The engine's flag is this render's own: Ctrl-C or a failing callback must not leave the caller's
     // token set. The token is copied into it now and at every poll.
@@ -249,7 +247,8 @@ pub fn render<'py>(
     let token_set = || token.as_ref().is_some_and(|t| t.load(Ordering::Relaxed));
     let cancel_flag = AtomicBool::new(token_set());
     let passes = if progressive { 4 } else { 1 };
-    // The engine's total arrives with the first tile; until then, the same count made here.
+    // The engine's total arrives with the first tile (the GPU's chunks of rays are its tiles); until then,
+    // the CPU engine's count made here.
     let total = AtomicUsize::new((width.div_ceil(tile_size) as usize) * (height.div_ceil(tile_size) as usize) * passes);
     let done = AtomicUsize::new(0);
     let on_tile = |t: &TileReport<'_>| {
@@ -264,7 +263,10 @@ pub fn render<'py>(
             let (scene, settings, cancel_flag, on_tile) = (&scene, &settings, &cancel_flag, &on_tile);
             let worker = s.spawn(move || {
                 let control = RenderControl { cancel: Some(cancel_flag), on_tile: Some(on_tile) };
-                let result = scene.render(settings, control);
+                let result = match gpu {
+                    None => scene.render(settings, control).map(|r| (r, None)).map_err(FrameError::Engine),
+                    Some(gpu) => gpu_frame(gpu, scene, settings, control),
+                };
                 let _ = tx.send(());
                 result
             });
@@ -312,29 +314,46 @@ pub fn render<'py>(
     if let Some(e) = py_error {
         return Err(e);
     }
-    let rendered = match result.map_err(PyRuntimeError::new_err)? {
+    let (rendered, gpu_stats) = match result.map_err(PyRuntimeError::new_err)? {
         Ok(r) => r,
-        Err(RenderError::Cancelled(c)) => return Err(Cancelled::new_err(c.to_string())),
-        Err(e @ RenderError::Memory(_)) => return Err(PyMemoryError::new_err(mesh.prefixed(e))),
+        Err(FrameError::Engine(RenderError::Cancelled(c))) => return Err(Cancelled::new_err(c.to_string())),
+        Err(FrameError::Engine(e @ RenderError::Memory(_))) => return Err(PyMemoryError::new_err(mesh.prefixed(e))),
         // The CLI's message: `NAME: error` for a mesh read from a file.
-        Err(e) => return Err(value_error(mesh.prefixed(e))),
+        Err(FrameError::Engine(e)) => return Err(value_error(mesh.prefixed(e))),
+        Err(FrameError::Value(e)) => return Err(value_error(mesh.prefixed(e))),
+        Err(FrameError::Runtime(e)) => return Err(PyRuntimeError::new_err(mesh.prefixed(e))),
     };
     let stats = stats_dict(py, mesh, &settings, &field_name, &rendered)?;
+    if let Some(gpu_stats) = gpu_stats {
+        stats.set_item("gpu", gpu_dict(py, &gpu_stats)?)?;
+    }
     Ok((image_array(py, rendered.image)?, stats))
 }
 
-/// The GPU back end's frame ([`tetray_gpu::Gpu`], opened once per process), as `render` returns it, with
-/// `stats["gpu"]`: the adapter and the pixels handed back to the CPU. Without the `gpu` feature, an error.
-fn render_on_gpu<'py>(
-    py: Python<'py>,
-    mesh: &Mesh,
-    scene: &tetray::Scene,
-    settings: &RenderSettings,
-    field_name: &str,
-) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
+/// Why a frame's worker failed: the engine's error (the GPU's too, where it is one), or the GPU's own.
+#[cfg_attr(not(feature = "gpu"), allow(dead_code))]
+enum FrameError {
+    Engine(RenderError),
+    /// What the GPU back end does not render: ValueError.
+    Value(String),
+    /// No adapter, a device that failed: RuntimeError.
+    Runtime(String),
+}
+
+#[cfg(feature = "gpu")]
+type GpuBackend = tetray_gpu::Gpu;
+#[cfg(feature = "gpu")]
+type GpuFigures = tetray_gpu::GpuStats;
+/// Without the `gpu` feature there is no GPU to hold.
+#[cfg(not(feature = "gpu"))]
+type GpuBackend = std::convert::Infallible;
+#[cfg(not(feature = "gpu"))]
+type GpuFigures = std::convert::Infallible;
+
+/// The GPU back end ([`tetray_gpu::Gpu`], opened once per process); without the `gpu` feature, an error.
+fn open_gpu() -> PyResult<&'static GpuBackend> {
     #[cfg(not(feature = "gpu"))]
     {
-        let _ = (py, mesh, scene, settings, field_name);
         Err(PyRuntimeError::new_err(
             "this tetray was built without the GPU back end (the native module's `gpu` feature)",
         ))
@@ -344,20 +363,48 @@ fn render_on_gpu<'py>(
         use std::sync::OnceLock;
         static GPU: OnceLock<Result<tetray_gpu::Gpu, String>> = OnceLock::new();
         let gpu = GPU.get_or_init(|| tetray_gpu::Gpu::new().map_err(|e| e.to_string()));
-        let gpu = gpu.as_ref().map_err(|e| PyRuntimeError::new_err(e.clone()))?;
-        let (rendered, gpu_stats) = py.detach(|| gpu.render_frame(scene, settings, Default::default())).map_err(|e| match e {
-            tetray_gpu::GpuError::Unsupported(_) => value_error(mesh.prefixed(e)),
-            e => PyRuntimeError::new_err(mesh.prefixed(e)),
-        })?;
-        let stats = stats_dict(py, mesh, settings, field_name, &rendered)?;
-        let gpu_dict = PyDict::new(py);
-        gpu_dict.set_item("adapter", &gpu_stats.adapter)?;
-        gpu_dict.set_item("fallback_pixels", gpu_stats.fallback_pixels)?;
-        gpu_dict.set_item("gpu_s", gpu_stats.gpu_time.as_secs_f64())?;
-        gpu_dict.set_item("cpu_s", gpu_stats.cpu_time.as_secs_f64())?;
-        gpu_dict.set_item("pass_s", gpu_stats.pass_time.map(|t| t.as_secs_f64()))?;
-        gpu_dict.set_item("dispatches", gpu_stats.dispatches)?;
-        stats.set_item("gpu", gpu_dict)?;
-        Ok((image_array(py, rendered.image)?, stats))
+        gpu.as_ref().map_err(|e| PyRuntimeError::new_err(e.clone()))
+    }
+}
+
+/// One frame on the GPU, with its figures: progressive, reported and cancellable as the CPU's.
+fn gpu_frame(
+    gpu: &GpuBackend,
+    scene: &tetray::Scene,
+    settings: &RenderSettings,
+    control: RenderControl<'_>,
+) -> Result<(Rendered, Option<GpuFigures>), FrameError> {
+    #[cfg(not(feature = "gpu"))]
+    {
+        let _ = (scene, settings, control);
+        match *gpu {}
+    }
+    #[cfg(feature = "gpu")]
+    {
+        gpu.render_frame(scene, settings, control).map(|(r, s)| (r, Some(s))).map_err(|e| match e {
+            tetray_gpu::GpuError::Render(e) => FrameError::Engine(e),
+            e @ tetray_gpu::GpuError::Unsupported(_) => FrameError::Value(e.to_string()),
+            e => FrameError::Runtime(e.to_string()),
+        })
+    }
+}
+
+/// `stats["gpu"]`: the adapter, the pixels handed back to the CPU, the time on each side.
+fn gpu_dict<'py>(py: Python<'py>, stats: &GpuFigures) -> PyResult<Bound<'py, PyDict>> {
+    #[cfg(not(feature = "gpu"))]
+    {
+        let _ = py;
+        match *stats {}
+    }
+    #[cfg(feature = "gpu")]
+    {
+        let gpu = PyDict::new(py);
+        gpu.set_item("adapter", &stats.adapter)?;
+        gpu.set_item("fallback_pixels", stats.fallback_pixels)?;
+        gpu.set_item("gpu_s", stats.gpu_time.as_secs_f64())?;
+        gpu.set_item("cpu_s", stats.cpu_time.as_secs_f64())?;
+        gpu.set_item("pass_s", stats.pass_time.map(|t| t.as_secs_f64()))?;
+        gpu.set_item("dispatches", stats.dispatches)?;
+        Ok(gpu)
     }
 }
