@@ -59,11 +59,16 @@ impl Backend {
 #[cfg(feature = "gpu")]
 fn gpu_frame(
     gpu: &tetray_gpu::Gpu,
+    mesh: &mut Option<tetray_gpu::GpuMesh>,
     scene: &Scene,
     settings: &tetray::RenderSettings,
     control: RenderControl<'_>,
 ) -> Result<(tetray::Rendered, String), tetray_gpu::GpuError> {
-    let (rendered, gpu_stats) = gpu.render_frame(scene, settings, control)?;
+    let mesh = match mesh {
+        Some(mesh) => mesh,
+        None => mesh.insert(gpu.upload(scene)?),
+    };
+    let (rendered, gpu_stats) = gpu.render_frame(mesh, scene, settings, control)?;
     let passes = match gpu_stats.pass_time {
         Some(t) => format!(" (compute passes {:.3} s)", t.as_secs_f64()),
         None => String::new(),
@@ -411,6 +416,9 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             Source::Single => None,
         };
         let mut geometry = first_geometry;
+        // The scene's cells on the GPU, uploaded with its first frame and kept until the scene changes.
+        #[cfg(feature = "gpu")]
+        let mut gpu_mesh: Option<tetray_gpu::GpuMesh> = None;
         let mut current_step = 0;
         let mut step_read_time = read_time;
         let mut prep1_reused = false;
@@ -445,6 +453,11 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
                     reorder_time = Duration::ZERO;
                 } else {
                     (scene, reordering) = prepare(mesh, args.no_reorder, &label)?;
+                    // The GPU's copy of the cells was the last scene's.
+                    #[cfg(feature = "gpu")]
+                    {
+                        gpu_mesh = None;
+                    }
                     reorder_time = reordering.as_ref().map_or(Duration::ZERO, |r| r.time);
                     if let Some(warning) = scene.dropped_cells_warning() {
                         progress.note(&format!("warning: {label}: {warning}"));
@@ -485,10 +498,13 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
                 })?,
                 #[cfg(feature = "gpu")]
                 Backend::Gpu(gpu) => {
-                    let (rendered, note) = gpu_frame(gpu, &scene, &settings, control).map_err(|e| match e {
-                        tetray_gpu::GpuError::Render(RenderError::Cancelled(_)) => Box::new(Interrupted) as CliError,
-                        e => fail(format!("{name}: {e}")),
-                    })?;
+                    let (rendered, note) =
+                        gpu_frame(gpu, &mut gpu_mesh, &scene, &settings, control).map_err(|e| match e {
+                            tetray_gpu::GpuError::Render(RenderError::Cancelled(_)) => {
+                                Box::new(Interrupted) as CliError
+                            }
+                            e => fail(format!("{name}: {e}")),
+                        })?;
                     if !args.quiet {
                         progress.note(&note);
                     }

@@ -1,6 +1,7 @@
 //! GPU against CPU (the exact integrator, or `--integrator mip`), in one run: for each mesh (the NASA grids of
 //! ../shared/data when present, and the default dataset grown to each of `--tets` cells), best of `--reps`
-//! frames at each size: the wall time of a frame on each back end and the GPU's frames per second; the
+//! frames at each size (the GPU's on cells uploaded once per mesh, whose time is printed first): the wall
+//! time of a frame on each back end and the GPU's frames per second; the
 //! GPU's compute passes as its timestamps saw them, where the adapter has timestamp queries; GPU cell
 //! steps per second of pass time (of the GPU's wall time without timestamps); the fraction of pixels the
 //! GPU handed back to the CPU, and the fraction whose ray needed exact arithmetic on the CPU (f64), the
@@ -83,6 +84,10 @@ fn main() {
     for (name, mesh, field) in meshes.into_iter().chain(generated) {
         let count = mesh.tets().len();
         let scene = Scene::new(mesh).expect("scene");
+        // The cells go up once per mesh, as for the frames of an orbit or the viewer.
+        let start = Instant::now();
+        let uploaded = gpu.upload(&scene).expect("upload");
+        println!("{name}: cells uploaded in {:.3} s", start.elapsed().as_secs_f64());
         let camera =
             Camera::orbit(&scene.mesh.bounds(), &Orbit { azimuth_deg: 30.0, ..Orbit::default() }).expect("camera");
         for &size in &sizes {
@@ -104,7 +109,7 @@ fn main() {
             });
             let mut stats = None;
             let gpu_s = best(&mut || {
-                stats = Some(gpu.render(&scene, &settings).expect("gpu").1);
+                stats = Some(gpu.render_uploaded(&uploaded, &scene, &settings, Default::default()).expect("gpu").1);
             });
             let stats = stats.expect("a frame");
             let active = (size as usize * size as usize).max(1);

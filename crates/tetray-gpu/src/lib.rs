@@ -127,6 +127,34 @@ impl Default for GpuOptions {
     }
 }
 
+/// A scene's cells on the GPU ([`Gpu::upload`]): uploaded once, they serve every frame of that scene
+/// (only the points, in view space, go up per frame).
+pub struct GpuMesh {
+    cells: Vec<wgpu::Buffer>,
+    cell_shift: u32,
+    boundary: wgpu::Buffer,
+    parts: usize,
+    /// The scene's cell array (address and length), to refuse a frame of another scene. Only a check
+    /// against mix-ups: a scene rebuilt in the same place with as many cells would pass it, so callers
+    /// upload again whenever they make a new scene.
+    tets: (usize, usize),
+}
+
+impl GpuMesh {
+    /// Storage bindings the cells went up in.
+    pub fn cell_parts(&self) -> usize {
+        self.parts
+    }
+
+    fn check(&self, scene: &Scene) -> Result<(), GpuError> {
+        let tets = scene.mesh.tets();
+        if (tets.as_ptr() as usize, tets.len()) != self.tets {
+            return Err(GpuError::Failed("this GpuMesh was uploaded from another scene".into()));
+        }
+        Ok(())
+    }
+}
+
 /// A GPU device ready for frames.
 pub struct Gpu {
     device: wgpu::Device,
@@ -233,22 +261,42 @@ impl Gpu {
         settings: &RenderSettings,
         control: RenderControl<'_>,
     ) -> Result<(Image, GpuStats), GpuError> {
+        refuse_unsupported(settings)?;
+        let start = Instant::now();
+        let mesh = self.upload(scene)?;
+        let upload = start.elapsed();
+        let (image, mut stats) = self.render_uploaded(&mesh, scene, settings, control)?;
+        stats.gpu_time += upload;
+        Ok((image, stats))
+    }
+
+    /// The scene's cells and their neighbours on the GPU, for [`Gpu::render_uploaded`]'s frames.
+    pub fn upload(&self, scene: &Scene) -> Result<GpuMesh, GpuError> {
+        let (cells, cell_shift) = self.parts("cells", &cell_records(&scene.mesh, &scene.topology))?;
+        let boundary: Vec<u32> =
+            scene.topology.boundary_faces().iter().map(|b| b.cell << 2 | u32::from(b.face)).collect();
+        let tets = scene.mesh.tets();
+        Ok(GpuMesh {
+            parts: (2 * tets.len()).div_ceil(1 << cell_shift),
+            cells,
+            cell_shift,
+            boundary: self.storage("boundary faces", bytemuck::cast_slice(&boundary))?,
+            tets: (tets.as_ptr() as usize, tets.len()),
+        })
+    }
+
+    /// [`Gpu::render_with`] on cells uploaded before ([`Gpu::upload`] of the same scene; another scene's
+    /// is an error): what a sequence of frames of one scene calls.
+    pub fn render_uploaded(
+        &self,
+        mesh: &GpuMesh,
+        scene: &Scene,
+        settings: &RenderSettings,
+        control: RenderControl<'_>,
+    ) -> Result<(Image, GpuStats), GpuError> {
+        mesh.check(scene)?;
+        refuse_unsupported(settings)?;
         let o = &settings.options;
-        if o.integrator == IntegratorKind::Bunyk {
-            return Err(GpuError::Unsupported("the bunyk integrator (exact and maximum intensity projection only)"));
-        }
-        if o.early_termination.is_some() {
-            return Err(GpuError::Unsupported("early termination"));
-        }
-        for (used, what) in [
-            (!o.clip_planes.is_empty(), "clipping planes"),
-            (!o.isosurfaces.is_empty(), "isosurfaces"),
-            (o.lighting.is_some(), "lighting"),
-        ] {
-            if used {
-                return Err(GpuError::Unsupported(what));
-            }
-        }
         check_cancel(control)?;
         let cpu_start = Instant::now();
         let (scalars, mapping) = scene.mapping(settings)?;
@@ -266,9 +314,9 @@ impl Gpu {
         let mut stats = GpuStats { adapter: self.adapter.clone(), ..Default::default() };
         let order = pixel_order(w, h, o.progressive);
         let on_gpu = frame.eye_cells().is_empty() && !too_far(&frame);
-        let mut walk = if on_gpu { Some(self.start_walk(&frame, scalars, settings, &mapping)?) } else { None };
+        let mut walk = if on_gpu { Some(self.start_walk(mesh, &frame, scalars, settings, &mapping)?) } else { None };
         if let Some(walk) = &walk {
-            (stats.cell_parts, stats.point_parts) = (walk.parts.0, walk.parts.1);
+            (stats.cell_parts, stats.point_parts) = (mesh.parts, walk.point_parts);
         }
         let chunk = self.chunk_rays();
         let chunks = split_chunks(&order, chunk, w, o.progressive);
@@ -333,16 +381,17 @@ impl Gpu {
         Ok((image, stats))
     }
 
-    /// [`Gpu::render_with`] as the CPU engine's [`tetray::Rendered`] (its statistics: the frame's time, the
-    /// rays and the GPU's cell steps, the mapping), for code that handles both back ends alike; with the
-    /// GPU's own figures.
+    /// [`Gpu::render_uploaded`] as the CPU engine's [`tetray::Rendered`] (its statistics: the frame's
+    /// time, the rays and the GPU's cell steps, the mapping), for code that handles both back ends alike;
+    /// with the GPU's own figures.
     pub fn render_frame(
         &self,
+        mesh: &GpuMesh,
         scene: &Scene,
         settings: &RenderSettings,
         control: RenderControl<'_>,
     ) -> Result<(tetray::Rendered, GpuStats), GpuError> {
-        let (image, gpu) = self.render_with(scene, settings, control)?;
+        let (image, gpu) = self.render_uploaded(mesh, scene, settings, control)?;
         let mut stats = tetray::FrameStats { ray_casting: gpu.gpu_time + gpu.cpu_time, ..Default::default() };
         stats.rays.rays = image.pixels.len() as u64;
         stats.rays.cell_steps = gpu.gpu_cell_steps;
@@ -360,7 +409,8 @@ impl Gpu {
         if !frame.eye_cells().is_empty() || too_far(&frame) {
             return Ok(out);
         }
-        let mut walk = self.start_walk(&frame, scalars, settings, &mapping)?;
+        let mesh = self.upload(scene)?;
+        let mut walk = self.start_walk(&mesh, &frame, scalars, settings, &mapping)?;
         let order: Vec<u32> = (0..w * h).collect();
         let mut stats = GpuStats::default();
         for range in order.chunks(self.chunk_rays() as usize) {
@@ -425,25 +475,23 @@ impl Gpu {
     }
 
     /// The frame's uploads and the buffers its chunks reuse.
-    fn start_walk(
+    fn start_walk<'m>(
         &self,
+        mesh: &'m GpuMesh,
         frame: &Frame<'_>,
         scalars: Scalars<'_>,
         settings: &RenderSettings,
         mapping: &tetray::transfer::ScalarMapping,
-    ) -> Result<Walk, GpuError> {
+    ) -> Result<Walk<'m>, GpuError> {
         let point_values = match scalars {
             Scalars::Point(v) => Some(v),
             Scalars::Cell(_) => None,
         };
         let (points, point_shift) = self.point_parts(frame, point_values)?;
-        let (cells, cell_shift) = self.parts("cells", &cell_records(frame))?;
         let cell_values: Vec<f32> = match scalars {
             Scalars::Cell(v) => v.iter().map(|&x| x as f32).collect(),
             Scalars::Point(_) => Vec::new(),
         };
-        let boundary: Vec<u32> =
-            frame.topology.boundary_faces().iter().map(|b| b.cell << 2 | u32::from(b.face)).collect();
         let transfer = &settings.transfer;
         let breakpoints: Vec<f32> = transfer.breakpoints().iter().map(|&b| b as f32).collect();
         let intervals = transfer_intervals(transfer);
@@ -462,14 +510,19 @@ impl Gpu {
                 return Err(GpuError::TooLarge { what, bytes, limit: self.max_binding });
             }
         }
-        let used = |shift: u32, vec4s: usize| vec4s.div_ceil(1 << shift);
         let walk = Walk {
-            parts: (used(cell_shift, 2 * frame.mesh.tets().len()), used(point_shift, 2 * frame.view_points.len())),
-            params_template: (point_shift, cell_shift, map, exact, breakpoints.len() as u32, !cell_values.is_empty()),
+            point_parts: (2 * frame.view_points.len()).div_ceil(1 << point_shift),
+            params_template: (
+                point_shift,
+                mesh.cell_shift,
+                map,
+                exact,
+                breakpoints.len() as u32,
+                !cell_values.is_empty(),
+            ),
             points,
-            cells,
+            mesh,
             cell_values: self.storage("cell values", bytemuck::cast_slice(&cell_values))?,
-            boundary: self.storage("boundary faces", bytemuck::cast_slice(&boundary))?,
             breakpoints: self.storage("breakpoints", bytemuck::cast_slice(&breakpoints))?,
             intervals: self.storage("intervals", bytemuck::cast_slice(&intervals))?,
             pixels: self.buffer("rays", rays * 32, storage | copy),
@@ -612,16 +665,15 @@ impl Gpu {
     }
 }
 
-/// One frame on the GPU: what it uploaded, and the buffers its chunks reuse.
-struct Walk {
+/// One frame on the GPU: the scene's cells, what the frame uploaded, and the buffers its chunks reuse.
+struct Walk<'m> {
     /// point_shift, cell_shift, the scalar mapping, exact, breakpoints, cell data.
     params_template: (u32, u32, [f32; 3], bool, u32, bool),
-    /// Non-empty parts of the cells and of the points.
-    parts: (usize, usize),
+    /// Non-empty parts of the points.
+    point_parts: usize,
+    mesh: &'m GpuMesh,
     points: Vec<wgpu::Buffer>,
-    cells: Vec<wgpu::Buffer>,
     cell_values: wgpu::Buffer,
-    boundary: wgpu::Buffer,
     breakpoints: wgpu::Buffer,
     intervals: wgpu::Buffer,
     pixels: wgpu::Buffer,
@@ -634,7 +686,7 @@ struct Walk {
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer)>,
 }
 
-impl Walk {
+impl Walk<'_> {
     /// Walks the rays of `pixels` (at most a chunk) to their ends, round after round.
     fn run(
         &mut self,
@@ -653,7 +705,7 @@ impl Walk {
         let (ps, cs, map, exact, nb, cell_data) = self.params_template;
         let params = gpu.params(frame, ps, cs, n, 0, map, exact, nb, cell_data);
         let mut group = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
-        for (k, b) in self.cells.iter().enumerate() {
+        for (k, b) in self.mesh.cells.iter().enumerate() {
             group.push(wgpu::BindGroupEntry { binding: 1 + k as u32, resource: b.as_entire_binding() });
         }
         for (k, b) in self.points.iter().enumerate() {
@@ -661,7 +713,7 @@ impl Walk {
         }
         for (binding, b) in [
             (9, &self.cell_values),
-            (10, &self.boundary),
+            (10, &self.mesh.boundary),
             (11, &self.pixels),
             (12, &self.entries),
             (13, &self.breakpoints),
@@ -770,6 +822,27 @@ fn params_words(
     ]
 }
 
+/// What the GPU back end does not render yet, refused with the reason.
+fn refuse_unsupported(settings: &RenderSettings) -> Result<(), GpuError> {
+    let o = &settings.options;
+    if o.integrator == IntegratorKind::Bunyk {
+        return Err(GpuError::Unsupported("the bunyk integrator (exact and maximum intensity projection only)"));
+    }
+    if o.early_termination.is_some() {
+        return Err(GpuError::Unsupported("early termination"));
+    }
+    for (used, what) in [
+        (!o.clip_planes.is_empty(), "clipping planes"),
+        (!o.isosurfaces.is_empty(), "isosurfaces"),
+        (o.lighting.is_some(), "lighting"),
+    ] {
+        if used {
+            return Err(GpuError::Unsupported(what));
+        }
+    }
+    Ok(())
+}
+
 /// `Err` once the caller has asked to stop.
 fn check_cancel(control: RenderControl<'_>) -> Result<(), GpuError> {
     match control.cancel {
@@ -857,11 +930,8 @@ fn chunk_records(frame: &Frame<'_>, pixels: &[u32]) -> (Vec<[f32; 4]>, Vec<u32>)
 }
 
 /// Per cell, its vertices and its neighbour across each face (walk.wgsl's `cells`).
-fn cell_records(frame: &Frame<'_>) -> Vec<[u32; 4]> {
-    let topology = frame.topology;
-    frame
-        .mesh
-        .tets()
+fn cell_records(mesh: &tetray::Mesh, topology: &tetray::topology::Topology) -> Vec<[u32; 4]> {
+    mesh.tets()
         .par_iter()
         .enumerate()
         .flat_map_iter(|(c, &tet)| {

@@ -373,6 +373,19 @@ fn a_split_mesh_a_small_budget_and_small_chunks_change_nothing() {
     );
     assert_eq!(sb.dispatches, 1);
     check_on(&split, "split, small budget", &scene, &settings);
+    // Cells uploaded once serve frames of other views of the same scene, and refuse another scene's.
+    let mesh = split.upload(&scene).unwrap();
+    assert_eq!(mesh.cell_parts(), 4);
+    for azimuth in [40.0, 130.0] {
+        let camera = Camera::orbit(&scene.mesh.bounds(), &Orbit { azimuth_deg: azimuth, ..Orbit::default() }).unwrap();
+        let view = RenderSettings::new(camera, ImageSize { width: 40, height: 36 });
+        let (once, _) = split.render_uploaded(&mesh, &scene, &view, Default::default()).unwrap();
+        let (fresh, _) = plain.render(&scene, &view).unwrap();
+        assert!(once.pixels.iter().zip(&fresh.pixels).all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits)));
+    }
+    let other = Scene::new(tetray::structured::default_dataset_with_size([6, 5, 4])).unwrap();
+    let e = split.render_uploaded(&mesh, &other, &settings, Default::default()).unwrap_err();
+    assert!(e.to_string().contains("uploaded from another scene"), "{e}");
     // Too large for four parts: a clear error, not a crash.
     let tiny = tetray_gpu::Gpu::with_options(tetray_gpu::GpuOptions {
         max_binding: Some(cells_bytes / 16),

@@ -381,7 +381,8 @@ fn gpu_frame(
     }
     #[cfg(feature = "gpu")]
     {
-        gpu.render_frame(scene, settings, control).map(|(r, s)| (r, Some(s))).map_err(|e| match e {
+        let frame = gpu.upload(scene).and_then(|mesh| gpu.render_frame(&mesh, scene, settings, control));
+        frame.map(|(r, s)| (r, Some(s))).map_err(|e| match e {
             tetray_gpu::GpuError::Render(e) => FrameError::Engine(e),
             e @ tetray_gpu::GpuError::Unsupported(_) => FrameError::Value(e.to_string()),
             e => FrameError::Runtime(e.to_string()),
