@@ -35,8 +35,9 @@ else
     missing "mpiexec and mpicc" "apt-get install openmpi-bin libopenmpi-dev libclang-dev" "the MPI tests of tetray-dist"
 fi
 
-section "cargo test -p tetray-cli --features gpu (tetray render --backend gpu on the machine's adapter: lavapipe in CI)"
+section "cargo test -p tetray-cli -p tetray-view --features gpu (tetray render and view --backend gpu on the machine's adapter: lavapipe in CI)"
 cargo test --release -p tetray-cli --features gpu --test gpu
+cargo test --release -p tetray-view --features gpu --test gpu_frames
 
 web=crates/tetray-view/web
 section "the viewer page's unit tests: node --test $web/tests/*.test.js"

@@ -35,6 +35,11 @@ pub struct ViewArgs {
     /// Worker threads for rendering (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Where frames are rendered: cpu (the exact engine) or gpu (the walk on a GPU through wgpu, uncertain
+    /// rays on the CPU, and on the CPU too every frame the GPU does not render: lighting, isosurfaces,
+    /// clipping, the bunyk integrator; a build with the `gpu` feature).
+    #[arg(long, value_enum, default_value_t = crate::render::BackendArg::Cpu)]
+    pub backend: crate::render::BackendArg,
 }
 
 #[cfg(not(feature = "view"))]
@@ -87,7 +92,23 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
     if let Some(warning) = scene.dropped_cells_warning() {
         eprintln!("warning: {name}: {warning}");
     }
-    let model = Model::from_scene(Arc::new(scene), name, state)?;
+    let scene = Arc::new(scene);
+    let model = Model::from_scene(scene.clone(), name, state)?;
+    let model =
+        match args.backend {
+            crate::render::BackendArg::Cpu => model,
+            #[cfg(feature = "gpu")]
+            crate::render::BackendArg::Gpu => {
+                let frames = tetray_view::GpuFrames::new(&scene).map_err(|e| fail(format!("--backend gpu: {e}")))?;
+                eprintln!("tetray view: frames on {}", tetray_view::Frames::name(&frames));
+                model.with_frames(Arc::new(frames))
+            }
+            #[cfg(not(feature = "gpu"))]
+            crate::render::BackendArg::Gpu => return Err(fail(
+                "this tetray was built without the GPU back end: build it with `cargo build --release -p tetray-cli \
+                 --features gpu`",
+            )),
+        };
     let config = ServerConfig {
         host: args.host.clone(),
         port: args.port,

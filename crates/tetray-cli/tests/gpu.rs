@@ -61,3 +61,50 @@ fn the_gpu_renders_the_cpus_image() {
     assert!(stderr(&out).contains("the bunyk integrator"), "{}", stderr(&out));
     assert!(!d.join("x.png").exists());
 }
+
+/// `tetray view --backend gpu` without the feature: the same clear error, before anything is served.
+#[cfg(not(feature = "gpu"))]
+#[test]
+fn without_the_feature_the_viewer_on_the_gpu_is_a_clear_error() {
+    let out = Command::new(env!("CARGO_BIN_EXE_tetray"))
+        .args(["view", "--backend", "gpu", "--no-browser"])
+        .output()
+        .expect("tetray");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("built without the GPU back end"), "{}", stderr(&out));
+}
+
+/// `tetray view --backend gpu` opens the adapter, uploads the cells and serves: it says where its frames
+/// are rendered before it prints the page's address.
+#[cfg(feature = "gpu")]
+#[test]
+fn the_viewer_serves_frames_from_the_gpu() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tetray"))
+        .args(["view", "--backend", "gpu", "--no-browser", "--size", "32x24"])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("tetray view");
+    let (send, receive) = std::sync::mpsc::channel();
+    let stderr = child.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = send.send(line);
+        }
+    });
+    let mut lines = Vec::new();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while !lines.iter().any(|l: &String| l.contains("frames on the GPU")) && std::time::Instant::now() < deadline {
+        if let Ok(line) = receive.recv_timeout(std::time::Duration::from_millis(200)) {
+            lines.push(line);
+        }
+        if let Ok(Some(status)) = child.try_wait() {
+            panic!("tetray view exited ({status}): {lines:?}");
+        }
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(lines.iter().any(|l| l.contains("frames on the GPU (")), "{lines:?}");
+}

@@ -12,6 +12,7 @@
 //! | [`model`] | the loaded mesh shared by all sessions: the [`tetray::Scene`] (renumbered as `tetray render` renumbers it), name, metadata JSON (fields, ranges, bounds, counts), histograms cached per (field, bins, log, range) | tetray |
 //! | [`scheduler`] | one render thread per session: latest state wins, a new state cancels the frame in flight, a coarse frame while interacting, progressive refining then a lossless final frame when still; flow control (at most 2 frames unacknowledged) | tetray, std threads only (no async runtime) |
 //! | [`protocol`] | the [`Session`]: message handling ([`Session::handle_text`]), replies, screenshots; transport-agnostic | scheduler, model |
+//! | [`frames`] | who renders the frames: the CPU engine, or a [`Frames`] back end given to the model (`GpuFrames`, feature `gpu`: the walk on a GPU, what it does not render on the CPU) | tetray (tetray-gpu with `gpu`) |
 //! | [`encode`] | JPEG (coarse, refining), PNG (final, screenshots), raw `f32`, the binary frame envelope | jpeg-encoder, png |
 //! | [`assets`] | the embedded page (every page file of `web/`, listed by `build.rs`) and the notebook widget's one-file bundle (the rule of `web/bundle.md`) | - |
 //! | `server` (feature `server`, default on) | axum + tokio: routes, token, Host/Origin checks, the WebSocket pump, browser opening | axum, tokio |
@@ -139,12 +140,16 @@
 
 pub mod assets;
 pub mod encode;
+pub mod frames;
 pub mod model;
 pub mod protocol;
 pub mod scheduler;
 #[cfg(feature = "server")]
 pub mod server;
 
+pub use frames::Frames;
+#[cfg(feature = "gpu")]
+pub use frames::GpuFrames;
 pub use model::{Model, ModelError};
 pub use protocol::{Limits, Outgoing, Session, Sink};
 #[cfg(feature = "server")]

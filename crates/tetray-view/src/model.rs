@@ -3,12 +3,14 @@
 //! the initial view, and the histograms and mean chord that the transfer-function editor asks for,
 //! computed once and cached.
 
+use crate::frames::Frames;
 use serde_json::{json, Value};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 use tetray::histogram::{self, Histogram};
+use tetray::render::RenderControl;
 use tetray::state::ViewState;
-use tetray::{Association, Mesh, Scene};
+use tetray::{Association, Mesh, RenderError, RenderSettings, Rendered, Scene};
 
 /// Histograms kept per model; past this many the cache starts over (each is a few KiB, but a client
 /// could ask for any number of distinct ranges).
@@ -47,6 +49,8 @@ pub struct Model {
     meta: Value,
     histograms: Mutex<HashMap<HistogramKey, Arc<Histogram>>>,
     mean_chord: OnceLock<f64>,
+    /// Who renders its frames (`None`: the CPU engine).
+    frames: Option<Arc<dyn Frames>>,
 }
 
 impl Model {
@@ -65,7 +69,15 @@ impl Model {
         let name = name.into();
         initial.resolve(&scene.mesh).map_err(|source| ModelError::State { name: name.clone(), source })?;
         let meta = metadata(&scene.mesh, &name);
-        Ok(Model { scene, name, initial, meta, histograms: Mutex::new(HashMap::new()), mean_chord: OnceLock::new() })
+        Ok(Model {
+            scene,
+            name,
+            initial,
+            meta,
+            histograms: Mutex::new(HashMap::new()),
+            mean_chord: OnceLock::new(),
+            frames: None,
+        })
     }
 
     /// [`Model::new`] with [`ViewState::initial`] at `size`: tetray's default view (camera, field and the
@@ -85,6 +97,22 @@ impl Model {
 
     pub fn scene(&self) -> &Scene {
         &self.scene
+    }
+
+    /// The model with its frames rendered by `frames` (made for this model's scene), the CPU engine
+    /// taking those it declines.
+    pub fn with_frames(mut self, frames: Arc<dyn Frames>) -> Model {
+        self.frames = Some(frames);
+        self
+    }
+
+    /// One frame of the scene: by the model's [`Frames`] back end where it has one that renders it, else
+    /// by the CPU engine ([`Scene::render`]).
+    pub fn render(&self, settings: &RenderSettings, control: RenderControl<'_>) -> Result<Rendered, RenderError> {
+        if let Some(result) = self.frames.as_ref().and_then(|f| f.render(&self.scene, settings, control)) {
+            return result;
+        }
+        self.scene.render(settings, control)
     }
 
     pub fn mesh(&self) -> &Mesh {
@@ -163,4 +191,54 @@ fn metadata(mesh: &Mesh, name: &str) -> Value {
         "colormaps": tetray::presets::names(),
         "times": null,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use tetray::frame::ImageSize;
+
+    /// A back end that renders MIP frames (by the CPU engine, with its pixels marked) and declines the rest.
+    struct MipOnly {
+        calls: AtomicUsize,
+    }
+
+    impl Frames for MipOnly {
+        fn render(
+            &self,
+            scene: &Scene,
+            settings: &RenderSettings,
+            control: RenderControl<'_>,
+        ) -> Option<Result<Rendered, RenderError>> {
+            self.calls.fetch_add(1, Ordering::Relaxed);
+            if settings.options.integrator != tetray::integrate::IntegratorKind::Mip {
+                return None;
+            }
+            Some(scene.render(settings, control).map(|mut r| {
+                r.image.pixels[0] = [7.0; 4];
+                r
+            }))
+        }
+
+        fn name(&self) -> String {
+            "mip only".into()
+        }
+    }
+
+    #[test]
+    fn frames_go_to_the_back_end_and_what_it_declines_to_the_cpu() {
+        let mesh = tetray::structured::default_dataset_with_size([8, 6, 5]);
+        let model = Model::with_default_view(mesh, "grid", ImageSize { width: 16, height: 12 }).unwrap();
+        let frames = Arc::new(MipOnly { calls: AtomicUsize::new(0) });
+        let model = model.with_frames(frames.clone());
+        let mut settings = model.initial_state().resolve(model.mesh()).unwrap().settings;
+        let cpu = model.scene().render(&settings, Default::default()).unwrap();
+        let declined = model.render(&settings, Default::default()).unwrap();
+        assert_eq!(declined.image.pixels, cpu.image.pixels);
+        settings.options.integrator = tetray::integrate::IntegratorKind::Mip;
+        let taken = model.render(&settings, Default::default()).unwrap();
+        assert_eq!(taken.image.pixels[0], [7.0; 4]);
+        assert_eq!(frames.calls.load(Ordering::Relaxed), 2);
+    }
 }

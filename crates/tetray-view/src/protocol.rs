@@ -663,7 +663,6 @@ pub fn screenshot_png(
     state.size = ImageSize { width, height };
     let resolved = state.resolve(model.mesh()).map_err(|e| format!("screenshot: state: {e}"))?;
     let rendered = model
-        .scene()
         .render(&resolved.settings, RenderControl { cancel, on_tile: None })
         .map_err(|e| format!("screenshot: {}: {e}", model.name()))?;
     let render = rendered.stats.prep2 + rendered.stats.ray_casting;

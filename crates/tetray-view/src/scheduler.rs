@@ -487,7 +487,7 @@ fn render_coarse(
     let mut settings = job.settings.clone();
     settings.size = coarse_size(job.settings.size, stride);
     settings.options.progressive = false;
-    let rendered = model.scene().render(&settings, RenderControl { cancel: Some(cancel), on_tile: None })?;
+    let rendered = model.render(&settings, RenderControl { cancel: Some(cancel), on_tile: None })?;
     cost.learn(&rendered, true);
     let render = rendered.stats.prep2 + rendered.stats.ray_casting;
     let _ = encoder.send(EncodeJob {
@@ -561,7 +561,7 @@ fn render_still(
             });
         }
     };
-    let rendered = model.scene().render(&settings, RenderControl { cancel: Some(cancel), on_tile: Some(&on_tile) })?;
+    let rendered = model.render(&settings, RenderControl { cancel: Some(cancel), on_tile: Some(&on_tile) })?;
     drop(grid);
     cost.learn(&rendered, false);
     let s = &rendered.stats;
