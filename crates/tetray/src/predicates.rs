@@ -28,7 +28,7 @@ use robust::Coord;
 
 const EPS: f64 = f64::EPSILON * 0.5;
 /// Shewchuk's `ccwerrboundA`.
-const ORIENT2D_BOUND: f64 = (3.0 + 16.0 * EPS) * EPS;
+pub(crate) const ORIENT2D_BOUND: f64 = (3.0 + 16.0 * EPS) * EPS;
 /// Shewchuk's `o3derrboundA`.
 const ORIENT3D_BOUND: f64 = (7.0 + 56.0 * EPS) * EPS;
 

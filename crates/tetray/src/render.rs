@@ -55,8 +55,8 @@ pub struct RenderOptions {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum WalkMode {
     /// Eight rays at a time in vector lanes ([`crate::walk::lanes`]) where the CPU has AVX-512 and the
-    /// frame allows (a perspective view, point data, no clipping, isosurfaces or lighting); otherwise one
-    /// at a time.
+    /// frame allows (point data, no clipping, isosurfaces or lighting; perspective or orthographic);
+    /// otherwise one at a time.
     #[default]
     Auto,
     /// One ray at a time ([`crate::walk::RayCursor`]).
@@ -212,14 +212,13 @@ pub struct RayShader<'a> {
     overlapping: bool,
 }
 
-/// Whether the lanes can walk this frame's rays: a perspective view with point scalars on a CPU with
-/// AVX-512 (see [`crate::walk::lanes`]).
+/// Whether the lanes can walk this frame's rays: point scalars on a CPU with AVX-512, either projection
+/// (see [`crate::walk::lanes`]).
 fn lanes_suit(frame: &Frame<'_>, scalars: Scalars<'_>) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        matches!(scalars, Scalars::Point(_))
-            && matches!(frame.camera.projection, crate::camera::Projection::Perspective { .. })
-            && crate::walk::lanes::available()
+        let _ = frame;
+        matches!(scalars, Scalars::Point(_)) && crate::walk::lanes::available()
     }
     #[cfg(not(target_arch = "x86_64"))]
     {

@@ -207,8 +207,8 @@ fn collect(out: &mut Vec<Segment>, stop_after: usize) -> impl FnMut(&Segment) ->
     }
 }
 
-/// The perspective views of the eight-ray tests: generic orbits of several meshes, a view whose pixel
-/// centres run down vertex columns (ties), and an eye inside the mesh.
+/// The views of the eight-ray tests: generic orbits of several meshes, perspective and orthographic, views
+/// whose pixel centres run down vertex columns (ties), and an eye inside the mesh.
 fn lane_cases() -> Vec<(&'static str, Mesh, Camera)> {
     let orbit = |mesh: &Mesh, azimuth_deg: f64| {
         Camera::orbit(&mesh.bounds(), &Orbit { azimuth_deg, ..Orbit::default() }).unwrap()
@@ -225,13 +225,26 @@ fn lane_cases() -> Vec<(&'static str, Mesh, Camera)> {
         // Every case carries the reference fields `f` (point) and `c` (cell).
         let mesh = meshes::with_fields(mesh.points().to_vec(), mesh.tets().to_vec());
         let camera = orbit(&mesh, azimuth);
-        cases.push((name, mesh, camera));
+        let ortho = Camera::orbit(
+            &mesh.bounds(),
+            &Orbit { azimuth_deg: azimuth + 20.0, orthographic: true, ..Orbit::default() },
+        )
+        .unwrap();
+        cases.push((name, mesh.clone(), camera));
+        cases.push((name, mesh, ortho));
     }
     let grid = meshes::exact_grid(4, 0.25, 0.3);
     cases.push((
         "vertex columns",
-        grid,
+        grid.clone(),
         Camera::look_at([0.5, 0.5, 3.0], [0.5, 0.5, 0.0], [0.0, 1.0, 0.0], perspective).unwrap(),
+    ));
+    // Orthographic along the columns: the odd image's centre ray runs down the column through (0.5, 0.5).
+    let columns = Projection::Orthographic { parallel_scale: 0.6 };
+    cases.push((
+        "vertex columns, orthographic",
+        grid,
+        Camera::look_at([0.5, 0.5, 3.0], [0.5, 0.5, 0.0], [0.0, 1.0, 0.0], columns).unwrap(),
     ));
     let inside = meshes::convex_box();
     let c = inside.bounds().center();
@@ -333,7 +346,7 @@ fn eight_rays_at_once_give_each_pixel_the_segments_of_its_one_ray_walk() {
             }
         }
     }
-    assert!(compared == 7 * 3 * 2 && segments_compared > 100_000, "{compared} cases, {segments_compared} segments");
+    assert!(compared == 13 * 3 * 2 && segments_compared > 200_000, "{compared} cases, {segments_compared} segments");
     assert!(ties > 0, "the vertex-column view exercised the tie rule");
 }
 

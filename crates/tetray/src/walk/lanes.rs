@@ -1,7 +1,7 @@
 //! Eight rays walked at once: the steady step of [`super::RayCursor`] (a path inside the mesh, its face's
-//! sides all certain) computed for eight perspective rays in the lanes of AVX-512 registers, everything
-//! else (entering, re-entering, leaving, a side the fast filter cannot certify, ties) by the one-ray
-//! cursor itself.
+//! sides all certain) computed for eight rays (perspective or orthographic) in the lanes of AVX-512
+//! registers, everything else (entering, re-entering, leaving, a side the fast filter cannot certify,
+//! ties) by the one-ray cursor itself.
 //!
 //! The lanes run the same floating-point operations in the same order as [`super::exit_face`] and
 //! [`super::Walker::exit_point`] (products and sums, no fused multiply-add, one division per weight), so
@@ -16,7 +16,7 @@
 
 use super::{certain, Face, Flow, Path, PathEnd, RayCursor, RayReport, Scalars, Segment};
 use crate::frame::{AnyRay, Frame};
-use crate::predicates::PerspectiveRay;
+use crate::predicates::{OrthoRay, PerspectiveRay, ViewRay, ORIENT2D_BOUND};
 use crate::topology::BOUNDARY_BIT;
 use std::arch::x86_64::*;
 
@@ -84,21 +84,66 @@ impl Batch {
     }
 }
 
+/// A ray the lanes walk: what they hold of it, and which step they run.
+pub trait LaneRay: ViewRay {
+    /// The step's side formula: orthographic (`OrthoRay::fan_sides`) or perspective.
+    const ORTHO: bool;
+    /// The ray of a frame's [`AnyRay`] of this projection.
+    fn of(ray: AnyRay) -> Option<Self>;
+    /// x, y (the direction's, or the orthographic line's), the distance per unit of view depth, and the
+    /// fan filter's per-frame bound (perspective; orthographic rays bound each side by its own products).
+    fn lane(&self) -> [f64; 4];
+    /// Whether the vector step's filter can certify this ray's sides at all.
+    fn fan_filter(&self) -> bool;
+}
+
+impl LaneRay for PerspectiveRay {
+    const ORTHO: bool = false;
+    fn of(ray: AnyRay) -> Option<Self> {
+        match ray {
+            AnyRay::Perspective(r) => Some(r),
+            AnyRay::Ortho(_) => None,
+        }
+    }
+    fn lane(&self) -> [f64; 4] {
+        [self.x, self.y, self.length, self.fan_bound]
+    }
+    fn fan_filter(&self) -> bool {
+        self.fan_bound.is_finite()
+    }
+}
+
+impl LaneRay for OrthoRay {
+    const ORTHO: bool = true;
+    fn of(ray: AnyRay) -> Option<Self> {
+        match ray {
+            AnyRay::Ortho(r) => Some(r),
+            AnyRay::Perspective(_) => None,
+        }
+    }
+    fn lane(&self) -> [f64; 4] {
+        // `distance_at_depth(z)` is z itself, and z * 1 is z bit for bit.
+        [self.x, self.y, 1.0, 0.0]
+    }
+    fn fan_filter(&self) -> bool {
+        true
+    }
+}
+
 /// One pixel's walk in a lane.
-struct Slot<'e> {
+struct Slot<'e, R: LaneRay> {
     pixel: usize,
-    cursor: RayCursor<'e, PerspectiveRay>,
+    cursor: RayCursor<'e, R>,
 }
 
 /// Whether `cursor` is in the state the vector step continues: on a path, with three certain sides, and a
 /// ray the fan filter can certify (point scalars are checked once per call).
-fn steady(cursor: &RayCursor<'_, PerspectiveRay>) -> bool {
-    cursor.ray.fan_bound.is_finite()
-        && cursor.path.as_ref().is_some_and(|p| p.face.sides.iter().all(|s| s.value != 0.0))
+fn steady<R: LaneRay>(cursor: &RayCursor<'_, R>) -> bool {
+    cursor.ray.fan_filter() && cursor.path.as_ref().is_some_and(|p| p.face.sides.iter().all(|s| s.value != 0.0))
 }
 
 impl Lanes {
-    fn load(&mut self, l: usize, cursor: &RayCursor<'_, PerspectiveRay>) {
+    fn load<R: LaneRay>(&mut self, l: usize, cursor: &RayCursor<'_, R>) {
         let path = cursor.path.as_ref().expect("a steady cursor is on a path");
         self.cell[l] = path.cell as u64;
         for k in 0..3 {
@@ -111,16 +156,13 @@ impl Lanes {
         }
         self.t_in[l] = path.t_in;
         self.s_in[l] = path.s_in;
-        self.rx[l] = cursor.ray.x;
-        self.ry[l] = cursor.ray.y;
-        self.length[l] = cursor.ray.length;
-        self.bound[l] = cursor.ray.fan_bound;
+        [self.rx[l], self.ry[l], self.length[l], self.bound[l]] = cursor.ray.lane();
         self.path_steps[l] = cursor.path_steps as u64;
         self.emitted[l] = 0;
     }
 
     /// Gives lane `l`'s state back to its cursor (its path, if `on_path`, and its step count).
-    fn store(&self, l: usize, cursor: &mut RayCursor<'_, PerspectiveRay>, on_path: bool) {
+    fn store<R: LaneRay>(&self, l: usize, cursor: &mut RayCursor<'_, R>, on_path: bool) {
         cursor.state.report.steps += self.emitted[l];
         if !on_path {
             return;
@@ -173,18 +215,25 @@ pub fn segments_one_by_one<C: LaneConsumer + ?Sized>(consumer: &mut C, first: us
     stop
 }
 
-/// Walks the rays of `pixels` (row-major indices into a perspective `frame`), [`RAYS`] at a time, handing
-/// each ray's segments to `consumer` in order. Each pixel gets exactly the segments, flow and report of
-/// [`super::walk_pixel`]; pixels finish in no particular order.
+/// Walks the rays of `pixels` (row-major indices into `frame`, perspective or orthographic), [`RAYS`] at
+/// a time, handing each ray's segments to `consumer` in order. Each pixel gets exactly the segments, flow
+/// and report of [`super::walk_pixel`]; pixels finish in no particular order.
 ///
 /// # Panics
-/// If the CPU lacks AVX-512 ([`available`]) or `frame` is not a perspective view.
+/// If the CPU lacks AVX-512 ([`available`]).
 pub fn walk_pixels(frame: &Frame<'_>, scalars: Scalars<'_>, pixels: &[u32], consumer: &mut impl LaneConsumer) {
+    match frame.camera.projection {
+        crate::camera::Projection::Perspective { .. } => walk_rays::<PerspectiveRay>(frame, scalars, pixels, consumer),
+        crate::camera::Projection::Orthographic { .. } => walk_rays::<OrthoRay>(frame, scalars, pixels, consumer),
+    }
+}
+
+/// [`walk_pixels`] for the frame's kind of ray `R`.
+fn walk_rays<R: LaneRay>(frame: &Frame<'_>, scalars: Scalars<'_>, pixels: &[u32], consumer: &mut impl LaneConsumer) {
     assert!(available(), "walk::lanes needs AVX-512 F and DQ");
     let width = frame.size.width;
-    let ray_of = |pixel: usize| match frame.ray(pixel as u32 % width, pixel as u32 / width) {
-        AnyRay::Perspective(ray) => ray,
-        AnyRay::Ortho(_) => panic!("walk::lanes walks perspective views only"),
+    let ray_of = |pixel: usize| -> R {
+        R::of(frame.ray(pixel as u32 % width, pixel as u32 / width)).expect("the frame's rays are of its projection")
     };
     let Scalars::Point(values) = scalars else {
         // Cell scalars never make a lane steady: every step is the cursor's.
@@ -198,7 +247,7 @@ pub fn walk_pixels(frame: &Frame<'_>, scalars: Scalars<'_>, pixels: &[u32], cons
         return;
     };
     let mut next_pixel = pixels.iter();
-    let mut slots: [Option<Slot<'_>>; RAYS] = Default::default();
+    let mut slots: [Option<Slot<'_, R>>; RAYS] = std::array::from_fn(|_| None);
     let mut lanes: [Lanes; GROUPS] = Default::default();
     let mut batch: [Batch; GROUPS] = Default::default();
     let limit = frame.mesh.tets().len() as u64 + 1;
@@ -248,7 +297,7 @@ pub fn walk_pixels(frame: &Frame<'_>, scalars: Scalars<'_>, pixels: &[u32], cons
                 // comes from the mesh and its topology (cells, their vertices and neighbours), all in
                 // bounds of the slices.
                 exits[g] = unsafe {
-                    step(
+                    step::<R>(
                         &mut lanes[g],
                         in_lanes[g],
                         frame.mesh.tets().as_ptr() as *const i64,
@@ -323,7 +372,7 @@ unsafe fn gather_pd(base: *const f64, index: __m512i, offset: usize) -> __m512d 
 /// lane's cell and face ids valid in them.
 #[target_feature(enable = "avx512f,avx512dq")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn step(
+unsafe fn step<R: LaneRay>(
     s: &mut Lanes,
     active: __mmask8,
     tets: *const i64,
@@ -365,21 +414,39 @@ unsafe fn step(
     let ay = gather_pd(points, apex3, 1);
     let az = gather_pd(points, apex3, 2);
     let a_scalar = gather_pd(values, apex, 0);
-    // `PerspectiveRay::fan_sides`: m = d × apex, then m · v[k].
     let (rx, ry) = (ld!(s.rx), ld!(s.ry));
-    let m0 = _mm512_sub_pd(_mm512_mul_pd(ry, az), ay);
-    let m1 = _mm512_sub_pd(ax, _mm512_mul_pd(rx, az));
-    let m2 = _mm512_sub_pd(_mm512_mul_pd(rx, ay), _mm512_mul_pd(ry, ax));
     let px = [ld!(s.px[0]), ld!(s.px[1]), ld!(s.px[2])];
     let py = [ld!(s.py[0]), ld!(s.py[1]), ld!(s.py[2])];
     let pz = [ld!(s.pz[0]), ld!(s.pz[1]), ld!(s.pz[2])];
-    let a: [__m512d; 3] = std::array::from_fn(|k| {
-        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(m0, px[k]), _mm512_mul_pd(m1, py[k])), _mm512_mul_pd(m2, pz[k]))
-    });
-    let bound = ld!(s.bound);
-    let certified = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(_mm512_abs_pd(a[0]), bound)
-        & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(_mm512_abs_pd(a[1]), bound)
-        & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(_mm512_abs_pd(a[2]), bound);
+    let (a, certified): ([__m512d; 3], __mmask8) = if R::ORTHO {
+        // `OrthoRay::fan_sides`: the apex's translation shared by the three edges, each side bounded by
+        // its own products (`ORIENT2D_BOUND`), in the same operations and order.
+        let (dx, dy) = (_mm512_sub_pd(ax, rx), _mm512_sub_pd(ay, ry));
+        let bound = _mm512_set1_pd(ORIENT2D_BOUND);
+        let mut certified = 0xff;
+        let a = std::array::from_fn(|k| {
+            let l = _mm512_mul_pd(dx, _mm512_sub_pd(py[k], ry));
+            let r = _mm512_mul_pd(dy, _mm512_sub_pd(px[k], rx));
+            let det = _mm512_sub_pd(l, r);
+            let limit = _mm512_mul_pd(bound, _mm512_add_pd(_mm512_abs_pd(l), _mm512_abs_pd(r)));
+            certified &= _mm512_cmp_pd_mask::<_CMP_GT_OQ>(_mm512_abs_pd(det), limit);
+            det
+        });
+        (a, certified)
+    } else {
+        // `PerspectiveRay::fan_sides`: m = d × apex, then m · v[k].
+        let m0 = _mm512_sub_pd(_mm512_mul_pd(ry, az), ay);
+        let m1 = _mm512_sub_pd(ax, _mm512_mul_pd(rx, az));
+        let m2 = _mm512_sub_pd(_mm512_mul_pd(rx, ay), _mm512_mul_pd(ry, ax));
+        let a: [__m512d; 3] = std::array::from_fn(|k| {
+            _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(m0, px[k]), _mm512_mul_pd(m1, py[k])), _mm512_mul_pd(m2, pz[k]))
+        });
+        let bound = ld!(s.bound);
+        let certified = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(_mm512_abs_pd(a[0]), bound)
+            & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(_mm512_abs_pd(a[1]), bound)
+            & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(_mm512_abs_pd(a[2]), bound);
+        (a, certified)
+    };
     // "Same sign as the entry face" bits; the exit is the one k with bit k set and bit k + 1 clear.
     let side = [ld!(s.side[0]), ld!(s.side[1]), ld!(s.side[2])];
     let positive = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(side[0], zero);
