@@ -26,6 +26,10 @@ struct Tables {
     width: f64,
     inv_unit: f64,
     breakpoints: Vec<f64>,
+    /// Per interval (padded to eight): the breakpoints below and above it (minus and plus infinity at
+    /// the ends), for the test that a segment lies strictly inside the interval its ray was in.
+    below: [f64; MAX_INTERVALS],
+    above: [f64; MAX_INTERVALS],
     /// Per interval (padded to eight): start, width, colour at the start and its change, opacity at the
     /// start and its change, and whether the interval has no width (then its start values hold).
     u0: [f64; MAX_INTERVALS],
@@ -49,6 +53,8 @@ impl Tables {
             width,
             inv_unit: exact.inv_unit,
             breakpoints: exact.shading.transfer.breakpoints().to_vec(),
+            below: [f64::NEG_INFINITY; MAX_INTERVALS],
+            above: [f64::INFINITY; MAX_INTERVALS],
             u0: [0.0; MAX_INTERVALS],
             iwidth: [0.0; MAX_INTERVALS],
             rgb0: [[0.0; MAX_INTERVALS]; 3],
@@ -56,6 +62,10 @@ impl Tables {
             opacity0: [0.0; MAX_INTERVALS],
             opacity_delta: [0.0; MAX_INTERVALS],
         };
+        for (i, &b) in t.breakpoints.iter().enumerate() {
+            t.above[i] = b;
+            t.below[i + 1] = b;
+        }
         for (i, interval) in intervals.iter().enumerate() {
             let p = interval.parts();
             t.u0[i] = p.u0;
@@ -83,6 +93,14 @@ pub(crate) struct ExactLanes<'e> {
     opacity: [f64; RAYS],
     hint: [u64; RAYS],
     nan: [u64; RAYS],
+    /// Where each ray's last vector segment ended: its scalar (NaN when there is none to reuse), and there
+    /// the normalised scalar, the fraction of its interval, the opacity and the colour. The next segment
+    /// starts at that scalar, in that interval, so these are its start's values bit for bit.
+    end_s: [f64; RAYS],
+    end_u: [f64; RAYS],
+    end_w: [f64; RAYS],
+    end_opacity: [f64; RAYS],
+    end_rgb: [[f64; RAYS]; 3],
     /// Finished rays: (pixel, premultiplied RGBA, walk report, NaN segments skipped).
     pub done: Vec<(u32, [f32; 4], RayReport, u64)>,
 }
@@ -99,6 +117,11 @@ impl<'e> ExactLanes<'e> {
             opacity: [0.0; RAYS],
             hint: [0; RAYS],
             nan: [0; RAYS],
+            end_s: [f64::NAN; RAYS],
+            end_u: [0.0; RAYS],
+            end_w: [0.0; RAYS],
+            end_opacity: [0.0; RAYS],
+            end_rgb: [[0.0; RAYS]; 3],
             done: Vec::with_capacity(capacity),
         }
     }
@@ -106,6 +129,8 @@ impl<'e> ExactLanes<'e> {
     /// One segment of lane `lane` by [`Exact`] itself (NaN scalars counted and skipped, as the renderer
     /// does), without the stop test.
     fn add_one(&mut self, lane: usize, seg: &Segment) {
+        // The next segment's start is not known to the vector path.
+        self.end_s[lane] = f64::NAN;
         if seg.s_in.is_nan() || seg.s_out.is_nan() {
             self.nan[lane] += 1;
             return;
@@ -145,7 +170,10 @@ impl<'e> ExactLanes<'e> {
         let work = mask & !nan & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(length, zero);
         // `ScalarMapping::normalise`.
         let (lo, width) = (_mm512_set1_pd(t.lo), _mm512_set1_pd(t.width));
-        let u0 = _mm512_div_pd(_mm512_sub_pd(s_in, lo), width);
+        // Lanes whose segment starts where their last vector segment ended (NaN never equals).
+        let reuse = work & _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(s_in, ld!(self.end_s[first..]));
+        let fresh = work & !reuse != 0;
+        let u0 = if fresh { _mm512_div_pd(_mm512_sub_pd(s_in, lo), width) } else { ld!(self.end_u[first..]) };
         let u1 = _mm512_div_pd(_mm512_sub_pd(s_out, lo), width);
         let inf = _mm512_set1_pd(f64::INFINITY);
         let finite = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u0), inf)
@@ -153,15 +181,26 @@ impl<'e> ExactLanes<'e> {
         let increasing = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(u0, u1);
         let u_lo = _mm512_mask_blend_pd(increasing, u1, u0);
         let u_hi = _mm512_mask_blend_pd(increasing, u0, u1);
-        // Strictly inside interval h: h breakpoints below u_lo and h at or below u_hi.
-        let (mut below, mut at_or_below) = (_mm512_setzero_si512(), _mm512_setzero_si512());
-        let step = _mm512_set1_epi64(1);
-        for &b in &t.breakpoints {
-            let b = _mm512_set1_pd(b);
-            below = _mm512_mask_add_epi64(below, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, u_lo), below, step);
-            at_or_below =
-                _mm512_mask_add_epi64(at_or_below, _mm512_cmp_pd_mask::<_CMP_LE_OQ>(b, u_hi), at_or_below, step);
-        }
+        // Strictly inside interval h: h breakpoints below u_lo and h at or below u_hi. Most segments lie in
+        // the interval their ray was in (its hint): one test of its two breakpoints, else the count.
+        let hint = _mm512_loadu_epi64(self.hint[first..].as_ptr() as *const i64);
+        let bound = |table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(hint, _mm512_loadu_pd(table.as_ptr()));
+        let in_hint = _mm512_cmple_epu64_mask(hint, _mm512_set1_epi64(t.breakpoints.len() as i64))
+            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(bound(&t.below), u_lo)
+            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u_hi, bound(&t.above));
+        let (below, at_or_below) = if work & finite & !in_hint == 0 {
+            (hint, hint)
+        } else {
+            let (mut below, mut at_or_below) = (_mm512_setzero_si512(), _mm512_setzero_si512());
+            let step = _mm512_set1_epi64(1);
+            for &b in &t.breakpoints {
+                let b = _mm512_set1_pd(b);
+                below = _mm512_mask_add_epi64(below, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, u_lo), below, step);
+                at_or_below =
+                    _mm512_mask_add_epi64(at_or_below, _mm512_cmp_pd_mask::<_CMP_LE_OQ>(b, u_hi), at_or_below, step);
+            }
+            (below, at_or_below)
+        };
         let vector = work & finite & _mm512_cmpeq_epi64_mask(below, at_or_below);
         let h = below;
         let pick = |table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
@@ -173,12 +212,20 @@ impl<'e> ExactLanes<'e> {
             let w = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(w, zero), w, zero);
             _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, one), w, one)
         };
-        let (wa, wb) = (fraction(u0), fraction(u1));
+        // A reused start is in the same interval as the end it was (its scalar lies strictly inside it).
+        let wa = if fresh { fraction(u0) } else { ld!(self.end_w[first..]) };
+        let wb = fraction(u1);
         let at = |base: __m512d, delta: __m512d, w: __m512d| {
             _mm512_mask_blend_pd(sloped, base, _mm512_add_pd(base, _mm512_mul_pd(w, delta)))
         };
         let (op0, op_delta) = (pick(&t.opacity0), pick(&t.opacity_delta));
-        let (oa, ob) = (at(op0, op_delta, wa), at(op0, op_delta, wb));
+        let oa = if fresh { at(op0, op_delta, wa) } else { ld!(self.end_opacity[first..]) };
+        let ob = at(op0, op_delta, wb);
+        let rgb: [(__m512d, __m512d); 3] = std::array::from_fn(|c| {
+            let (base, delta) = (pick(&t.rgb0[c]), pick(&t.rgb_delta[c]));
+            let ca = if fresh { at(base, delta, wa) } else { ld!(self.end_rgb[c][first..]) };
+            (ca, at(base, delta, wb))
+        });
         let emits = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(oa, zero) | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ob, zero);
         // `piece::emission_absorption`: optical thicknesses, then the weights for depths up to 1.
         let inv_unit = _mm512_set1_pd(t.inv_unit);
@@ -200,9 +247,7 @@ impl<'e> ExactLanes<'e> {
             let [w0, w1, transmittance] = super::piece::avx512::weights(b0, b1, depth, integrate);
             let opacity = ld!(self.opacity[first..]);
             let remaining = _mm512_sub_pd(one, opacity);
-            for c in 0..3 {
-                let (base, delta) = (pick(&t.rgb0[c]), pick(&t.rgb_delta[c]));
-                let (ca, cb) = (at(base, delta, wa), at(base, delta, wb));
+            for (c, &(ca, cb)) in rgb.iter().enumerate() {
                 let piece = _mm512_add_pd(_mm512_mul_pd(ca, w0), _mm512_mul_pd(cb, w1));
                 let color = ld!(self.color[c][first..]);
                 let color = _mm512_add_pd(color, _mm512_mul_pd(remaining, piece));
@@ -212,6 +257,16 @@ impl<'e> ExactLanes<'e> {
             _mm512_mask_storeu_pd(self.opacity[first..].as_mut_ptr(), integrate, opacity);
         }
         _mm512_mask_storeu_epi64(self.hint[first..].as_mut_ptr() as *mut i64, vector & !careful, h);
+        // The ends the next segments start from; none for the other lanes.
+        let kept = vector & !careful;
+        let store = |a: &mut [f64], v: __m512d| _mm512_mask_storeu_pd(a[first..].as_mut_ptr(), kept, v);
+        _mm512_mask_storeu_pd(self.end_s[first..].as_mut_ptr(), mask, _mm512_mask_blend_pd(kept, _mm512_set1_pd(f64::NAN), s_out));
+        store(&mut self.end_u, u1);
+        store(&mut self.end_w, wb);
+        store(&mut self.end_opacity, ob);
+        for (c, &(_, cb)) in rgb.iter().enumerate() {
+            store(&mut self.end_rgb[c], cb);
+        }
         let mut odd = nan | careful;
         while odd != 0 {
             let l = odd.trailing_zeros() as usize;
@@ -315,6 +370,7 @@ impl LaneConsumer for ExactLanes<'_> {
         self.opacity[lane] = 0.0;
         self.hint[lane] = 0;
         self.nan[lane] = 0;
+        self.end_s[lane] = f64::NAN;
     }
 
     fn segment(&mut self, lane: usize, seg: &Segment) -> Flow {
