@@ -260,7 +260,11 @@ impl<'e> ExactLanes<'e> {
         // The ends the next segments start from; none for the other lanes.
         let kept = vector & !careful;
         let store = |a: &mut [f64], v: __m512d| _mm512_mask_storeu_pd(a[first..].as_mut_ptr(), kept, v);
-        _mm512_mask_storeu_pd(self.end_s[first..].as_mut_ptr(), mask, _mm512_mask_blend_pd(kept, _mm512_set1_pd(f64::NAN), s_out));
+        _mm512_mask_storeu_pd(
+            self.end_s[first..].as_mut_ptr(),
+            mask,
+            _mm512_mask_blend_pd(kept, _mm512_set1_pd(f64::NAN), s_out),
+        );
         store(&mut self.end_u, u1);
         store(&mut self.end_w, wb);
         store(&mut self.end_opacity, ob);
