@@ -196,6 +196,23 @@ def test_rgba32f_final_frame_is_tetray_render_bit_for_bit(small, make_view):
     assert np.count_nonzero(pixels[..., 3]) > 100  # the mesh is in view: the comparison says something
 
 
+def test_the_viewer_on_the_gpu_sends_the_cpus_image_within_1e4(small, make_view):
+    """backend="gpu": the final frame is the GPU's (a rounding away from the CPU's somewhere), within 1e-4
+    of tetray.render's; an unknown backend is a ValueError."""
+    widget, page = make_view(small, scalar="radius", size=(41, 29), integrator="exact", backend="gpu")
+    page.send({"type": "options", "final_format": "rgba32f"})
+    state = state_of(widget, (41, 29))
+    seq = page.send_state(state)
+    _, payload = page.wait_final(seq)
+    pixels = np.frombuffer(payload, dtype="<f4").reshape(29, 41, 4)
+    expected = tetray.render(small, state=state).rgba
+    assert np.abs(pixels - expected).max() <= 1e-4
+    assert not np.array_equal(pixels.view(np.uint32), expected.astype("<f4").view(np.uint32))
+    assert np.count_nonzero(pixels[..., 3]) > 100
+    with pytest.raises(ValueError, match="backend must be 'cpu' or 'gpu'"):
+        tetray.view(small, backend="cuda")
+
+
 def test_view_options_make_the_state_of_the_same_render(small):
     camera = tetray.Camera.orbit(small, azimuth=10, elevation=35, orthographic=True)
     tf = tetray.TransferFunction([(0, 0.1, 0.2, 0.9), (1, 1, 0.8, 0.1)], [(0, 0.0), (0.6, 0.4), (1, 0.9)])

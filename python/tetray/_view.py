@@ -120,6 +120,7 @@ def view(
     outline: Optional[bool] = None,
     height: Union[int, str] = 640,
     name: Optional[str] = None,
+    backend: str = "cpu",
 ) -> "Viewer":
     """An interactive view of ``mesh`` in a Jupyter notebook: the viewer of ``tetray view`` as a widget.
 
@@ -129,7 +130,9 @@ def view(
     ``clip_planes``; and ``background``, ``colorbar``, ``outline`` as ``tetray render`` draws them).
     The page renders at its own size; ``size`` is the state's size until the page has one (screenshots,
     :meth:`~tetray.widget.Viewer.to_image`). ``height`` is the viewer's height in pixels or a CSS length.
-    ``name`` is the title the page shows (default: the mesh's name).
+    ``name`` is the title the page shows (default: the mesh's name). ``backend="gpu"`` renders the frames
+    on a GPU (as :func:`tetray.render`'s ``backend``), and on the CPU engine every state the GPU does not
+    render (lighting, isosurfaces, clipping).
 
     Rendering runs on the engine's threads outside the GIL: dragging gives coarse frames, a still view
     is refined to the exact image, bit for bit :func:`tetray.render`'s for the same state. The widget's
@@ -159,5 +162,5 @@ def view(
     else:
         options["shade"] = shade
         state_text = json.dumps(view_state(mesh, size=size, **options))  # type: ignore[arg-type]
-    session = _tetray.ViewSession(mesh._native, state_json=state_text, name=name)
+    session = _tetray.ViewSession(mesh._native, state_json=state_text, name=name, backend=backend)
     return Viewer(session, mesh, height=height)

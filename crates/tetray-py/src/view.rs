@@ -84,16 +84,21 @@ impl ViewSession {
 impl ViewSession {
     /// A session over `mesh`'s scene: `state_json` (a view state's JSON text) is the view
     /// sessions start from, else the default view at `size` (width, height). `name` is what the page
-    /// and errors call the mesh (default: the mesh's name, else "mesh"). Sends `hello` (queued).
+    /// and errors call the mesh (default: the mesh's name, else "mesh"). `backend` "gpu" renders the
+    /// frames on a GPU where it can (`tetray_view::GpuFrames`). Sends `hello` (queued).
     #[new]
-    #[pyo3(signature = (mesh, state_json = None, name = None, size = (512, 512)))]
+    #[pyo3(signature = (mesh, state_json = None, name = None, size = (512, 512), backend = "cpu"))]
     fn new(
         py: Python<'_>,
         mesh: &Mesh,
         state_json: Option<&str>,
         name: Option<String>,
         size: (u32, u32),
+        backend: &str,
     ) -> PyResult<ViewSession> {
+        if !matches!(backend, "cpu" | "gpu") {
+            return Err(value_error(format!("backend must be 'cpu' or 'gpu', not '{backend}'")));
+        }
         let name = name.or_else(|| mesh.name.clone()).unwrap_or_else(|| "mesh".to_string());
         let initial = state_json.map(ViewSession::parse_state).transpose()?;
         // The model shares the Python mesh's scene (no copy, no second Prep I), so frames are the pixels
@@ -109,7 +114,7 @@ impl ViewSession {
                 Model::from_scene(scene, name, initial)
             })
             .map_err(|e| value_error(e.to_string()))?;
-        let model = Arc::new(model);
+        let model = Arc::new(if backend == "gpu" { on_gpu(py, model)? } else { model });
         let (sender, receiver) = mpsc::channel();
         let session = Arc::new(Session::new(model.clone(), queueing_sink(sender.clone(), None)));
         Ok(ViewSession {
@@ -260,4 +265,23 @@ pub fn initial_state_json(mesh: &Mesh, size: (u32, u32)) -> PyResult<String> {
     ViewState::initial(&scene, ImageSize { width: size.0, height: size.1 })
         .map(|s| s.to_json())
         .map_err(|e| value_error(mesh.prefixed(e)))
+}
+
+/// The model with its frames on the GPU ([`tetray_view::GpuFrames`], which uploads the scene's cells);
+/// without the `gpu` feature, an error.
+fn on_gpu(py: Python<'_>, model: Model) -> PyResult<Model> {
+    #[cfg(feature = "gpu")]
+    {
+        let frames = py
+            .detach(|| tetray_view::GpuFrames::new(model.scene()))
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("backend='gpu': {e}")))?;
+        Ok(model.with_frames(Arc::new(frames)))
+    }
+    #[cfg(not(feature = "gpu"))]
+    {
+        let _ = (py, model);
+        Err(pyo3::exceptions::PyRuntimeError::new_err(
+            "this tetray was built without the GPU back end (the native module's `gpu` feature)",
+        ))
+    }
 }
