@@ -424,16 +424,17 @@ fn eight_ray_images_are_the_one_ray_images_bit_for_bit() {
 
 /// Long rays (a fine grid, most of a ray's segments in one interval): the lanes' integral starts nearly
 /// every segment from where the last one ended, kept rather than evaluated again, and the image is still
-/// the one-ray image bit for bit, both projections.
+/// the one-ray image bit for bit, both projections and both ways of looking up the transfer function.
 #[test]
 fn segments_started_from_the_last_end_give_the_one_ray_image() {
     let scene = Scene::new(tetray::structured::default_dataset_with_size([40, 32, 20])).unwrap();
     let mut failures = Vec::new();
-    for orthographic in [false, true] {
+    // Both of the integral's lookups: in registers (few intervals) and lane by lane (many).
+    for (orthographic, transfer) in [(false, few_nodes()), (true, few_nodes()), (false, many_nodes(12))] {
         let orbit = Orbit { azimuth_deg: 35.0, elevation_deg: 25.0, orthographic, ..Orbit::default() };
         let camera = Camera::orbit(&scene.mesh.bounds(), &orbit).unwrap();
         let mut settings = RenderSettings::new(camera, ImageSize { width: 64, height: 48 });
-        settings.transfer = few_nodes();
+        settings.transfer = transfer;
         settings.unit_distance = Some(scene.mesh.bounds().diagonal() / 4.0);
         let rendered = scene.render(&settings, Default::default()).unwrap();
         assert!(rendered.stats.rays.cell_steps > 50 * rendered.stats.rays.active_pixels, "rays too short");
