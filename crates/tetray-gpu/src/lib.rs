@@ -26,9 +26,11 @@
 //! rule on sub-pieces of optical depth at most 1, composited front to back, in f32. A segment's length
 //! comes from view depths taken relative to a point of its entry face (both parts of each pair), so a
 //! small cell far from the eye keeps its length. Maximum intensity projection keeps the largest scalar
-//! met. Point and cell data, perspective and orthographic views, with the camera outside the mesh (inside
-//! it, every pixel falls back); the bunyk integrator, early termination, clipping, isosurfaces and
-//! lighting are refused with [`GpuError::Unsupported`] for now.
+//! met. Point and cell data, perspective and orthographic views. A camera inside the mesh is walked
+//! from the eye as the CPU walks it (the eye's cell first, left through the face the ray crosses ahead
+//! of the eye, by the exact side of its plane the CPU computes once); an eye on a face, edge or vertex
+//! (in several cells) hands every pixel to the CPU. The bunyk integrator, early termination, clipping,
+//! isosurfaces and lighting are refused with [`GpuError::Unsupported`] for now.
 //!
 //! **Structure.** The rays go in chunks (at most [`GpuOptions::chunk_rays`] each); a chunk is walked in
 //! rounds of at most [`GpuOptions::step_budget`] cell steps per ray, each ray resuming where the last
@@ -313,7 +315,7 @@ impl Gpu {
         let mut image = Image::try_new(w, h).map_err(RenderError::from)?;
         let mut stats = GpuStats { adapter: self.adapter.clone(), ..Default::default() };
         let order = pixel_order(w, h, o.progressive);
-        let on_gpu = frame.eye_cells().is_empty() && !too_far(&frame);
+        let on_gpu = frame.eye_cells().len() <= 1 && !too_far(&frame);
         let mut walk = if on_gpu { Some(self.start_walk(mesh, &frame, scalars, settings, &mapping)?) } else { None };
         if let Some(walk) = &walk {
             (stats.cell_parts, stats.point_parts) = (mesh.parts, walk.point_parts);
@@ -400,13 +402,13 @@ impl Gpu {
     }
 
     /// The shader's result per pixel (row-major): status, steps, hash of the cell sequence, the largest
-    /// scalar's bits. Every pixel is [`FALLBACK`] where the frame cannot go to the GPU (a camera inside).
+    /// scalar's bits. Every pixel is [`FALLBACK`] where the frame cannot go to the GPU (an eye in several cells).
     pub fn walk_results(&self, scene: &Scene, settings: &RenderSettings) -> Result<Vec<[u32; 4]>, GpuError> {
         let (scalars, mapping) = scene.mapping(settings)?;
         let frame = Frame::new(&scene.mesh, &scene.topology, &settings.camera, settings.size);
         let (w, h) = (settings.size.width, settings.size.height);
         let mut out = vec![[FALLBACK, 0, 0, 0]; w as usize * h as usize];
-        if !frame.eye_cells().is_empty() || too_far(&frame) {
+        if frame.eye_cells().len() > 1 || too_far(&frame) {
             return Ok(out);
         }
         let mesh = self.upload(scene)?;
@@ -430,7 +432,8 @@ impl Gpu {
             return Ok(Vec::new());
         }
         let (points, shift) = self.point_parts(frame, None)?;
-        let params = self.params(frame, shift, shift, 0, 0, [0.0; 3], false, 0, false);
+        let p = FrameParams { point_shift: shift, cell_shift: shift, eye: [u32::MAX, 0, 0], ..Default::default() };
+        let params = self.params(frame, &p, 0);
         let records: Vec<[f32; 4]> = probes
             .iter()
             .flat_map(|&(ray, i, j)| {
@@ -512,14 +515,15 @@ impl Gpu {
         }
         let walk = Walk {
             point_parts: (2 * frame.view_points.len()).div_ceil(1 << point_shift),
-            params_template: (
+            params: FrameParams {
                 point_shift,
-                mesh.cell_shift,
+                cell_shift: mesh.cell_shift,
                 map,
                 exact,
-                breakpoints.len() as u32,
-                !cell_values.is_empty(),
-            ),
+                breakpoints: breakpoints.len() as u32,
+                cell_data: !cell_values.is_empty(),
+                eye: eye_words(frame, scalars),
+            },
             points,
             mesh,
             cell_values: self.storage("cell values", bytemuck::cast_slice(&cell_values))?,
@@ -554,32 +558,9 @@ impl Gpu {
         Ok(walk)
     }
 
-    /// The uniform parameters of one dispatch (walk.wgsl's `Params`).
-    #[allow(clippy::too_many_arguments)]
-    fn params(
-        &self,
-        frame: &Frame<'_>,
-        point_shift: u32,
-        cell_shift: u32,
-        chunk_len: u32,
-        round: u32,
-        map: [f32; 3],
-        exact: bool,
-        breakpoints: u32,
-        cell_data: bool,
-    ) -> wgpu::Buffer {
-        let words = params_words(
-            frame,
-            point_shift,
-            cell_shift,
-            chunk_len,
-            round,
-            self.options.step_budget,
-            map,
-            exact,
-            breakpoints,
-            cell_data,
-        );
+    /// The uniform parameters of a chunk's dispatches (walk.wgsl's `Params`), at round 0.
+    fn params(&self, frame: &Frame<'_>, p: &FrameParams, chunk_len: u32) -> wgpu::Buffer {
+        let words = p.words(frame, chunk_len, 0, self.options.step_budget);
         self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::cast_slice(&words),
@@ -667,8 +648,7 @@ impl Gpu {
 
 /// One frame on the GPU: the scene's cells, what the frame uploaded, and the buffers its chunks reuse.
 struct Walk<'m> {
-    /// point_shift, cell_shift, the scalar mapping, exact, breakpoints, cell data.
-    params_template: (u32, u32, [f32; 3], bool, u32, bool),
+    params: FrameParams,
     /// Non-empty parts of the points.
     point_parts: usize,
     mesh: &'m GpuMesh,
@@ -702,8 +682,7 @@ impl Walk<'_> {
         if !entries.is_empty() {
             gpu.queue.write_buffer(&self.entries, 0, bytemuck::cast_slice(&entries));
         }
-        let (ps, cs, map, exact, nb, cell_data) = self.params_template;
-        let params = gpu.params(frame, ps, cs, n, 0, map, exact, nb, cell_data);
+        let params = gpu.params(frame, &self.params, n);
         let mut group = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
         for (k, b) in self.mesh.cells.iter().enumerate() {
             group.push(wgpu::BindGroupEntry { binding: 1 + k as u32, resource: b.as_entire_binding() });
@@ -734,7 +713,7 @@ impl Walk<'_> {
         let most_rounds = (frame.mesh.tets().len() as u64 + 1).div_ceil(u64::from(gpu.options.step_budget)) + 2;
         let mut round = 0u32;
         loop {
-            let words = params_words(frame, ps, cs, n, round, gpu.options.step_budget, map, exact, nb, cell_data);
+            let words = self.params.words(frame, n, round, gpu.options.step_budget);
             gpu.queue.write_buffer(&params, 0, bytemuck::cast_slice(&words));
             gpu.queue.write_buffer(&self.pending, 0, &[0; 4]);
             let mut encoder =
@@ -786,40 +765,72 @@ impl Walk<'_> {
     }
 }
 
-/// walk.wgsl's `Params`, as 16 words.
-#[allow(clippy::too_many_arguments)]
-fn params_words(
-    frame: &Frame<'_>,
+/// What a frame's dispatches share of walk.wgsl's `Params`.
+#[derive(Clone, Copy, Debug, Default)]
+struct FrameParams {
     point_shift: u32,
     cell_shift: u32,
-    chunk_len: u32,
-    round: u32,
-    budget: u32,
+    /// The scalar mapping's lo, 1 / its width, 1 / the unit distance.
     map: [f32; 3],
     exact: bool,
     breakpoints: u32,
     cell_data: bool,
-) -> [u32; 16] {
-    let perspective = matches!(frame.camera.projection, tetray::camera::Projection::Perspective { .. });
-    let max_steps = u32::try_from(frame.mesh.tets().len() + 1).unwrap_or(u32::MAX);
-    [
-        frame.size.width,
-        frame.size.height,
-        perspective as u32,
-        max_steps,
-        map[0].to_bits(),
-        map[1].to_bits(),
-        map[2].to_bits(),
-        exact as u32,
-        breakpoints,
-        cell_data as u32,
-        cell_shift,
-        point_shift,
-        0,
-        chunk_len,
-        budget,
-        round,
-    ]
+    /// [`eye_words`].
+    eye: [u32; 3],
+}
+
+impl FrameParams {
+    /// walk.wgsl's `Params` for round `round` of a chunk of `chunk_len` rays, as 20 words.
+    fn words(&self, frame: &Frame<'_>, chunk_len: u32, round: u32, budget: u32) -> [u32; 20] {
+        let perspective = matches!(frame.camera.projection, tetray::camera::Projection::Perspective { .. });
+        let max_steps = u32::try_from(frame.mesh.tets().len() + 1).unwrap_or(u32::MAX);
+        [
+            frame.size.width,
+            frame.size.height,
+            perspective as u32,
+            max_steps,
+            self.map[0].to_bits(),
+            self.map[1].to_bits(),
+            self.map[2].to_bits(),
+            self.exact as u32,
+            self.breakpoints,
+            self.cell_data as u32,
+            self.cell_shift,
+            self.point_shift,
+            0,
+            chunk_len,
+            budget,
+            round,
+            self.eye[0],
+            self.eye[1],
+            self.eye[2],
+            0,
+        ]
+    }
+}
+
+/// walk.wgsl's eye words: the cell a perspective eye is strictly inside (`u32::MAX` for none), the field's
+/// value there, and per local face of that cell the exact side of the face's plane the eye is on (the
+/// CPU's `ViewRay::ahead` for either sign of the sides: 2 bits each, 1 +, 2 -, 0 neither).
+fn eye_words(frame: &Frame<'_>, scalars: Scalars<'_>) -> [u32; 3] {
+    use tetray::predicates::ViewRay;
+    let (&[cell], AnyRay::Perspective(ray)) = (frame.eye_cells(), frame.ray(0, 0)) else {
+        return [u32::MAX, 0, 0];
+    };
+    let tet = frame.mesh.tets()[cell as usize];
+    let mut planes = 0;
+    for (local, verts) in tetray::topology::FACE_VERTICES.iter().enumerate() {
+        let [a, b, c] = verts.map(|l| frame.view_points[tet[l] as usize]);
+        let side = if ray.ahead(a, b, c, 1) {
+            1
+        } else if ray.ahead(a, b, c, -1) {
+            2
+        } else {
+            0
+        };
+        planes |= side << (2 * local);
+    }
+    [cell, (tetray::walk::eye_scalar_at(frame, scalars, cell) as f32).to_bits(), planes]
 }
 
 /// What the GPU back end does not render yet, refused with the reason.

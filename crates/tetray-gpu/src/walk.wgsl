@@ -30,6 +30,12 @@ struct Params {
     chunk_len: u32,
     budget: u32,
     round: u32,
+    // A perspective eye strictly inside one cell: that cell (NONE otherwise), the field's value at the
+    // eye, and per local face the exact side of its plane the eye is on (2 bits each: 1 +, 2 -, 0 in it).
+    eye_cell: u32,
+    eye_scalar: f32,
+    eye_planes: u32,
+    _pad2: u32,
 }
 
 // One interval of the transfer function: (u at its start, its width, opacity at both ends), and the
@@ -75,6 +81,7 @@ struct Interval {
 @group(0) @binding(18) var<storage, read_write> pending: array<atomic<u32>>;
 
 const BOUNDARY: u32 = 0x80000000u;
+const NONE: u32 = 0xffffffffu;
 const DONE: u32 = 0u;
 const EMPTY: u32 = 1u;
 const FALLBACK: u32 = 2u;
@@ -326,8 +333,8 @@ fn vertex(tet: vec4<u32>, local: u32) -> u32 {
 struct Walk {
     status: u32,
     finished: u32,
-    // Inside cell `cell`, entered through the face `ids` with weights `w_in` and scalar `s_in`; or
-    // between two runs of cells, at entry `e` of the list.
+    // 1: inside cell `cell`, entered through the face `ids` with weights `w_in` and scalar `s_in`; 0:
+    // between two runs of cells, at entry `e` of the list; 2: at the eye, in `params.eye_cell`.
     inside: u32,
     e: u32,
     cell: u32,
@@ -405,7 +412,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if params.round == 0u {
         walk.status = EMPTY;
         walk.finished = 0u;
-        walk.inside = 0u;
+        walk.inside = select(0u, 2u, params.eye_cell != NONE);
         walk.e = bitcast<u32>(r0.w);
         walk.steps = 0u;
         walk.hash = 0u;
@@ -432,7 +439,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var scalar: array<f32, 3>;
     var sides: array<vec2<f32>, 3>;
     var tet = vec4<u32>(0u);
-    if walk.inside != 0u {
+    if walk.inside == 1u {
         tet = tet_of(walk.cell);
         for (var c = 0u; c < 3u; c++) {
             let v = vertex_at(walk.ids[c]);
@@ -449,6 +456,81 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     loop {
         if walk.finished != 0u {
             break;
+        }
+        if walk.inside == 2u {
+            // The eye's cell, as the CPU's `leave_eye`: the first face (in local order) that the ray
+            // crosses ahead of the eye, its sides of one sign and the eye on that side of its plane.
+            walk.inside = 0u;
+            let cell = params.eye_cell;
+            let eye_tet = tet_of(cell);
+            var exit = 4u;
+            for (var local = 0u; local < 4u && exit == 4u && walk.finished == 0u; local++) {
+                let plane = (params.eye_planes >> (2u * local)) & 3u;
+                if plane == 0u {
+                    continue;
+                }
+                for (var c = 0u; c < 3u; c++) {
+                    walk.ids[c] = vertex(eye_tet, face_local(local, c));
+                    let v = vertex_at(walk.ids[c]);
+                    proj[c] = v.p;
+                    depth[c] = v.z;
+                    scalar[c] = v.s;
+                }
+                var positive = false;
+                var negative = false;
+                var unsure = false;
+                for (var c = 0u; c < 3u; c++) {
+                    let n = (c + 1u) % 3u;
+                    sides[c] = edge(walk.ids[c], walk.ids[n], proj[c], proj[n]);
+                    positive = positive || sides[c].y > 0.0;
+                    negative = negative || sides[c].y < 0.0;
+                    unsure = unsure || sides[c].y == 0.0;
+                }
+                if positive && negative {
+                    continue;
+                }
+                if unsure {
+                    give_up();
+                } else if positive == (plane == 1u) {
+                    exit = local;
+                }
+            }
+            if walk.finished != 0u {
+                break;
+            }
+            if exit == 4u {
+                continue;
+            }
+            walk.status = DONE;
+            walk.steps += 1u;
+            walk.hash = walk.hash * 31u + cell + 1u;
+            let total = sides[0].x + sides[1].x + sides[2].x;
+            walk.w_in = array<f32, 3>(sides[1].x / total, sides[2].x / total, sides[0].x / total);
+            var s_out = walk.w_in[0] * scalar[0] + walk.w_in[1] * scalar[1] + walk.w_in[2] * scalar[2];
+            if params.cell_data != 0u {
+                s_out = params.eye_scalar;
+            }
+            walk.largest = max(walk.largest, max(params.eye_scalar, s_out));
+            if params.exact != 0u {
+                // From the eye (depth 0) to the crossing.
+                let z_out = walk.w_in[0] * (depth[0].x + depth[0].y) + walk.w_in[1] * (depth[1].x + depth[1].y)
+                    + walk.w_in[2] * (depth[2].x + depth[2].y);
+                add_segment(max(z_out, 0.0) * length, params.eye_scalar, s_out);
+            }
+            let next = vertex(across_of(cell), exit);
+            if (next & BOUNDARY) != 0u {
+                walk.consumed[walk.n_consumed] = next & ~BOUNDARY;
+                walk.n_consumed += 1u;
+                continue;
+            }
+            walk.cell = next;
+            tet = tet_of(next);
+            walk.s_in = s_out;
+            if params.cell_data != 0u {
+                walk.s_in = cell_values[next];
+            }
+            walk.inside = 1u;
+            continue;
         }
         if walk.inside == 0u {
             // The next listed entry face the ray has not already left through.

@@ -158,21 +158,36 @@ fn the_nasa_grids_take_the_cpus_cells() {
     }
 }
 
-/// A camera inside the mesh: every pixel goes to the CPU (the eye's cells are not walked on the GPU yet),
-/// and the image is the CPU's bit for bit.
+/// A camera inside the mesh, strictly inside a cell: the GPU walks from the eye as the CPU does (the
+/// eye's cell first, leaving through the face crossed ahead), for both integrators. At a vertex the eye
+/// is in several cells, and every pixel goes to the CPU, bit for bit.
 #[test]
-fn a_camera_inside_hands_every_ray_back() {
+fn a_camera_inside_walks_from_the_eye() {
     let scene = Scene::new(tetray::structured::default_dataset_with_size([12, 10, 8])).unwrap();
-    // The centroid of a cell in the middle of the list: inside the mesh.
-    let tet = scene.mesh.tets()[scene.mesh.tets().len() / 2];
-    let c = [0, 1, 2].map(|k| tet.iter().map(|&v| scene.mesh.points()[v as usize][k]).sum::<f64>() / 4.0);
-    let camera = Camera {
+    let tets = scene.mesh.tets();
+    let points = scene.mesh.points();
+    let look = |c: [f64; 3]| Camera {
         position: c,
         focal_point: [c[0] + 1.0, c[1] + 0.2, c[2] + 0.1],
         view_up: [0.0, 0.0, 1.0],
         projection: tetray::camera::Projection::Perspective { view_angle_deg: 60.0 },
     };
-    let settings = mip(camera, 24);
+    // The centroid of a cell in the middle of the list: inside the mesh, in that cell alone.
+    let tet = tets[tets.len() / 2];
+    let centroid = [0, 1, 2].map(|k| tet.iter().map(|&v| points[v as usize][k]).sum::<f64>() / 4.0);
+    let camera = look(centroid);
+    let frame = Frame::new(&scene.mesh, &scene.topology, &camera, ImageSize { width: 24, height: 24 });
+    assert_eq!(frame.eye_cells().len(), 1);
+    for kind in [IntegratorKind::Mip, IntegratorKind::Exact] {
+        let mut settings = mip(camera, 24);
+        settings.options.integrator = kind;
+        let (certified, _) = check(&format!("eye in a cell, {kind:?}"), &scene, &settings);
+        assert!(certified > 24 * 24 / 2, "{certified} rays certified from the eye");
+    }
+    // One of that cell's vertices, inside the mesh: the eye is in every cell around it.
+    let settings = mip(look(points[tet[0] as usize]), 24);
+    let frame = Frame::new(&scene.mesh, &scene.topology, &settings.camera, settings.size);
+    assert!(frame.eye_cells().len() > 1, "the vertex is in {} cells", frame.eye_cells().len());
     let (image, stats) = gpu().render(&scene, &settings).unwrap();
     let cpu = scene.render(&settings, Default::default()).unwrap().image;
     assert_eq!(stats.fallback_pixels, 24 * 24);

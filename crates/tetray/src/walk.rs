@@ -544,6 +544,13 @@ fn interpolate_or(scalars: Scalars<'_>, cell: CellId, s_in: f64) -> f64 {
     }
 }
 
+/// The field's value at a perspective frame's eye, inside its cell `cell` (one of
+/// [`Frame::eye_cells`]), as the walk starts the eye's path with it: for other back ends that walk from
+/// the eye (the GPU's).
+pub fn eye_scalar_at(frame: &Frame<'_>, scalars: Scalars<'_>, cell: CellId) -> f64 {
+    eye_scalar(scalars, cell, frame.mesh.tets()[cell as usize], &frame.view_points)
+}
+
 /// The scalar at the eye (the view-space origin) inside `tet`, by barycentric interpolation.
 fn eye_scalar(scalars: Scalars<'_>, cell: CellId, tet: [u32; 4], points: &[[f64; 3]]) -> f64 {
     match scalars {
