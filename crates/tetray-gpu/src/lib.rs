@@ -238,7 +238,7 @@ impl Gpu {
             })
         };
         let (walk, probe) = (pipeline("main"), pipeline("probe"));
-        let adapter_binding = u64::from(limits.max_storage_buffer_binding_size).min(limits.max_buffer_size);
+        let adapter_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let max_binding = options.max_binding.map_or(adapter_binding, |m| m.clamp(64, adapter_binding));
         Ok(Gpu { device, queue, adapter: name, walk, probe, max_binding, timestamps, options })
     }
