@@ -261,8 +261,8 @@ def render(
       The pixels are the CLI's ``tetray render --state FILE``, bit for bit.
     - ``backend``: ``"cpu"`` (the exact engine) or ``"gpu"``: the walk on a GPU through wgpu, every ray it
       cannot certify rendered by the CPU engine (the CLI's ``--backend gpu``; within 1e-4 of the CPU's
-      image). The GPU renders point and cell data with the exact integrator or MIP, without clipping, isosurfaces,
-      lighting or early termination; ``progress`` and ``cancel`` are not followed there.
+      image). The GPU renders point and cell data with the exact integrator or MIP, with clipping planes,
+      without isosurfaces, lighting or early termination; ``progress`` and ``cancel`` work as on the CPU.
       ``image.stats["gpu"]`` says how many pixels went back to the CPU.
 
     These are the CLI's ``--scalar``, ``--tf``, ``--size``, ``--integrator``, ``--range``,

@@ -132,7 +132,7 @@ def view(
     :meth:`~tetray.widget.Viewer.to_image`). ``height`` is the viewer's height in pixels or a CSS length.
     ``name`` is the title the page shows (default: the mesh's name). ``backend="gpu"`` renders the frames
     on a GPU (as :func:`tetray.render`'s ``backend``), and on the CPU engine every state the GPU does not
-    render (lighting, isosurfaces, clipping).
+    render (lighting, isosurfaces).
 
     Rendering runs on the engine's threads outside the GIL: dragging gives coarse frames, a still view
     is refined to the exact image, bit for bit :func:`tetray.render`'s for the same state. The widget's

@@ -37,7 +37,7 @@ pub struct ViewArgs {
     pub threads: Option<usize>,
     /// Where frames are rendered: cpu (the exact engine) or gpu (the walk on a GPU through wgpu, uncertain
     /// rays on the CPU, and on the CPU too every frame the GPU does not render: lighting, isosurfaces,
-    /// clipping, the bunyk integrator; a build with the `gpu` feature).
+    /// the bunyk integrator; a build with the `gpu` feature).
     #[arg(long, value_enum, default_value_t = crate::render::BackendArg::Cpu)]
     pub backend: crate::render::BackendArg,
 }

@@ -29,8 +29,9 @@
 //! met. Point and cell data, perspective and orthographic views. A camera inside the mesh is walked
 //! from the eye as the CPU walks it (the eye's cell first, left through the face the ray crosses ahead
 //! of the eye, by the exact side of its plane the CPU computes once); an eye on a face, edge or vertex
-//! (in several cells) hands every pixel to the CPU. The bunyk integrator, early termination, clipping,
-//! isosurfaces and lighting are refused with [`GpuError::Unsupported`] for now.
+//! (in several cells) hands every pixel to the CPU. Clipping planes cut each ray's segments to the
+//! distances the CPU's shader keeps ([`RayShader::kept_distances`]). The bunyk integrator, early
+//! termination, isosurfaces and lighting are refused with [`GpuError::Unsupported`] for now.
 //!
 //! **Structure.** The rays go in chunks (at most [`GpuOptions::chunk_rays`] each); a chunk is walked in
 //! rounds of at most [`GpuOptions::step_budget`] cell steps per ray, each ray resuming where the last
@@ -329,7 +330,7 @@ impl Gpu {
             let results = match walk.as_mut() {
                 Some(walk) => {
                     let start = Instant::now();
-                    let r = walk.run(self, &frame, pixels, control, &mut stats)?;
+                    let r = walk.run(self, &frame, pixels, Some(&shader), control, &mut stats)?;
                     stats.gpu_time += start.elapsed();
                     r
                 }
@@ -351,7 +352,10 @@ impl Gpu {
                         match o.integrator {
                             IntegratorKind::Mip if r[0] == DONE => {
                                 let mut light = PixelLight::default();
-                                light.max_scalar = f64::from(f32::from_bits(r[3]));
+                                // The shader's "nothing met" (every segment clipped away) is -f32::MAX.
+                                let largest = f32::from_bits(r[3]);
+                                light.max_scalar =
+                                    if largest == -f32::MAX { f64::NEG_INFINITY } else { f64::from(largest) };
                                 integrator.finish(&light).map(|c| c as f32)
                             }
                             IntegratorKind::Mip => [0.0; 4],
@@ -416,7 +420,7 @@ impl Gpu {
         let order: Vec<u32> = (0..w * h).collect();
         let mut stats = GpuStats::default();
         for range in order.chunks(self.chunk_rays() as usize) {
-            let results = walk.run(self, &frame, range, RenderControl::default(), &mut stats)?;
+            let results = walk.run(self, &frame, range, None, RenderControl::default(), &mut stats)?;
             for (&p, r) in range.iter().zip(results) {
                 out[p as usize] = r.0;
             }
@@ -522,6 +526,7 @@ impl Gpu {
                 exact,
                 breakpoints: breakpoints.len() as u32,
                 cell_data: !cell_values.is_empty(),
+                clip: !settings.options.clip_planes.is_empty(),
                 eye: eye_words(frame, scalars),
             },
             points,
@@ -529,7 +534,7 @@ impl Gpu {
             cell_values: self.storage("cell values", bytemuck::cast_slice(&cell_values))?,
             breakpoints: self.storage("breakpoints", bytemuck::cast_slice(&breakpoints))?,
             intervals: self.storage("intervals", bytemuck::cast_slice(&intervals))?,
-            pixels: self.buffer("rays", rays * 32, storage | copy),
+            pixels: self.buffer("rays", rays * 48, storage | copy),
             entries: self.buffer("entries", most_entries * 4, storage | copy),
             out: self.buffer("out", rays * 32, storage | copy),
             out_readback: self.buffer(
@@ -668,16 +673,18 @@ struct Walk<'m> {
 
 impl Walk<'_> {
     /// Walks the rays of `pixels` (at most a chunk) to their ends, round after round.
+    #[allow(clippy::too_many_arguments)]
     fn run(
         &mut self,
         gpu: &Gpu,
         frame: &Frame<'_>,
         pixels: &[u32],
+        shader: Option<&RayShader<'_>>,
         control: RenderControl<'_>,
         stats: &mut GpuStats,
     ) -> Result<Vec<RayResult>, GpuError> {
         let n = pixels.len() as u32;
-        let (records, entries) = chunk_records(frame, pixels);
+        let (records, entries) = chunk_records(frame, pixels, shader);
         gpu.queue.write_buffer(&self.pixels, 0, bytemuck::cast_slice(&records));
         if !entries.is_empty() {
             gpu.queue.write_buffer(&self.entries, 0, bytemuck::cast_slice(&entries));
@@ -775,6 +782,8 @@ struct FrameParams {
     exact: bool,
     breakpoints: u32,
     cell_data: bool,
+    /// Clipping planes: each ray's record has the distances it keeps.
+    clip: bool,
     /// [`eye_words`].
     eye: [u32; 3],
 }
@@ -797,7 +806,7 @@ impl FrameParams {
             self.cell_data as u32,
             self.cell_shift,
             self.point_shift,
-            0,
+            self.clip as u32,
             chunk_len,
             budget,
             round,
@@ -842,11 +851,7 @@ fn refuse_unsupported(settings: &RenderSettings) -> Result<(), GpuError> {
     if o.early_termination.is_some() {
         return Err(GpuError::Unsupported("early termination"));
     }
-    for (used, what) in [
-        (!o.clip_planes.is_empty(), "clipping planes"),
-        (!o.isosurfaces.is_empty(), "isosurfaces"),
-        (o.lighting.is_some(), "lighting"),
-    ] {
+    for (used, what) in [(!o.isosurfaces.is_empty(), "isosurfaces"), (o.lighting.is_some(), "lighting")] {
         if used {
             return Err(GpuError::Unsupported(what));
         }
@@ -925,9 +930,9 @@ fn most_entries(frame: &Frame<'_>, chunk: usize) -> usize {
 }
 
 /// The chunk's ray records (walk.wgsl's `pixels`) and entry lists.
-fn chunk_records(frame: &Frame<'_>, pixels: &[u32]) -> (Vec<[f32; 4]>, Vec<u32>) {
+fn chunk_records(frame: &Frame<'_>, pixels: &[u32], shader: Option<&RayShader<'_>>) -> (Vec<[f32; 4]>, Vec<u32>) {
     let w = frame.size.width;
-    let mut records = Vec::with_capacity(pixels.len() * 2);
+    let mut records = Vec::with_capacity(pixels.len() * 3);
     let mut entries = Vec::new();
     for &p in pixels {
         let first = entries.len() as u32;
@@ -936,6 +941,10 @@ fn chunk_records(frame: &Frame<'_>, pixels: &[u32]) -> (Vec<[f32; 4]>, Vec<u32>)
         let (x, y) = (pieces(x), pieces(y));
         records.push([x[0], x[1], x[2], f32::from_bits(first)]);
         records.push([y[0], y[1], y[2], f32::from_bits(entries.len() as u32)]);
+        // The distances clipping keeps, finite in f32 (the shader's arithmetic need not keep infinities).
+        let (lo, hi) = shader.map_or((f64::NEG_INFINITY, f64::INFINITY), |s| s.kept_distances(p as usize));
+        let finite = |t: f64| t.clamp(-f64::from(f32::MAX), f64::from(f32::MAX)) as f32;
+        records.push([finite(lo), finite(hi), 0.0, 0.0]);
     }
     (records, entries)
 }

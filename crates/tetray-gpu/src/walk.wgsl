@@ -26,7 +26,8 @@ struct Params {
     point_shift: u32,
     // This dispatch: the chunk's `chunk_len` rays (one per slot of `pixels`, `out` and `state`), round
     // `round` of them, at most `budget` cell steps each.
-    _pad: u32,
+    // 1: clipping planes, each ray keeping the distances `keep` (its record's third vec4).
+    clip: u32,
     chunk_len: u32,
     budget: u32,
     round: u32,
@@ -64,8 +65,9 @@ struct Interval {
 @group(0) @binding(9) var<storage, read> cell_values: array<f32>;
 // Per boundary face: cell << 2 | local face.
 @group(0) @binding(10) var<storage, read> boundary: array<u32>;
-// Per ray of the chunk, two vec4s: its x in three pieces and the index of its first entry in `entries`
-// (bits), its y in three pieces and the end of its entries (bits).
+// Per ray of the chunk, three vec4s: its x in three pieces and the index of its first entry in `entries`
+// (bits), its y in three pieces and the end of its entries (bits), and the distances it keeps after
+// clipping (lo, hi, 0, 0).
 @group(0) @binding(11) var<storage, read> pixels: array<vec4<f32>>;
 // The chunk's entry lists, one after the other: boundary faces in order of depth.
 @group(0) @binding(12) var<storage, read> entries: array<u32>;
@@ -313,6 +315,37 @@ fn add_segment(len: f32, s0: f32, s1: f32) {
     }
 }
 
+// The distances along the ray that clipping keeps (lo, hi; empty when lo > hi).
+var<private> keep: vec2<f32>;
+
+// A segment from distance t0, of length `len`, scalar s0 to s1: clipped to `keep` as the CPU's
+// `RayShader::shade_segment` clips (the part kept, its scalars interpolated), then integrated, or its
+// scalars kept by maximum intensity projection (without clipping, the walk keeps them at every face).
+fn take_segment(t0: f32, len: f32, s0: f32, s1: f32) {
+    var a = s0;
+    var b = s1;
+    var l = len;
+    if params.clip != 0u {
+        let t1 = t0 + len;
+        if t0 < keep.x || t1 > keep.y {
+            let c0 = max(t0, keep.x);
+            let c1 = min(t1, keep.y);
+            if c0 >= c1 {
+                return;
+            }
+            if len > 0.0 {
+                a = s0 + (c0 - t0) / len * (s1 - s0);
+                b = s0 + (c1 - t0) / len * (s1 - s0);
+            }
+            l = c1 - c0;
+        }
+        walk.largest = max(walk.largest, max(a, b));
+    }
+    if params.exact != 0u {
+        add_segment(l, a, b);
+    }
+}
+
 // Depth of point i relative to point r, from both parts of each (small for nearby points).
 fn depth_from(i: vec2<f32>, r: vec2<f32>) -> f32 {
     return (i.x - r.x) + (i.y - r.y);
@@ -404,8 +437,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if slot >= params.chunk_len {
         return;
     }
-    let r0 = pixels[2u * slot];
-    let r1 = pixels[2u * slot + 1u];
+    let r0 = pixels[3u * slot];
+    let r1 = pixels[3u * slot + 1u];
+    keep = pixels[3u * slot + 2u].xy;
     rx = r0.xyz;
     ry = r1.xyz;
     let last = bitcast<u32>(r1.w);
@@ -510,12 +544,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if params.cell_data != 0u {
                 s_out = params.eye_scalar;
             }
-            walk.largest = max(walk.largest, max(params.eye_scalar, s_out));
-            if params.exact != 0u {
+            if params.clip == 0u {
+                walk.largest = max(walk.largest, max(params.eye_scalar, s_out));
+            }
+            if params.exact != 0u || params.clip != 0u {
                 // From the eye (depth 0) to the crossing.
                 let z_out = walk.w_in[0] * (depth[0].x + depth[0].y) + walk.w_in[1] * (depth[1].x + depth[1].y)
                     + walk.w_in[2] * (depth[2].x + depth[2].y);
-                add_segment(max(z_out, 0.0) * length, params.eye_scalar, s_out);
+                take_segment(0.0, max(z_out, 0.0) * length, params.eye_scalar, s_out);
             }
             let next = vertex(across_of(cell), exit);
             if (next & BOUNDARY) != 0u {
@@ -576,7 +612,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if params.cell_data != 0u {
                 walk.s_in = cell_values[walk.cell];
             }
-            walk.largest = max(walk.largest, walk.s_in);
+            if params.clip == 0u {
+                walk.largest = max(walk.largest, walk.s_in);
+            }
             walk.status = DONE;
             walk.inside = 1u;
         }
@@ -629,16 +667,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if params.cell_data != 0u {
             s_out = walk.s_in;
         }
-        walk.largest = max(walk.largest, s_out);
+        if params.clip == 0u {
+            walk.largest = max(walk.largest, s_out);
+        }
         let da = va.z;
-        if params.exact != 0u {
+        if params.exact != 0u || params.clip != 0u {
             // The segment's length from depths relative to one of the entry face's points, so that a
-            // small cell far from the eye keeps its length.
+            // small cell far from the eye keeps its length; its start's distance for clipping.
             let r = depth[0];
             let z_in = walk.w_in[0] * depth_from(depth[0], r) + walk.w_in[1] * depth_from(depth[1], r)
                 + walk.w_in[2] * depth_from(depth[2], r);
             let z_out = w_out.x * depth_from(da, r) + w_out.y * depth_from(depth[k], r) + w_out.z * depth_from(depth[n], r);
-            add_segment(max(z_out - z_in, 0.0) * length, walk.s_in, s_out);
+            let t_in = ((r.x + r.y) + z_in) * length;
+            take_segment(t_in, max(z_out - z_in, 0.0) * length, walk.s_in, s_out);
         }
         walk.s_in = s_out;
         // The slot m = k - 1 (mod 3) takes the apex, as the CPU's exit_face does.

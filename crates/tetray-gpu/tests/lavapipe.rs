@@ -113,6 +113,34 @@ fn a_mesh_of_45_000_tets_at_256_squared() {
     assert!(fallback * 1000 <= certified + fallback, "{fallback} of {} rays handed back", certified + fallback);
 }
 
+/// Clipping planes: each ray keeps the CPU's part of itself (the segments cut where a plane crosses
+/// them, their scalars interpolated), both integrators and projections; the cells walked are the same.
+#[test]
+fn clipping_keeps_the_cpus_part_of_each_ray() {
+    use tetray::integrate::surfaces::ClipPlane;
+    let scene = Scene::new(tetray::structured::default_dataset_with_size([20, 16, 12])).unwrap();
+    let bounds = scene.mesh.bounds();
+    let c = bounds.center();
+    let planes = vec![
+        ClipPlane { point: c, normal: [1.0, 0.3, 0.2] },
+        ClipPlane { point: [c[0], c[1] - 0.2 * bounds.diagonal(), c[2]], normal: [0.0, -1.0, 0.4] },
+    ];
+    for orthographic in [false, true] {
+        let orbit = Orbit { azimuth_deg: 40.0, elevation_deg: 25.0, orthographic, ..Orbit::default() };
+        let camera = Camera::orbit(&bounds, &orbit).unwrap();
+        for kind in [IntegratorKind::Mip, IntegratorKind::Exact] {
+            let mut settings = mip(camera, 64);
+            settings.options.integrator = kind;
+            let unclipped = scene.render(&settings, Default::default()).unwrap().image;
+            settings.options.clip_planes = planes.clone();
+            check(&format!("clipped, orthographic {orthographic}, {kind:?}"), &scene, &settings);
+            let clipped = scene.render(&settings, Default::default()).unwrap().image;
+            let changed = clipped.pixels.iter().zip(&unclipped.pixels).filter(|(a, b)| a != b).count();
+            assert!(changed > 200, "the planes change only {changed} pixels");
+        }
+    }
+}
+
 /// Cell data: each cell's value, constant along its segment.
 #[test]
 fn cell_data_takes_the_cpus_cells_and_colours() {

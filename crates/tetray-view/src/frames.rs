@@ -1,7 +1,7 @@
 //! Who renders a model's frames: the CPU engine, unless a [`Frames`] back end is handed to the model
 //! ([`crate::Model::with_frames`]). `tetray view --backend gpu` hands in [`GpuFrames`] (feature `gpu`):
 //! the walk on a GPU, every ray it cannot certify on the CPU, and every frame it does not render
-//! (lighting, isosurfaces, clipping, the bunyk integrator) by the CPU engine, so the viewer shows every
+//! (lighting, isosurfaces, the bunyk integrator) by the CPU engine, so the viewer shows every
 //! state it did before.
 
 use tetray::render::RenderControl;

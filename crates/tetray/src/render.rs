@@ -313,6 +313,13 @@ impl<'a> RayShader<'a> {
         }
     }
 
+    /// The distances along pixel `pixel`'s ray (row-major) that the clipping planes keep: `(lo, hi)`,
+    /// infinite without planes, empty when `lo > hi`. For other back ends that clip as this shader does.
+    pub fn kept_distances(&self, pixel: usize) -> (f64, f64) {
+        let w = self.frame.size.width as usize;
+        self.kept_interval(&RayLine::of(self.frame.ray((pixel % w) as u32, (pixel / w) as u32)))
+    }
+
     /// Walks and integrates the ray of pixel `pixel` (row-major).
     pub fn shade_pixel(&self, pixel: usize) -> ([f32; 4], RayReport, u64) {
         let w = self.frame.size.width as usize;
