@@ -41,6 +41,10 @@
 //! between rounds. A cell is one 32-byte record (its vertices and neighbours), a point two 16-byte
 //! ones; either array, when larger than one storage binding of the adapter, is split over up to four.
 //!
+//! **Modules.** `walk.wgsl` is the shader; `layout` builds what it reads on the CPU (points in pieces,
+//! cell records, each chunk's rays and entry lists, the dispatch words); `chunks` orders the rays and
+//! cuts them into chunks; `dispatch` runs a frame's rounds; this file holds the API.
+//!
 //! ```no_run
 //! use tetray::camera::{Camera, Orbit};
 //! use tetray::frame::ImageSize;
@@ -56,13 +60,19 @@
 //! println!("{} of {} pixels on the CPU", stats.fallback_pixels, image.pixels.len());
 //! ```
 
+mod chunks;
+mod dispatch;
+mod layout;
+
+use chunks::{bounding_rect, pixel_order, split_chunks};
+use dispatch::{Walk, STATE_BYTES};
+use layout::{cell_records, eye_words, most_entries, pair, pieces, ray_xy, too_far, transfer_intervals, FrameParams};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 use tetray::frame::{AnyRay, Frame};
 use tetray::image::Image;
 use tetray::integrate::{AnyIntegrator, Integrator, IntegratorKind, PixelLight, Shading};
-use tetray::render::{progressive_pass, Cancelled, RayShader, RenderControl, TileReport};
-use tetray::topology::Across;
+use tetray::render::{Cancelled, RayShader, RenderControl, TileReport};
 use tetray::walk::Scalars;
 use tetray::{RenderError, RenderSettings, Scene};
 use wgpu::util::DeviceExt;
@@ -175,17 +185,8 @@ pub const DONE: u32 = 0;
 pub const EMPTY: u32 = 1;
 pub const FALLBACK: u32 = 2;
 
-/// Marks a boundary face in the cells' neighbour words.
-const BOUNDARY: u32 = 0x8000_0000;
-/// Words of state per ray (walk.wgsl, STATE_VEC4S).
-const STATE_BYTES: u64 = 160;
 /// Parts a cell or point array may be split over (bindings 1-4 and 5-8 of walk.wgsl).
 const PARTS: usize = 4;
-/// Beyond this, view coordinates times the ray's slope could overflow the f32 side: every ray falls back.
-const FAR: f64 = 1e18;
-
-/// One ray's record in a chunk: the walk's status, steps, hash, largest scalar; its light.
-type RayResult = ([u32; 4], [f32; 4]);
 
 impl Gpu {
     /// The first adapter wgpu finds (any backend, a discrete GPU preferred), with its device.
@@ -651,197 +652,6 @@ impl Gpu {
     }
 }
 
-/// One frame on the GPU: the scene's cells, what the frame uploaded, and the buffers its chunks reuse.
-struct Walk<'m> {
-    params: FrameParams,
-    /// Non-empty parts of the points.
-    point_parts: usize,
-    mesh: &'m GpuMesh,
-    points: Vec<wgpu::Buffer>,
-    cell_values: wgpu::Buffer,
-    breakpoints: wgpu::Buffer,
-    intervals: wgpu::Buffer,
-    pixels: wgpu::Buffer,
-    entries: wgpu::Buffer,
-    out: wgpu::Buffer,
-    out_readback: wgpu::Buffer,
-    state: wgpu::Buffer,
-    pending: wgpu::Buffer,
-    small_readback: wgpu::Buffer,
-    timestamps: Option<(wgpu::QuerySet, wgpu::Buffer)>,
-}
-
-impl Walk<'_> {
-    /// Walks the rays of `pixels` (at most a chunk) to their ends, round after round.
-    #[allow(clippy::too_many_arguments)]
-    fn run(
-        &mut self,
-        gpu: &Gpu,
-        frame: &Frame<'_>,
-        pixels: &[u32],
-        shader: Option<&RayShader<'_>>,
-        control: RenderControl<'_>,
-        stats: &mut GpuStats,
-    ) -> Result<Vec<RayResult>, GpuError> {
-        let n = pixels.len() as u32;
-        let (records, entries) = chunk_records(frame, pixels, shader);
-        gpu.queue.write_buffer(&self.pixels, 0, bytemuck::cast_slice(&records));
-        if !entries.is_empty() {
-            gpu.queue.write_buffer(&self.entries, 0, bytemuck::cast_slice(&entries));
-        }
-        let params = gpu.params(frame, &self.params, n);
-        let mut group = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
-        for (k, b) in self.mesh.cells.iter().enumerate() {
-            group.push(wgpu::BindGroupEntry { binding: 1 + k as u32, resource: b.as_entire_binding() });
-        }
-        for (k, b) in self.points.iter().enumerate() {
-            group.push(wgpu::BindGroupEntry { binding: 5 + k as u32, resource: b.as_entire_binding() });
-        }
-        for (binding, b) in [
-            (9, &self.cell_values),
-            (10, &self.mesh.boundary),
-            (11, &self.pixels),
-            (12, &self.entries),
-            (13, &self.breakpoints),
-            (14, &self.intervals),
-            (16, &self.out),
-            (17, &self.state),
-            (18, &self.pending),
-        ] {
-            group.push(wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() });
-        }
-        let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("walk"),
-            layout: &gpu.walk.get_bind_group_layout(0),
-            entries: &group,
-        });
-        stats.chunks += 1;
-        // A ray takes at most max_steps steps, so at most this many rounds (and one to see it finished).
-        let most_rounds = (frame.mesh.tets().len() as u64 + 1).div_ceil(u64::from(gpu.options.step_budget)) + 2;
-        let mut round = 0u32;
-        loop {
-            let words = self.params.words(frame, n, round, gpu.options.step_budget);
-            gpu.queue.write_buffer(&params, 0, bytemuck::cast_slice(&words));
-            gpu.queue.write_buffer(&self.pending, 0, &[0; 4]);
-            let mut encoder =
-                gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("walk") });
-            {
-                let timestamp_writes = self.timestamps.as_ref().map(|(set, _)| wgpu::ComputePassTimestampWrites {
-                    query_set: set,
-                    beginning_of_pass_write_index: Some(0),
-                    end_of_pass_write_index: Some(1),
-                });
-                let mut pass =
-                    encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("walk"), timestamp_writes });
-                pass.set_pipeline(&gpu.walk);
-                pass.set_bind_group(0, &bind_group, &[]);
-                pass.dispatch_workgroups(n.div_ceil(64), 1, 1);
-            }
-            if let Some((set, resolve)) = &self.timestamps {
-                encoder.resolve_query_set(set, 0..2, resolve, 0);
-                encoder.copy_buffer_to_buffer(resolve, 0, &self.small_readback, 0, 16);
-            }
-            encoder.copy_buffer_to_buffer(&self.pending, 0, &self.small_readback, 16, 4);
-            gpu.queue.submit([encoder.finish()]);
-            let small: Vec<u32> = gpu.read_back(&self.small_readback)?;
-            stats.dispatches += 1;
-            if self.timestamps.is_some() {
-                let begin = u64::from(small[0]) | u64::from(small[1]) << 32;
-                let end = u64::from(small[2]) | u64::from(small[3]) << 32;
-                let ns = end.saturating_sub(begin) as f64 * f64::from(gpu.queue.get_timestamp_period());
-                *stats.pass_time.get_or_insert(Duration::ZERO) += Duration::from_nanos(ns as u64);
-            }
-            if small[4] == 0 {
-                break;
-            }
-            check_cancel(control)?;
-            round += 1;
-            if u64::from(round) > most_rounds {
-                return Err(GpuError::Failed(format!("{} rays still walking after {round} rounds", small[4])));
-            }
-        }
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        let bytes = u64::from(n) * 32;
-        encoder.copy_buffer_to_buffer(&self.out, 0, &self.out_readback, 0, bytes);
-        gpu.queue.submit([encoder.finish()]);
-        let words: Vec<u32> = gpu.read_back_range(&self.out_readback, bytes)?;
-        Ok(words
-            .chunks_exact(8)
-            .map(|c| ([c[0], c[1], c[2], c[3]], [c[4], c[5], c[6], c[7]].map(f32::from_bits)))
-            .collect())
-    }
-}
-
-/// What a frame's dispatches share of walk.wgsl's `Params`.
-#[derive(Clone, Copy, Debug, Default)]
-struct FrameParams {
-    point_shift: u32,
-    cell_shift: u32,
-    /// The scalar mapping's lo, 1 / its width, 1 / the unit distance.
-    map: [f32; 3],
-    exact: bool,
-    breakpoints: u32,
-    cell_data: bool,
-    /// Clipping planes: each ray's record has the distances it keeps.
-    clip: bool,
-    /// [`eye_words`].
-    eye: [u32; 3],
-}
-
-impl FrameParams {
-    /// walk.wgsl's `Params` for round `round` of a chunk of `chunk_len` rays, as 20 words.
-    fn words(&self, frame: &Frame<'_>, chunk_len: u32, round: u32, budget: u32) -> [u32; 20] {
-        let perspective = matches!(frame.camera.projection, tetray::camera::Projection::Perspective { .. });
-        let max_steps = u32::try_from(frame.mesh.tets().len() + 1).unwrap_or(u32::MAX);
-        [
-            frame.size.width,
-            frame.size.height,
-            perspective as u32,
-            max_steps,
-            self.map[0].to_bits(),
-            self.map[1].to_bits(),
-            self.map[2].to_bits(),
-            self.exact as u32,
-            self.breakpoints,
-            self.cell_data as u32,
-            self.cell_shift,
-            self.point_shift,
-            self.clip as u32,
-            chunk_len,
-            budget,
-            round,
-            self.eye[0],
-            self.eye[1],
-            self.eye[2],
-            0,
-        ]
-    }
-}
-
-/// walk.wgsl's eye words: the cell a perspective eye is strictly inside (`u32::MAX` for none), the field's
-/// value there, and per local face of that cell the exact side of the face's plane the eye is on (the
-/// CPU's `ViewRay::ahead` for either sign of the sides: 2 bits each, 1 +, 2 -, 0 neither).
-fn eye_words(frame: &Frame<'_>, scalars: Scalars<'_>) -> [u32; 3] {
-    use tetray::predicates::ViewRay;
-    let (&[cell], AnyRay::Perspective(ray)) = (frame.eye_cells(), frame.ray(0, 0)) else {
-        return [u32::MAX, 0, 0];
-    };
-    let tet = frame.mesh.tets()[cell as usize];
-    let mut planes = 0;
-    for (local, verts) in tetray::topology::FACE_VERTICES.iter().enumerate() {
-        let [a, b, c] = verts.map(|l| frame.view_points[tet[l] as usize]);
-        let side = if ray.ahead(a, b, c, 1) {
-            1
-        } else if ray.ahead(a, b, c, -1) {
-            2
-        } else {
-            0
-        };
-        planes |= side << (2 * local);
-    }
-    [cell, (tetray::walk::eye_scalar_at(frame, scalars, cell) as f32).to_bits(), planes]
-}
-
 /// What the GPU back end does not render yet, refused with the reason.
 fn refuse_unsupported(settings: &RenderSettings) -> Result<(), GpuError> {
     let o = &settings.options;
@@ -864,200 +674,5 @@ fn check_cancel(control: RenderControl<'_>) -> Result<(), GpuError> {
     match control.cancel {
         Some(flag) if flag.load(std::sync::atomic::Ordering::Relaxed) => Err(RenderError::from(Cancelled).into()),
         _ => Ok(()),
-    }
-}
-
-/// Whether the frame's coordinates are too large for the f32 side (every ray then falls back).
-fn too_far(frame: &Frame<'_>) -> bool {
-    let points = frame.view_points.iter().flatten().fold(0.0f64, |m, c| m.max(c.abs()));
-    let (w, h) = (frame.size.width, frame.size.height);
-    let slope = [(0, 0), (w - 1, 0), (0, h - 1), (w - 1, h - 1)]
-        .iter()
-        .map(|&(x, y)| {
-            let (rx, ry) = ray_xy(&frame.ray(x, y));
-            rx.abs().max(ry.abs())
-        })
-        .fold(0.0f64, f64::max);
-    !(points * (1.0 + slope) < FAR)
-}
-
-/// The pixels in the order they are walked: row by row, or by progressive pass and then row by row.
-fn pixel_order(w: u32, h: u32, progressive: bool) -> Vec<u32> {
-    let mut order: Vec<u32> = (0..w * h).collect();
-    if progressive {
-        order.sort_by_key(|&p| progressive_pass(p % w, p / w));
-    }
-    order
-}
-
-/// Chunks of at most `chunk` rays of `order`, none spanning two progressive passes: (pass, range).
-fn split_chunks(order: &[u32], chunk: u32, w: u32, progressive: bool) -> Vec<(usize, (usize, usize))> {
-    let pass_of = |p: u32| if progressive { progressive_pass(p % w, p / w) } else { 0 };
-    let mut chunks = Vec::new();
-    let mut start = 0;
-    while start < order.len() {
-        let pass = pass_of(order[start]);
-        let mut end = start;
-        while end < order.len() && end - start < chunk as usize && pass_of(order[end]) == pass {
-            end += 1;
-        }
-        chunks.push((pass, (start, end)));
-        start = end;
-    }
-    chunks
-}
-
-/// The smallest rectangle `[x0, y0, x1, y1)` holding `pixels`.
-fn bounding_rect(pixels: &[u32], w: u32) -> [u32; 4] {
-    let mut r = [u32::MAX, u32::MAX, 0, 0];
-    for &p in pixels {
-        let (x, y) = (p % w, p / w);
-        r = [r[0].min(x), r[1].min(y), r[2].max(x + 1), r[3].max(y + 1)];
-    }
-    r
-}
-
-/// The most entries of any chunk of `chunk` consecutive pixels of any order: bounded by the largest
-/// `chunk` lists of the frame.
-fn most_entries(frame: &Frame<'_>, chunk: usize) -> usize {
-    let pixels = frame.size.width as usize * frame.size.height as usize;
-    let mut counts: Vec<usize> = (0..pixels).map(|p| frame.entries(p).len()).collect();
-    if chunk < counts.len() {
-        counts.select_nth_unstable_by(chunk, |a, b| b.cmp(a));
-        counts.truncate(chunk);
-    }
-    counts.iter().sum()
-}
-
-/// The chunk's ray records (walk.wgsl's `pixels`) and entry lists.
-fn chunk_records(frame: &Frame<'_>, pixels: &[u32], shader: Option<&RayShader<'_>>) -> (Vec<[f32; 4]>, Vec<u32>) {
-    let w = frame.size.width;
-    let mut records = Vec::with_capacity(pixels.len() * 3);
-    let mut entries = Vec::new();
-    for &p in pixels {
-        let first = entries.len() as u32;
-        entries.extend(frame.entries(p as usize).iter().map(|e| e.boundary_face));
-        let (x, y) = ray_xy(&frame.ray(p % w, p / w));
-        let (x, y) = (pieces(x), pieces(y));
-        records.push([x[0], x[1], x[2], f32::from_bits(first)]);
-        records.push([y[0], y[1], y[2], f32::from_bits(entries.len() as u32)]);
-        // The distances clipping keeps, finite in f32 (the shader's arithmetic need not keep infinities).
-        let (lo, hi) = shader.map_or((f64::NEG_INFINITY, f64::INFINITY), |s| s.kept_distances(p as usize));
-        let finite = |t: f64| t.clamp(-f64::from(f32::MAX), f64::from(f32::MAX)) as f32;
-        records.push([finite(lo), finite(hi), 0.0, 0.0]);
-    }
-    (records, entries)
-}
-
-/// Per cell, its vertices and its neighbour across each face (walk.wgsl's `cells`).
-fn cell_records(mesh: &tetray::Mesh, topology: &tetray::topology::Topology) -> Vec<[u32; 4]> {
-    mesh.tets()
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(c, &tet)| {
-            let across = std::array::from_fn(|k| match topology.across(c as u32, k) {
-                Across::Cell(n) => n,
-                Across::Boundary(b) => BOUNDARY | b,
-            });
-            [tet, across]
-        })
-        .collect()
-}
-
-/// Per interval of the transfer function: (u at its start, width, opacity at both ends), colour at its
-/// start, at its end.
-fn transfer_intervals(transfer: &tetray::transfer::TransferFunction) -> Vec<[f32; 12]> {
-    transfer
-        .intervals()
-        .iter()
-        .map(|iv| {
-            let (c0, c1) = (iv.rgb[0], iv.rgb[1]);
-            let w = iv.u[1] - iv.u[0];
-            let w = if w.is_finite() { w as f32 } else { 0.0 };
-            [
-                iv.u[0] as f32,
-                w,
-                iv.opacity[0] as f32,
-                iv.opacity[1] as f32,
-                c0[0] as f32,
-                c0[1] as f32,
-                c0[2] as f32,
-                0.0,
-                c1[0] as f32,
-                c1[1] as f32,
-                c1[2] as f32,
-                0.0,
-            ]
-        })
-        .collect()
-}
-
-/// The ray's view-plane coordinates: the direction's (x, y) in perspective, the origin's orthographic.
-fn ray_xy(ray: &AnyRay) -> (f64, f64) {
-    match ray {
-        AnyRay::Perspective(r) => (r.x, r.y),
-        AnyRay::Ortho(r) => (r.x, r.y),
-    }
-}
-
-/// `x` as an f32 pair `hi + lo`, within about `2^-48 |x|`.
-fn pair(x: f64) -> [f32; 2] {
-    let hi = x as f32;
-    [hi, (x - f64::from(hi)) as f32]
-}
-
-/// `x` in three pieces: two of at most 12 significant bits (exact in f32, and so is their product with
-/// another such piece) and the f32 of the rest, together within `4 u^2 |x|` of it (`u = 2^-24`).
-fn pieces(x: f64) -> [f32; 3] {
-    // Zero, below f64's normal range (within the shader's allowance for flushed denormals), or not
-    // finite (such frames never reach the GPU: `too_far`).
-    if !(x.abs() >= f64::MIN_POSITIVE) || !x.is_finite() {
-        return [x as f32, 0.0, 0.0];
-    }
-    // The top 12 significant bits (the sign, the exponent and 11 of the 52 stored bits), then the next
-    // 12 on the same grid (multiples of 2^(e - 23), e the exponent of x), so that the two add exactly in
-    // f32; the differences are exact in f64.
-    let a = f64::from_bits(x.to_bits() & !((1u64 << 41) - 1));
-    let grid = f64::from_bits(a.abs().to_bits() & (0x7ff << 52)) * 2f64.powi(-23);
-    let b = ((x - a) / grid).trunc() * grid;
-    [a as f32, b as f32, (x - a - b) as f32]
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn pieces_hold_the_value_and_multiply_exactly() {
-        for &x in &[1.0, -3.7, 1234.5678e-3, 9.87654321e5, -1e-20, 0.0, std::f64::consts::PI] {
-            let [a, b, c] = pieces(x);
-            let sum = f64::from(a) + f64::from(b) + f64::from(c);
-            assert!((sum - x).abs() <= 4.0 * 2f64.powi(-48) * x.abs(), "{x}: {sum}");
-            for &y in &[0.3, -7.25, 1e3 + 1.0 / 3.0] {
-                let [d, e, _] = pieces(y);
-                for (p, q) in [(a, d), (a, e), (b, d), (b, e)] {
-                    assert_eq!(f64::from(p * q), f64::from(p) * f64::from(q), "{p} * {q} is not exact in f32");
-                }
-            }
-            // The two 12-bit pieces add exactly in f32.
-            assert_eq!(f64::from(a + b), f64::from(a) + f64::from(b));
-        }
-    }
-
-    #[test]
-    fn chunks_follow_the_passes_and_the_size() {
-        let order = pixel_order(16, 16, true);
-        let chunks = split_chunks(&order, 50, 16, true);
-        let mut covered = 0;
-        for &(pass, (a, b)) in &chunks {
-            assert!(b - a <= 50 && b > a);
-            assert!(order[a..b].iter().all(|&p| progressive_pass(p % 16, p / 16) == pass));
-            covered += b - a;
-        }
-        assert_eq!(covered, 256);
-        assert_eq!(chunks.first().unwrap().0, 0);
-        assert_eq!(chunks.last().unwrap().0, 3);
-        assert_eq!(split_chunks(&pixel_order(10, 3, false), 7, 10, false).len(), 5);
-        assert_eq!(bounding_rect(&[3, 25], 10), [3, 0, 6, 3]);
     }
 }
