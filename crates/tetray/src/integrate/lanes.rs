@@ -3,11 +3,12 @@
 //! A step of eight lanes yields one segment per ray. Each segment that lies strictly inside one interval
 //! of the transfer function (between two breakpoints: the common case, one piece) is integrated in the
 //! vector lanes: its ends' colour and opacity from the interval, the piece's weights from
-//! [`super::piece::avx512::weights`], and the compositing; the others (a breakpoint inside, a NaN
-//! scalar, a piece deeper than the quadrature's range) by [`Exact`] itself, lane by lane. Every operation
-//! is the one [`Exact`] performs, in its order, so each ray's light is the one-ray integrator's bit for
-//! bit. (The one difference in state: the vector path keeps no [`super::EndSample`], so the next segment
-//! evaluates its start afresh, which gives the same values.)
+//! [`super::piece::avx512::weights`], and the compositing. A segment with breakpoints inside is cut into
+//! its pieces in the lanes too, one round per piece ([`ExactLanes::split_pieces`]). The others (a NaN or
+//! infinite scalar, a single piece deeper than the quadrature's range) go to [`Exact`] itself, lane by
+//! lane. Every operation is the one [`Exact`] performs, in its order, so each ray's light is the one-ray
+//! integrator's bit for bit. (The vector path keeps its own end sample, `end_s` and the rest, in place of
+//! [`super::EndSample`]: the same values.)
 
 use super::{Exact, Integrator, Mip, PixelLight};
 use crate::walk::lanes::{Batch, LaneConsumer, RAYS};
@@ -26,6 +27,8 @@ struct Tables {
     width: f64,
     inv_unit: f64,
     breakpoints: Vec<f64>,
+    /// The breakpoints again, padded to eight with infinity, for the permutes of split segments.
+    bps: [f64; MAX_INTERVALS],
     /// Per interval (padded to eight): the breakpoints below and above it (minus and plus infinity at
     /// the ends), for the test that a segment lies strictly inside the interval its ray was in.
     below: [f64; MAX_INTERVALS],
@@ -53,6 +56,7 @@ impl Tables {
             width,
             inv_unit: exact.inv_unit,
             breakpoints: exact.shading.transfer.breakpoints().to_vec(),
+            bps: [f64::INFINITY; MAX_INTERVALS],
             below: [f64::NEG_INFINITY; MAX_INTERVALS],
             above: [f64::INFINITY; MAX_INTERVALS],
             u0: [0.0; MAX_INTERVALS],
@@ -63,6 +67,7 @@ impl Tables {
             opacity_delta: [0.0; MAX_INTERVALS],
         };
         for (i, &b) in t.breakpoints.iter().enumerate() {
+            t.bps[i] = b;
             t.above[i] = b;
             t.below[i + 1] = b;
         }
@@ -241,8 +246,10 @@ impl<'e> ExactLanes<'e> {
         let depth = _mm512_add_pd(_mm512_mul_pd(half, b0), _mm512_mul_pd(half, b1));
         let shallow = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(depth, one);
         let integrate = vector & emits & shallow;
-        // Lanes left to `Exact`: a breakpoint inside, an infinite scalar, or a deep piece.
-        let careful = work & !(vector & (!emits | shallow));
+        // Segments with a breakpoint inside are cut into pieces in the vector lanes (`split_pieces`); lanes
+        // left to `Exact`: an infinite scalar, or a single deep piece.
+        let split = work & finite & !vector;
+        let careful = (work & !finite) | (vector & emits & !shallow);
         if integrate != 0 {
             let [w0, w1, transmittance] = super::piece::avx512::weights(b0, b1, depth, integrate);
             let opacity = ld!(self.opacity[first..]);
@@ -271,6 +278,9 @@ impl<'e> ExactLanes<'e> {
         for (c, &(_, cb)) in rgb.iter().enumerate() {
             store(&mut self.end_rgb[c], cb);
         }
+        if split != 0 {
+            self.split_pieces(first, split, batch, t);
+        }
         let mut odd = nan | careful;
         while odd != 0 {
             let l = odd.trailing_zeros() as usize;
@@ -283,6 +293,138 @@ impl<'e> ExactLanes<'e> {
 }
 
 impl ExactLanes<'_> {
+    /// The lanes of `split`, whose segments have finite scalars, a length and a breakpoint of `t` inside
+    /// (or sit on one), as [`Exact`]'s path for several pieces: the breakpoints strictly inside in ray
+    /// order, a piece between each two, each piece's ends looked up in its own interval and composited in
+    /// turn. The lanes take their pieces side by side, one round per piece; a piece deeper than the
+    /// quadrature's range gets its weights from the scalar [`super::piece::piece_weights`], as there. The
+    /// next segment evaluates its start afresh, as after [`Exact`]'s pieces.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F and DQ.
+    #[target_feature(enable = "avx512f,avx512dq")]
+    unsafe fn split_pieces(&mut self, first: usize, split: u8, batch: &Batch, t: &Tables) {
+        macro_rules! ld {
+            ($a:expr) => {
+                _mm512_loadu_pd($a.as_ptr())
+            };
+        }
+        let zero = _mm512_setzero_pd();
+        let one = _mm512_set1_pd(1.0);
+        let (t_in, t_out, s_in, s_out) = (ld!(batch.t_in), ld!(batch.t_out), ld!(batch.s_in), ld!(batch.s_out));
+        let length = _mm512_sub_pd(t_out, t_in);
+        let (lo, width) = (_mm512_set1_pd(t.lo), _mm512_set1_pd(t.width));
+        let u0 = _mm512_div_pd(_mm512_sub_pd(s_in, lo), width);
+        let u1 = _mm512_div_pd(_mm512_sub_pd(s_out, lo), width);
+        let increasing = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(u0, u1);
+        let u_lo = _mm512_mask_blend_pd(increasing, u1, u0);
+        let u_hi = _mm512_mask_blend_pd(increasing, u0, u1);
+        // `interval_from_above`: the breakpoints at or below the low end; then those below the high end.
+        let (mut from, mut below_hi) = (_mm512_setzero_si512(), _mm512_setzero_si512());
+        let step = _mm512_set1_epi64(1);
+        for &b in &t.breakpoints {
+            let b = _mm512_set1_pd(b);
+            from = _mm512_mask_add_epi64(from, _mm512_cmp_pd_mask::<_CMP_LE_OQ>(b, u_lo), from, step);
+            below_hi = _mm512_mask_add_epi64(below_hi, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, u_hi), below_hi, step);
+        }
+        let to = _mm512_max_epu64(from, below_hi);
+        let inner = _mm512_sub_epi64(to, from);
+        // The next segment starts at u1.
+        _mm512_mask_storeu_epi64(
+            self.hint[first..].as_mut_ptr() as *mut i64,
+            split,
+            _mm512_mask_blend_epi64(increasing, from, to),
+        );
+        let du = _mm512_sub_pd(u1, u0);
+        let bps = ld!(t.bps);
+        let inv_unit = _mm512_set1_pd(t.inv_unit);
+        let (mut ua, mut fa) = (u0, zero);
+        let mut live = split;
+        let mut k = _mm512_setzero_si512();
+        loop {
+            let last_piece = _mm512_cmpeq_epi64_mask(k, inner);
+            // The k-th inner breakpoint in ray order, and the fraction of the segment there.
+            let at_b = _mm512_mask_blend_epi64(
+                increasing,
+                _mm512_sub_epi64(_mm512_sub_epi64(to, step), k),
+                _mm512_add_epi64(from, k),
+            );
+            let b = _mm512_permutexvar_pd(at_b, bps);
+            let f = _mm512_div_pd(_mm512_sub_pd(b, u0), du);
+            let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(f, fa), f, fa);
+            let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(f, one), f, one);
+            let ub = _mm512_mask_blend_pd(last_piece, b, u1);
+            let fb = _mm512_mask_blend_pd(last_piece, f, one);
+            // The piece's interval; `Interval::at` at both ends.
+            let h = _mm512_mask_blend_epi64(increasing, _mm512_sub_epi64(to, k), _mm512_add_epi64(from, k));
+            let pick = |table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
+            let (iu0, iwidth) = (pick(&t.u0), pick(&t.iwidth));
+            let sloped = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(iwidth, zero);
+            let fraction = |u: __m512d| {
+                let w = _mm512_div_pd(_mm512_sub_pd(u, iu0), iwidth);
+                let w = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(w, zero), w, zero);
+                _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, one), w, one)
+            };
+            let (wa, wb) = (fraction(ua), fraction(ub));
+            let at = |base: __m512d, delta: __m512d, w: __m512d| {
+                _mm512_mask_blend_pd(sloped, base, _mm512_add_pd(base, _mm512_mul_pd(w, delta)))
+            };
+            let (op0, op_delta) = (pick(&t.opacity0), pick(&t.opacity_delta));
+            let (oa, ob) = (at(op0, op_delta, wa), at(op0, op_delta, wb));
+            let emits =
+                live & (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(oa, zero) | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ob, zero));
+            if emits != 0 {
+                let rgb: [(__m512d, __m512d); 3] = std::array::from_fn(|c| {
+                    let (base, delta) = (pick(&t.rgb0[c]), pick(&t.rgb_delta[c]));
+                    (at(base, delta, wa), at(base, delta, wb))
+                });
+                // `emission_absorption((fb - fa) * length, ...)`.
+                let part = _mm512_mul_pd(_mm512_sub_pd(fb, fa), length);
+                let part = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(part, zero), part);
+                let thickness = |o: __m512d| {
+                    let tau = _mm512_mul_pd(o, inv_unit);
+                    let tau = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(tau, zero), tau);
+                    let b = _mm512_mul_pd(part, tau);
+                    let b = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_ORD_Q>(b, b), b);
+                    _mm512_min_pd(b, _mm512_set1_pd(f64::MAX))
+                };
+                let (b0, b1) = (thickness(oa), thickness(ob));
+                let half = _mm512_set1_pd(0.5);
+                let depth = _mm512_add_pd(_mm512_mul_pd(half, b0), _mm512_mul_pd(half, b1));
+                let shallow = emits & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(depth, one);
+                let [mut w0, mut w1, mut transmittance] =
+                    if shallow != 0 { super::piece::avx512::weights(b0, b1, depth, shallow) } else { [zero; 3] };
+                let mut deep = emits & !shallow;
+                if deep != 0 {
+                    let mut w = [[0.0f64; 8]; 5];
+                    for (slot, v) in w.iter_mut().zip([w0, w1, transmittance, b0, b1]) {
+                        _mm512_storeu_pd(slot.as_mut_ptr(), v);
+                    }
+                    while deep != 0 {
+                        let l = deep.trailing_zeros() as usize;
+                        deep &= deep - 1;
+                        (w[0][l], w[1][l], w[2][l]) = super::piece::piece_weights(w[3][l], w[4][l]);
+                    }
+                    [w0, w1, transmittance] = [ld!(w[0]), ld!(w[1]), ld!(w[2])];
+                }
+                let remaining = _mm512_sub_pd(one, ld!(self.opacity[first..]));
+                for (c, &(ca, cb)) in rgb.iter().enumerate() {
+                    let piece = _mm512_add_pd(_mm512_mul_pd(ca, w0), _mm512_mul_pd(cb, w1));
+                    let color = _mm512_add_pd(ld!(self.color[c][first..]), _mm512_mul_pd(remaining, piece));
+                    _mm512_mask_storeu_pd(self.color[c][first..].as_mut_ptr(), emits, color);
+                }
+                let opacity = _mm512_sub_pd(one, _mm512_mul_pd(remaining, transmittance));
+                _mm512_mask_storeu_pd(self.opacity[first..].as_mut_ptr(), emits, opacity);
+            }
+            live &= !last_piece;
+            if live == 0 {
+                return;
+            }
+            (ua, fa) = (ub, fb);
+            k = _mm512_add_epi64(k, step);
+        }
+    }
+
     /// [`LaneConsumer::segments`] for a transfer function of any size: each segment's ends are looked up
     /// lane by lane exactly as [`Exact`]'s one-piece path does (the interval the previous segment ended
     /// in, when the segment lies strictly inside it), and the pieces' weights and compositing run in the

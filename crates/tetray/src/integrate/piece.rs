@@ -401,7 +401,7 @@ pub(crate) fn thicknesses(length: f64, tau0: f64, tau1: f64) -> [f64; 3] {
 /// `(W0, W1, T)` for optical thicknesses `b0 = τ0 L`, `b1 = τ1 L` (both in
 /// `[0, f64::MAX]`), so that `C = c0 W0 + c1 W1`.
 #[inline]
-fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
+pub(crate) fn piece_weights(b0: f64, b1: f64) -> (f64, f64, f64) {
     // Halves first, so that the sum cannot overflow.
     let depth = 0.5 * b0 + 0.5 * b1;
     #[cfg(target_arch = "x86_64")]
