@@ -444,3 +444,63 @@ fn segments_started_from_the_last_end_give_the_one_ray_image() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// Scalars that sit exactly on a step of the transfer function: the point field takes only the values 0,
+/// 1/2 and 1, so many faces carry 1/2 at all three vertices and many segments end exactly on the step's
+/// breakpoint, where the intervals on its two sides give different values. A segment ending there must not
+/// hand its end's value (from the interval below or above) to the next one, which may go the other way;
+/// the lanes' integral still gives the one-ray image bit for bit.
+#[test]
+fn segments_that_end_on_a_step_give_the_one_ray_image() {
+    use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
+    let grid = meshes::exact_grid(6, 0.2, 0.25);
+    let values: Vec<f64> = (0..grid.points().len()).map(|i| [0.0, 0.5, 1.0, 0.5, 0.5][i * 7 % 5]).collect();
+    let mesh = grid.with_field(Field::point("steps", values)).unwrap();
+    let scene = Scene::new(mesh).unwrap();
+    let step = TransferFunction::new(
+        vec![
+            ColorNode { u: 0.0, rgb: [0.1, 0.2, 0.9] },
+            ColorNode { u: 0.5, rgb: [0.2, 0.9, 0.3] },
+            ColorNode { u: 0.5, rgb: [0.9, 0.3, 0.1] },
+            ColorNode { u: 1.0, rgb: [1.0, 0.9, 0.8] },
+        ],
+        vec![
+            OpacityNode { u: 0.0, opacity: 0.3 },
+            OpacityNode { u: 0.5, opacity: 0.6 },
+            OpacityNode { u: 0.5, opacity: 4.0 },
+            OpacityNode { u: 1.0, opacity: 1.0 },
+        ],
+    )
+    .unwrap();
+    let mut failures = Vec::new();
+    let mut on_step = 0;
+    for (azimuth_deg, orthographic) in [(30.0, false), (75.0, true), (200.0, false)] {
+        let orbit = Orbit { azimuth_deg, elevation_deg: 35.0, orthographic, ..Orbit::default() };
+        let camera = Camera::orbit(&scene.mesh.bounds(), &orbit).unwrap();
+        let size = ImageSize { width: 48, height: 40 };
+        let mut settings = RenderSettings::new(camera, size);
+        settings.field = Some("steps".into());
+        settings.range = Some((0.0, 1.0));
+        settings.transfer = step.clone();
+        settings.unit_distance = Some(scene.mesh.bounds().diagonal() / 10.0);
+        let rendered = scene.render(&settings, Default::default()).unwrap();
+        if let Some(why) = reference::differs_from_one_ray(&scene, &settings, &rendered) {
+            failures.push(format!("azimuth {azimuth_deg}, orthographic {orthographic}: {why}"));
+        }
+        // That the case is what it says: segments that end exactly on the step.
+        if orthographic {
+            continue;
+        }
+        let frame = Frame::new(&scene.mesh, &scene.topology, &camera, size);
+        let f = &scene.mesh.field("steps").unwrap().values;
+        for pixel in 0..(size.width * size.height) as usize {
+            let AnyRay::Perspective(ray) = frame.ray(pixel as u32 % size.width, pixel as u32 / size.width) else {
+                continue;
+            };
+            let segs = segments(&frame, Scalars::Point(f), &ray, pixel);
+            on_step += segs.windows(2).filter(|w| w[0].s_out == 0.5 && w[1].t_out > w[1].t_in).count();
+        }
+    }
+    assert!(on_step > 100, "only {on_step} segments end exactly on the step");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

@@ -1,14 +1,14 @@
 //! The exact integrator for the rays of [`crate::walk::lanes`], eight segments at once.
 //!
-//! A step of eight lanes yields one segment per ray. Each segment that lies strictly inside one interval
-//! of the transfer function (between two breakpoints: the common case, one piece) is integrated in the
-//! vector lanes: its ends' colour and opacity from the interval, the piece's weights from
-//! [`super::piece::avx512::weights`], and the compositing. A segment with breakpoints inside is cut into
-//! its pieces in the lanes too, one round per piece ([`ExactLanes::split_pieces`]). The others (a NaN or
-//! infinite scalar, a single piece deeper than the quadrature's range) go to [`Exact`] itself, lane by
-//! lane. Every operation is the one [`Exact`] performs, in its order, so each ray's light is the one-ray
-//! integrator's bit for bit. (The vector path keeps its own end sample, `end_s` and the rest, in place of
-//! [`super::EndSample`]: the same values.)
+//! A step of eight lanes yields one segment per ray, integrated in the vector lanes as [`Exact`]
+//! integrates it: its first piece for all lanes at once (the whole segment when no breakpoint of the
+//! transfer function lies inside, the common case: its ends' colour and opacity from the interval, the
+//! piece's weights from [`super::piece::avx512::weights`], and the compositing), then the later pieces of
+//! the segments that cross breakpoints, one round per piece ([`ExactLanes::later_pieces`]). Only a NaN or
+//! infinite scalar goes to [`Exact`] itself, lane by lane. Every operation is the one [`Exact`] performs,
+//! in its order, so each ray's light is the one-ray integrator's bit for bit. (The vector path keeps its
+//! own end sample, `end_s` and the rest, in place of [`super::EndSample`], and only where a one-piece
+//! segment ends strictly inside its interval: the same values.)
 
 use super::{Exact, Integrator, Mip, PixelLight};
 use crate::walk::lanes::{Batch, LaneConsumer, RAYS};
@@ -154,7 +154,11 @@ impl<'e> ExactLanes<'e> {
         self.hint[lane] = light.hint as u64;
     }
 
-    /// [`LaneConsumer::segments`] with the vector path.
+    /// [`LaneConsumer::segments`] with the vector path: every lane's segment as [`Exact`] integrates it.
+    /// Its first piece (the whole segment when no breakpoint lies inside, the common case) is integrated
+    /// here for all lanes at once, the later pieces of the lanes that cross breakpoints by
+    /// [`ExactLanes::later_pieces`]. A piece deeper than the quadrature's range gets its weights from the
+    /// scalar [`super::piece::piece_weights`], as in [`Exact`].
     ///
     /// # Safety
     /// The CPU must have AVX-512 F and DQ.
@@ -175,7 +179,7 @@ impl<'e> ExactLanes<'e> {
         let work = mask & !nan & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(length, zero);
         // `ScalarMapping::normalise`.
         let (lo, width) = (_mm512_set1_pd(t.lo), _mm512_set1_pd(t.width));
-        // Lanes whose segment starts where their last vector segment ended (NaN never equals).
+        // Lanes whose segment starts where their last kept end was (NaN never equals).
         let reuse = work & _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(s_in, ld!(self.end_s[first..]));
         let fresh = work & !reuse != 0;
         let u0 = if fresh { _mm512_div_pd(_mm512_sub_pd(s_in, lo), width) } else { ld!(self.end_u[first..]) };
@@ -183,89 +187,103 @@ impl<'e> ExactLanes<'e> {
         let inf = _mm512_set1_pd(f64::INFINITY);
         let finite = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u0), inf)
             & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u1), inf);
+        // The lanes integrated here; the others (an infinite scalar) go to `Exact`.
+        let lanes = work & finite;
         let increasing = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(u0, u1);
         let u_lo = _mm512_mask_blend_pd(increasing, u1, u0);
         let u_hi = _mm512_mask_blend_pd(increasing, u0, u1);
-        // Strictly inside interval h: h breakpoints below u_lo and h at or below u_hi. Most segments lie in
-        // the interval their ray was in (its hint): one test of its two breakpoints, else the count.
+        // `Exact`'s intervals of the first and last pieces in increasing order, `from` and `to`. Most
+        // segments lie strictly inside the interval their ray was in (its hint): one test of its two
+        // breakpoints; else `interval_from_above` by counting.
         let hint = _mm512_loadu_epi64(self.hint[first..].as_ptr() as *const i64);
-        let bound = |table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(hint, _mm512_loadu_pd(table.as_ptr()));
+        let permute =
+            |h: __m512i, table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
         let in_hint = _mm512_cmple_epu64_mask(hint, _mm512_set1_epi64(t.breakpoints.len() as i64))
-            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(bound(&t.below), u_lo)
-            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u_hi, bound(&t.above));
-        let (below, at_or_below) = if work & finite & !in_hint == 0 {
+            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(permute(hint, &t.below), u_lo)
+            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u_hi, permute(hint, &t.above));
+        let step = _mm512_set1_epi64(1);
+        let (from, to) = if lanes & !in_hint == 0 {
             (hint, hint)
         } else {
-            let (mut below, mut at_or_below) = (_mm512_setzero_si512(), _mm512_setzero_si512());
-            let step = _mm512_set1_epi64(1);
+            let (mut at_or_below, mut below_hi) = (_mm512_setzero_si512(), _mm512_setzero_si512());
             for &b in &t.breakpoints {
                 let b = _mm512_set1_pd(b);
-                below = _mm512_mask_add_epi64(below, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, u_lo), below, step);
                 at_or_below =
-                    _mm512_mask_add_epi64(at_or_below, _mm512_cmp_pd_mask::<_CMP_LE_OQ>(b, u_hi), at_or_below, step);
+                    _mm512_mask_add_epi64(at_or_below, _mm512_cmp_pd_mask::<_CMP_LE_OQ>(b, u_lo), at_or_below, step);
+                below_hi = _mm512_mask_add_epi64(below_hi, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, u_hi), below_hi, step);
             }
-            (below, at_or_below)
+            (
+                _mm512_mask_blend_epi64(in_hint, at_or_below, hint),
+                _mm512_mask_blend_epi64(in_hint, _mm512_max_epu64(at_or_below, below_hi), hint),
+            )
         };
-        let vector = work & finite & _mm512_cmpeq_epi64_mask(below, at_or_below);
-        let h = below;
-        let pick = |table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
+        // Lanes with breakpoints strictly inside: several pieces.
+        let inner = _mm512_sub_epi64(to, from);
+        let several = lanes & !_mm512_cmpeq_epi64_mask(inner, _mm512_setzero_si512());
+        // The first piece: its interval, and its far end (the first inner breakpoint in ray order and the
+        // fraction `((b - u0) / (u1 - u0)).clamp(0, 1)` there, or the segment's end).
+        let h = _mm512_mask_blend_epi64(increasing, to, from);
+        let du = _mm512_sub_pd(u1, u0);
+        let (ub, fb) = if several == 0 {
+            (u1, one)
+        } else {
+            let at_b = _mm512_mask_blend_epi64(increasing, _mm512_sub_epi64(to, step), from);
+            let b = permute(at_b, &t.bps);
+            let f = _mm512_div_pd(_mm512_sub_pd(b, u0), du);
+            let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(f, zero), f, zero);
+            let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(f, one), f, one);
+            (_mm512_mask_blend_pd(several, u1, b), _mm512_mask_blend_pd(several, one, f))
+        };
         // `Interval::at` at both ends.
-        let (iu0, iwidth) = (pick(&t.u0), pick(&t.iwidth));
+        let (iu0, iwidth) = (permute(h, &t.u0), permute(h, &t.iwidth));
         let sloped = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(iwidth, zero);
         let fraction = |u: __m512d| {
             let w = _mm512_div_pd(_mm512_sub_pd(u, iu0), iwidth);
             let w = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(w, zero), w, zero);
             _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, one), w, one)
         };
-        // A reused start is in the same interval as the end it was (its scalar lies strictly inside it).
+        // A kept start lies strictly inside the interval its end was in, which is the first piece's.
         let wa = if fresh { fraction(u0) } else { ld!(self.end_w[first..]) };
-        let wb = fraction(u1);
+        let wb = fraction(ub);
         let at = |base: __m512d, delta: __m512d, w: __m512d| {
             _mm512_mask_blend_pd(sloped, base, _mm512_add_pd(base, _mm512_mul_pd(w, delta)))
         };
-        let (op0, op_delta) = (pick(&t.opacity0), pick(&t.opacity_delta));
+        let (op0, op_delta) = (permute(h, &t.opacity0), permute(h, &t.opacity_delta));
         let oa = if fresh { at(op0, op_delta, wa) } else { ld!(self.end_opacity[first..]) };
         let ob = at(op0, op_delta, wb);
         let rgb: [(__m512d, __m512d); 3] = std::array::from_fn(|c| {
-            let (base, delta) = (pick(&t.rgb0[c]), pick(&t.rgb_delta[c]));
+            let (base, delta) = (permute(h, &t.rgb0[c]), permute(h, &t.rgb_delta[c]));
             let ca = if fresh { at(base, delta, wa) } else { ld!(self.end_rgb[c][first..]) };
             (ca, at(base, delta, wb))
         });
-        let emits = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(oa, zero) | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ob, zero);
-        // `piece::emission_absorption`: optical thicknesses, then the weights for depths up to 1.
-        let inv_unit = _mm512_set1_pd(t.inv_unit);
-        let thickness = |o: __m512d| {
-            let tau = _mm512_mul_pd(o, inv_unit);
-            let tau = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(tau, zero), tau);
-            let b = _mm512_mul_pd(length, tau);
-            let b = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_ORD_Q>(b, b), b);
-            _mm512_min_pd(b, _mm512_set1_pd(f64::MAX))
-        };
-        let (b0, b1) = (thickness(oa), thickness(ob));
-        let half = _mm512_set1_pd(0.5);
-        let depth = _mm512_add_pd(_mm512_mul_pd(half, b0), _mm512_mul_pd(half, b1));
-        let shallow = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(depth, one);
-        let integrate = vector & emits & shallow;
-        // Segments with a breakpoint inside are cut into pieces in the vector lanes (`split_pieces`); lanes
-        // left to `Exact`: an infinite scalar, or a single deep piece.
-        let split = work & finite & !vector;
-        let careful = (work & !finite) | (vector & emits & !shallow);
-        if integrate != 0 {
-            let [w0, w1, transmittance] = super::piece::avx512::weights(b0, b1, depth, integrate);
-            let opacity = ld!(self.opacity[first..]);
-            let remaining = _mm512_sub_pd(one, opacity);
-            for (c, &(ca, cb)) in rgb.iter().enumerate() {
-                let piece = _mm512_add_pd(_mm512_mul_pd(ca, w0), _mm512_mul_pd(cb, w1));
-                let color = ld!(self.color[c][first..]);
-                let color = _mm512_add_pd(color, _mm512_mul_pd(remaining, piece));
-                _mm512_mask_storeu_pd(self.color[c][first..].as_mut_ptr(), integrate, color);
-            }
-            let opacity = _mm512_sub_pd(one, _mm512_mul_pd(remaining, transmittance));
-            _mm512_mask_storeu_pd(self.opacity[first..].as_mut_ptr(), integrate, opacity);
+        // A clear piece emits and absorbs nothing (`Exact` skips it).
+        let emits = lanes & (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(oa, zero) | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ob, zero));
+        if emits != 0 {
+            // A whole segment's piece has length `length`, a first piece `(fb - 0) * length`.
+            let part = if several == 0 {
+                length
+            } else {
+                let part = _mm512_mul_pd(fb, length);
+                _mm512_mask_blend_pd(
+                    several,
+                    length,
+                    _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(part, zero), part),
+                )
+            };
+            self.composite(first, emits, part, rgb, oa, ob, t.inv_unit);
         }
-        _mm512_mask_storeu_epi64(self.hint[first..].as_mut_ptr() as *mut i64, vector & !careful, h);
-        // The ends the next segments start from; none for the other lanes.
-        let kept = vector & !careful;
+        // The next segment starts at u1, in the last piece's interval.
+        _mm512_mask_storeu_epi64(
+            self.hint[first..].as_mut_ptr() as *mut i64,
+            lanes,
+            _mm512_mask_blend_epi64(increasing, from, to),
+        );
+        // The ends the next segments start from: one-piece segments that end strictly inside their interval
+        // (which the next segment's first piece is then in); none for the other lanes.
+        let kept = lanes
+            & !several
+            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(permute(h, &t.below), u1)
+            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u1, permute(h, &t.above));
         let store = |a: &mut [f64], v: __m512d| _mm512_mask_storeu_pd(a[first..].as_mut_ptr(), kept, v);
         _mm512_mask_storeu_pd(
             self.end_s[first..].as_mut_ptr(),
@@ -278,10 +296,10 @@ impl<'e> ExactLanes<'e> {
         for (c, &(_, cb)) in rgb.iter().enumerate() {
             store(&mut self.end_rgb[c], cb);
         }
-        if split != 0 {
-            self.split_pieces(first, split, batch, t);
+        if several != 0 {
+            self.later_pieces(first, several, [u0, u1, length, ub, fb], increasing, [from, to, inner], t);
         }
-        let mut odd = nan | careful;
+        let mut odd = nan | (work & !finite);
         while odd != 0 {
             let l = odd.trailing_zeros() as usize;
             odd &= odd - 1;
@@ -290,20 +308,27 @@ impl<'e> ExactLanes<'e> {
         // The stop test of every lane but those whose scalar was NaN (as the renderer's).
         mask & !nan & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(ld!(self.opacity[first..]), _mm512_set1_pd(self.stop_at))
     }
-}
 
-impl ExactLanes<'_> {
-    /// The lanes of `split`, whose segments have finite scalars, a length and a breakpoint of `t` inside
-    /// (or sit on one), as [`Exact`]'s path for several pieces: the breakpoints strictly inside in ray
-    /// order, a piece between each two, each piece's ends looked up in its own interval and composited in
-    /// turn. The lanes take their pieces side by side, one round per piece; a piece deeper than the
-    /// quadrature's range gets its weights from the scalar [`super::piece::piece_weights`], as there. The
-    /// next segment evaluates its start afresh, as after [`Exact`]'s pieces.
+    /// `composite(light, piece::emission_absorption(part, oa / unit, ob / unit, ca, cb))` for the lanes
+    /// of `emits`: the optical thicknesses, the weights (the quadrature in the lanes, deeper pieces by the
+    /// scalar [`super::piece::piece_weights`]) and the compositing, in [`Exact`]'s operations. `part` must
+    /// be positive or zero.
     ///
     /// # Safety
     /// The CPU must have AVX-512 F and DQ.
     #[target_feature(enable = "avx512f,avx512dq")]
-    unsafe fn split_pieces(&mut self, first: usize, split: u8, batch: &Batch, t: &Tables) {
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn composite(
+        &mut self,
+        first: usize,
+        emits: u8,
+        part: __m512d,
+        rgb: [(__m512d, __m512d); 3],
+        oa: __m512d,
+        ob: __m512d,
+        inv_unit: f64,
+    ) {
         macro_rules! ld {
             ($a:expr) => {
                 _mm512_loadu_pd($a.as_ptr())
@@ -311,54 +336,88 @@ impl ExactLanes<'_> {
         }
         let zero = _mm512_setzero_pd();
         let one = _mm512_set1_pd(1.0);
-        let (t_in, t_out, s_in, s_out) = (ld!(batch.t_in), ld!(batch.t_out), ld!(batch.s_in), ld!(batch.s_out));
-        let length = _mm512_sub_pd(t_out, t_in);
-        let (lo, width) = (_mm512_set1_pd(t.lo), _mm512_set1_pd(t.width));
-        let u0 = _mm512_div_pd(_mm512_sub_pd(s_in, lo), width);
-        let u1 = _mm512_div_pd(_mm512_sub_pd(s_out, lo), width);
-        let increasing = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(u0, u1);
-        let u_lo = _mm512_mask_blend_pd(increasing, u1, u0);
-        let u_hi = _mm512_mask_blend_pd(increasing, u0, u1);
-        // `interval_from_above`: the breakpoints at or below the low end; then those below the high end.
-        let (mut from, mut below_hi) = (_mm512_setzero_si512(), _mm512_setzero_si512());
-        let step = _mm512_set1_epi64(1);
-        for &b in &t.breakpoints {
-            let b = _mm512_set1_pd(b);
-            from = _mm512_mask_add_epi64(from, _mm512_cmp_pd_mask::<_CMP_LE_OQ>(b, u_lo), from, step);
-            below_hi = _mm512_mask_add_epi64(below_hi, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, u_hi), below_hi, step);
+        let inv_unit = _mm512_set1_pd(inv_unit);
+        let thickness = |o: __m512d| {
+            let tau = _mm512_mul_pd(o, inv_unit);
+            let tau = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(tau, zero), tau);
+            let b = _mm512_mul_pd(part, tau);
+            let b = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_ORD_Q>(b, b), b);
+            _mm512_min_pd(b, _mm512_set1_pd(f64::MAX))
+        };
+        let (b0, b1) = (thickness(oa), thickness(ob));
+        let half = _mm512_set1_pd(0.5);
+        let depth = _mm512_add_pd(_mm512_mul_pd(half, b0), _mm512_mul_pd(half, b1));
+        let shallow = emits & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(depth, one);
+        let [mut w0, mut w1, mut transmittance] =
+            if shallow != 0 { super::piece::avx512::weights(b0, b1, depth, shallow) } else { [zero; 3] };
+        let mut deep = emits & !shallow;
+        if deep != 0 {
+            let mut w = [[0.0f64; 8]; 5];
+            for (slot, v) in w.iter_mut().zip([w0, w1, transmittance, b0, b1]) {
+                _mm512_storeu_pd(slot.as_mut_ptr(), v);
+            }
+            while deep != 0 {
+                let l = deep.trailing_zeros() as usize;
+                deep &= deep - 1;
+                (w[0][l], w[1][l], w[2][l]) = super::piece::piece_weights(w[3][l], w[4][l]);
+            }
+            [w0, w1, transmittance] = [ld!(w[0]), ld!(w[1]), ld!(w[2])];
         }
-        let to = _mm512_max_epu64(from, below_hi);
-        let inner = _mm512_sub_epi64(to, from);
-        // The next segment starts at u1.
-        _mm512_mask_storeu_epi64(
-            self.hint[first..].as_mut_ptr() as *mut i64,
-            split,
-            _mm512_mask_blend_epi64(increasing, from, to),
-        );
+        let remaining = _mm512_sub_pd(one, ld!(self.opacity[first..]));
+        for (c, &(ca, cb)) in rgb.iter().enumerate() {
+            let piece = _mm512_add_pd(_mm512_mul_pd(ca, w0), _mm512_mul_pd(cb, w1));
+            let color = _mm512_add_pd(ld!(self.color[c][first..]), _mm512_mul_pd(remaining, piece));
+            _mm512_mask_storeu_pd(self.color[c][first..].as_mut_ptr(), emits, color);
+        }
+        let opacity = _mm512_sub_pd(one, _mm512_mul_pd(remaining, transmittance));
+        _mm512_mask_storeu_pd(self.opacity[first..].as_mut_ptr(), emits, opacity);
+    }
+
+    /// The pieces after the first of the lanes of `several`, whose segments cross breakpoints, as
+    /// [`Exact`]'s path for several pieces takes them: one round per piece, in ray order, each piece's
+    /// ends looked up in its own interval and composited in turn. `ends` holds `[u0, u1, length, ua, fa]`
+    /// (`ua`, `fa`: where the first piece ended), `bounds` `[from, to, inner]`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F and DQ.
+    #[target_feature(enable = "avx512f,avx512dq")]
+    #[inline(never)]
+    unsafe fn later_pieces(
+        &mut self,
+        first: usize,
+        several: u8,
+        ends: [__m512d; 5],
+        increasing: u8,
+        bounds: [__m512i; 3],
+        t: &Tables,
+    ) {
+        let [u0, u1, length, mut ua, mut fa] = ends;
+        let [from, to, inner] = bounds;
+        let zero = _mm512_setzero_pd();
+        let one = _mm512_set1_pd(1.0);
+        let step = _mm512_set1_epi64(1);
         let du = _mm512_sub_pd(u1, u0);
-        let bps = ld!(t.bps);
-        let inv_unit = _mm512_set1_pd(t.inv_unit);
-        let (mut ua, mut fa) = (u0, zero);
-        let mut live = split;
-        let mut k = _mm512_setzero_si512();
-        loop {
+        let permute =
+            |h: __m512i, table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
+        let mut live = several;
+        let mut k = step;
+        while live != 0 {
             let last_piece = _mm512_cmpeq_epi64_mask(k, inner);
-            // The k-th inner breakpoint in ray order, and the fraction of the segment there.
+            // The k-th inner breakpoint in ray order and the fraction of the segment there, clamped to
+            // [fa, 1]; or the segment's end.
             let at_b = _mm512_mask_blend_epi64(
                 increasing,
                 _mm512_sub_epi64(_mm512_sub_epi64(to, step), k),
                 _mm512_add_epi64(from, k),
             );
-            let b = _mm512_permutexvar_pd(at_b, bps);
+            let b = permute(at_b, &t.bps);
             let f = _mm512_div_pd(_mm512_sub_pd(b, u0), du);
             let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(f, fa), f, fa);
             let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(f, one), f, one);
             let ub = _mm512_mask_blend_pd(last_piece, b, u1);
             let fb = _mm512_mask_blend_pd(last_piece, f, one);
-            // The piece's interval; `Interval::at` at both ends.
             let h = _mm512_mask_blend_epi64(increasing, _mm512_sub_epi64(to, k), _mm512_add_epi64(from, k));
-            let pick = |table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
-            let (iu0, iwidth) = (pick(&t.u0), pick(&t.iwidth));
+            let (iu0, iwidth) = (permute(h, &t.u0), permute(h, &t.iwidth));
             let sloped = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(iwidth, zero);
             let fraction = |u: __m512d| {
                 let w = _mm512_div_pd(_mm512_sub_pd(u, iu0), iwidth);
@@ -369,62 +428,27 @@ impl ExactLanes<'_> {
             let at = |base: __m512d, delta: __m512d, w: __m512d| {
                 _mm512_mask_blend_pd(sloped, base, _mm512_add_pd(base, _mm512_mul_pd(w, delta)))
             };
-            let (op0, op_delta) = (pick(&t.opacity0), pick(&t.opacity_delta));
+            let (op0, op_delta) = (permute(h, &t.opacity0), permute(h, &t.opacity_delta));
             let (oa, ob) = (at(op0, op_delta, wa), at(op0, op_delta, wb));
             let emits =
                 live & (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(oa, zero) | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ob, zero));
             if emits != 0 {
                 let rgb: [(__m512d, __m512d); 3] = std::array::from_fn(|c| {
-                    let (base, delta) = (pick(&t.rgb0[c]), pick(&t.rgb_delta[c]));
+                    let (base, delta) = (permute(h, &t.rgb0[c]), permute(h, &t.rgb_delta[c]));
                     (at(base, delta, wa), at(base, delta, wb))
                 });
-                // `emission_absorption((fb - fa) * length, ...)`.
                 let part = _mm512_mul_pd(_mm512_sub_pd(fb, fa), length);
                 let part = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(part, zero), part);
-                let thickness = |o: __m512d| {
-                    let tau = _mm512_mul_pd(o, inv_unit);
-                    let tau = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(tau, zero), tau);
-                    let b = _mm512_mul_pd(part, tau);
-                    let b = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_ORD_Q>(b, b), b);
-                    _mm512_min_pd(b, _mm512_set1_pd(f64::MAX))
-                };
-                let (b0, b1) = (thickness(oa), thickness(ob));
-                let half = _mm512_set1_pd(0.5);
-                let depth = _mm512_add_pd(_mm512_mul_pd(half, b0), _mm512_mul_pd(half, b1));
-                let shallow = emits & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(depth, one);
-                let [mut w0, mut w1, mut transmittance] =
-                    if shallow != 0 { super::piece::avx512::weights(b0, b1, depth, shallow) } else { [zero; 3] };
-                let mut deep = emits & !shallow;
-                if deep != 0 {
-                    let mut w = [[0.0f64; 8]; 5];
-                    for (slot, v) in w.iter_mut().zip([w0, w1, transmittance, b0, b1]) {
-                        _mm512_storeu_pd(slot.as_mut_ptr(), v);
-                    }
-                    while deep != 0 {
-                        let l = deep.trailing_zeros() as usize;
-                        deep &= deep - 1;
-                        (w[0][l], w[1][l], w[2][l]) = super::piece::piece_weights(w[3][l], w[4][l]);
-                    }
-                    [w0, w1, transmittance] = [ld!(w[0]), ld!(w[1]), ld!(w[2])];
-                }
-                let remaining = _mm512_sub_pd(one, ld!(self.opacity[first..]));
-                for (c, &(ca, cb)) in rgb.iter().enumerate() {
-                    let piece = _mm512_add_pd(_mm512_mul_pd(ca, w0), _mm512_mul_pd(cb, w1));
-                    let color = _mm512_add_pd(ld!(self.color[c][first..]), _mm512_mul_pd(remaining, piece));
-                    _mm512_mask_storeu_pd(self.color[c][first..].as_mut_ptr(), emits, color);
-                }
-                let opacity = _mm512_sub_pd(one, _mm512_mul_pd(remaining, transmittance));
-                _mm512_mask_storeu_pd(self.opacity[first..].as_mut_ptr(), emits, opacity);
+                self.composite(first, emits, part, rgb, oa, ob, t.inv_unit);
             }
             live &= !last_piece;
-            if live == 0 {
-                return;
-            }
             (ua, fa) = (ub, fb);
             k = _mm512_add_epi64(k, step);
         }
     }
+}
 
+impl ExactLanes<'_> {
     /// [`LaneConsumer::segments`] for a transfer function of any size: each segment's ends are looked up
     /// lane by lane exactly as [`Exact`]'s one-piece path does (the interval the previous segment ended
     /// in, when the segment lies strictly inside it), and the pieces' weights and compositing run in the
