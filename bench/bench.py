@@ -94,6 +94,9 @@ LABELS = {
     # the same arithmetic and image, for the lanes' speed-up in the same run.
     "tetray-exact-1ray": "exact, 1 ray",
     "tetray-mip-1ray": "MIP, 1 ray",
+    # `--baseline`: the CLI built at another commit (bench/run.sh's BENCH_BASELINE), its default walk.
+    "tetray-exact-base": "exact @ base",
+    "tetray-mip-base": "MIP @ base",
     "vtk-raycast": "VTK ray cast",
     "vtk-pt": "VTK PT",
     "vtk-zsweep": "VTK ZSweep",
@@ -455,12 +458,15 @@ def fmt_float(x):
     return repr(float(x))
 
 
-def run_tetray(args, ds, meta, case, integrator, early_termination, outdir, timeout, walk="auto"):
+def run_tetray(args, ds, meta, case, integrator, early_termination, outdir, timeout, walk="auto", baseline=False):
     cam = case["camera"]
-    stem = outdir / ("tetray-" + integrator + ("-et" if early_termination else "") + ("-1ray" if walk != "auto" else ""))
+    stem = outdir / (
+        "tetray-" + integrator + ("-et" if early_termination else "") + ("-1ray" if walk != "auto" else "")
+        + ("-base" if baseline else "")
+    )  # fmt: skip
     frames = args.frames + 1
     cmd = [
-        str(args.tetray), "render", str(ds["xyz_path"]), "--q", str(ds["q_path"]),
+        str(args.baseline if baseline else args.tetray), "render", str(ds["xyz_path"]), "--q", str(ds["q_path"]),
         "--scalar", ds["tetray_scalar"],
         "--size", str(case["size"]),
         "--frames", str(frames),
@@ -472,13 +478,14 @@ def run_tetray(args, ds, meta, case, integrator, early_termination, outdir, time
         "--range", fmt_float(meta["range"][0]), fmt_float(meta["range"][1]),
         "--unit-distance", fmt_float(case["unit_distance"]),
         "--integrator", integrator,
-        "--walk", walk,
         "--background", "0,0,0",
         "--stats-json", f"{stem}.json",
         "--float-output", f"{stem}.npy",
         "-o", f"{stem}.png",
         "--quiet",
     ]  # fmt: skip
+    if not baseline:  # a baseline may predate --walk; it runs its own default
+        cmd += ["--walk", walk]
     if early_termination:
         cmd += ["--early-termination", fmt_float(early_termination)]
     if args.threads:
@@ -509,7 +516,7 @@ def run_tetray(args, ds, meta, case, integrator, early_termination, outdir, time
         "failed_rays": max(f["failed_rays"] for f in fr),
         "threads": fr[0]["threads"],
         "tets": stats["tets"],
-        "bytes_per_tet": stats["bytes_per_tet"],
+        "bytes_per_tet": stats.get("bytes_per_tet"),
         "peak_rss": max(rss, fr[-1]["peak_rss_bytes"] or 0),
         "peak_rss_polled": rss,
         "peak_rss_reported": fr[-1]["peak_rss_bytes"],
@@ -621,7 +628,7 @@ def print_case(title, tets, size, frames, rows):
             dtxt = f"{d['mean_abs']:.2f} ({','.join(f'{x:.1f}' for x in d['mean_abs_rgb'])})"
             ftxt = f"{100 * d['fraction_gt10']:.1f}%"
             flag = "FLAG" if d["flagged"] else "ok"
-            if name in ("tetray-bunyk", "tetray-mip", "tetray-mip-1ray"):
+            if name in ("tetray-bunyk", "tetray-mip", "tetray-mip-1ray", "tetray-mip-base"):
                 flag = "model"  # another optical model (additive opacity, MIP): not expected to match
         steps = f"{r['steps_per_second_per_core'] / 1e6:.2f}" if "steps_per_second_per_core" in r else ""
         print(
@@ -636,6 +643,7 @@ def summary_table(results):
         f"{'dataset':<20} {'size':>5} {'exact s':>8} {'ex ET s':>8} {'bunyk s':>8} {'VTK RC s':>9} {'RC/ex':>6} {'VTK PT s':>9} "
         f"{'PT/ex':>6} {'RC/ET':>6} {'RSS ex MB':>10} {'RSS RC MB':>10} {'RSS PT MB':>10} {'Δ RC':>6} {'Δ PT':>6} "
         f"{'Msteps/s/core ex, 1 ray, x':>27} {'MIP, 1 ray, x':>20}"
+        + (f" {'ex, base, x':>18} {'MIP, base, x':>18}" if results["settings"].get("baseline") else "")
     )
     print(head)
     print("-" * len(head))
@@ -668,7 +676,14 @@ def summary_table(results):
             f"{t('vtk-raycast') / ex:>6.2f} {t('vtk-pt'):>9.3f} {t('vtk-pt') / ex:>6.2f} {t('vtk-raycast') / t('tetray-exact-et'):>6.2f} "
             f"{rss('tetray-exact'):>10.0f} {rss('vtk-raycast'):>10.0f} {rss('vtk-pt'):>10.0f} {d('vtk-raycast'):>6.2f} {d('vtk-pt'):>6.2f} "
             f"{speedup('tetray-exact', 'tetray-exact-1ray'):>27} {speedup('tetray-mip', 'tetray-mip-1ray'):>20}"
+            + (
+                f" {speedup('tetray-exact', 'tetray-exact-base'):>18} {speedup('tetray-mip', 'tetray-mip-base'):>18}"
+                if results["settings"].get("baseline")
+                else ""
+            )
         )
+    if results["settings"].get("baseline"):
+        print(f"base: {results['settings']['baseline']}")
 
 
 def strip_images(obj):
@@ -731,6 +746,9 @@ def main():
     p.add_argument("--roll", type=float, default=0.0)
     p.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     p.add_argument("--tetray", type=Path, default=ROOT / "target" / "release" / "tetray")
+    p.add_argument("--baseline", type=Path, default=None,
+                   help="a tetray CLI built at another commit: adds its exact and MIP rows and their ratios")  # fmt: skip
+    p.add_argument("--baseline-label", default=None, help="what --baseline is (default: its path)")
     p.add_argument("--out", type=Path, default=HERE / "out")
     p.add_argument("--timeout", type=float, default=1800.0, help="seconds per renderer process")
     p.add_argument("--report", type=Path, metavar="RESULTS_JSON",
@@ -751,6 +769,10 @@ def main():
         renderers.append("vtk-zsweep")
     if not args.tetray.exists():
         p.error(f"{args.tetray} does not exist: cargo build --release -p tetray-cli (bench/run.sh does it)")
+    if args.baseline:
+        if not args.baseline.exists():
+            p.error(f"--baseline {args.baseline} does not exist")
+        renderers += [r for r in ("tetray-exact-base", "tetray-mip-base") if r not in renderers]
     env = dict(os.environ)
     env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -765,6 +787,7 @@ def main():
             "transfer_function": TRANSFER_FUNCTION,
             "orbit": {"azimuth": args.azimuth, "elevation": args.elevation, "roll": args.roll, "view_angle": 30.0},
             "flag": {"mean_abs": FLAG_MEAN, "fraction_gt10": FLAG_FRACTION},
+            "baseline": (args.baseline_label or str(args.baseline)) if args.baseline else None,
         },
         "cases": [],
     }
@@ -823,7 +846,8 @@ def main():
                     integrator = name.split("-")[1]
                     et = VTK_EARLY_TERMINATION if name.endswith("-et") else None
                     walk = "one-ray" if name.endswith("-1ray") else "auto"
-                    r = run_tetray(args, ds, meta, case, integrator, et, outdir, args.timeout, walk)
+                    baseline = name.endswith("-base")
+                    r = run_tetray(args, ds, meta, case, integrator, et, outdir, args.timeout, walk, baseline)
                 else:
                     r = run_vtk(args, ds, meta, case, name, outdir, args.timeout, env)
                 print(f" {time.perf_counter() - t:.1f} s" + (f" ({r['error']})" if "error" in r else ""))

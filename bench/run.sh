@@ -7,6 +7,8 @@
 #   bench/run.sh --datasets blunt_fin --sizes 512  # a quick one
 #   BENCH_FRESH_VENV=1 bench/run.sh                # rebuild the venv first
 #   BENCH_SKIP_BUILD=1 bench/run.sh                # use target/release/tetray as it is
+#   BENCH_BASELINE=f501688 bench/run.sh            # also that commit's CLI (built in bench/.baseline),
+#                                                  # its exact and MIP rows and the ratios to it
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -65,8 +67,22 @@ fi
 TETRAY="$ROOT/target/release/tetray"
 [[ -x "$TETRAY" ]] || { log "$TETRAY is missing"; exit 1; }
 
+# 3b. A baseline: the CLI at another commit, built in a worktree of its own (kept for the next run).
+baseline_args=()
+if [[ -n "${BENCH_BASELINE:-}" ]]; then
+    commit=$(cd "$ROOT" && git rev-parse --short=7 "${BENCH_BASELINE}^{commit}") || { log "no commit $BENCH_BASELINE"; exit 1; }
+    tree="$HERE/.baseline/$commit"
+    if [[ ! -x "$tree/target/release/tetray" ]]; then
+        log "building the baseline CLI at $commit in $tree"
+        rm -rf "$tree"
+        (cd "$ROOT" && git worktree prune && git worktree add --detach --force "$tree" "$commit" >/dev/null)
+        (cd "$tree" && CARGO_TARGET_DIR="$tree/target" cargo build --release -p tetray-cli --quiet)
+    fi
+    baseline_args=(--baseline "$tree/target/release/tetray" --baseline-label "$commit")
+fi
+
 setup=$(awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
 log "setup took ${setup} s"
 
 # 4. The benchmark.
-exec "$VENV/bin/python" "$HERE/bench.py" --tetray "$TETRAY" --setup-seconds "$setup" "$@"
+exec "$VENV/bin/python" "$HERE/bench.py" --tetray "$TETRAY" --setup-seconds "$setup" "${baseline_args[@]}" "$@"
