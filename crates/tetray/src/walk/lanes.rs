@@ -509,9 +509,10 @@ unsafe fn step<R: LaneRay>(
     _mm512_store_pd(out.s_out.as_mut_ptr(), s_out);
     _mm512_store_epi64(out.cell.as_mut_ptr() as *mut i64, cell);
     // Into the next cell (or onto the boundary face, for the caller).
-    _mm512_store_epi64(s.cell.as_mut_ptr() as *mut i64, _mm512_mask_blend_epi64(taken, cell, next));
-    _mm512_store_pd(s.t_in.as_mut_ptr(), _mm512_mask_blend_pd(taken, t_in, t_out));
-    _mm512_store_pd(s.s_in.as_mut_ptr(), _mm512_mask_blend_pd(taken, s_in, s_out));
+    // (Masked stores rather than blends: the untaken lanes' memory already holds their values.)
+    _mm512_mask_store_epi64(s.cell.as_mut_ptr() as *mut i64, taken, next);
+    _mm512_mask_store_pd(s.t_in.as_mut_ptr(), taken, t_out);
+    _mm512_mask_store_pd(s.s_in.as_mut_ptr(), taken, s_out);
     _mm512_mask_store_epi64(
         s.emitted.as_mut_ptr() as *mut i64,
         taken,
@@ -520,12 +521,12 @@ unsafe fn step<R: LaneRay>(
     // Commit the taken lanes.
     for k in 0..3 {
         let r = replaced[k] & taken;
-        _mm512_store_epi64(s.ids[k].as_mut_ptr() as *mut i64, _mm512_mask_blend_epi64(r, ids[k], apex));
-        _mm512_store_pd(s.px[k].as_mut_ptr(), _mm512_mask_blend_pd(r, px[k], ax));
-        _mm512_store_pd(s.py[k].as_mut_ptr(), _mm512_mask_blend_pd(r, py[k], ay));
-        _mm512_store_pd(s.pz[k].as_mut_ptr(), _mm512_mask_blend_pd(r, pz[k], az));
-        _mm512_store_pd(s.sc[k].as_mut_ptr(), _mm512_mask_blend_pd(r, sc[k], a_scalar));
-        _mm512_store_pd(s.side[k].as_mut_ptr(), _mm512_mask_blend_pd(taken, side[k], new_side[k]));
+        _mm512_mask_store_epi64(s.ids[k].as_mut_ptr() as *mut i64, r, apex);
+        _mm512_mask_store_pd(s.px[k].as_mut_ptr(), r, ax);
+        _mm512_mask_store_pd(s.py[k].as_mut_ptr(), r, ay);
+        _mm512_mask_store_pd(s.pz[k].as_mut_ptr(), r, az);
+        _mm512_mask_store_pd(s.sc[k].as_mut_ptr(), r, a_scalar);
+        _mm512_mask_store_pd(s.side[k].as_mut_ptr(), taken, new_side[k]);
     }
     _mm512_mask_store_epi64(s.path_steps.as_mut_ptr() as *mut i64, taken, steps);
     (taken, boundary)
