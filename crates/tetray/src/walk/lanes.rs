@@ -54,8 +54,9 @@ struct Lanes {
     bound: [f64; LANES],
     /// Steps on the current path, as [`RayCursor`] counts them.
     path_steps: [u64; LANES],
-    /// Segments emitted since the lane was loaded, for the cursor's report.
-    emitted: [u64; LANES],
+    /// `path_steps` when the lane was loaded: the steps since then are the segments it emitted, for the
+    /// cursor's report.
+    loaded_steps: [u64; LANES],
 }
 
 /// The segments of one step of eight lanes, one array per field: lane `l` of the batch is
@@ -158,12 +159,12 @@ impl Lanes {
         self.s_in[l] = path.s_in;
         [self.rx[l], self.ry[l], self.length[l], self.bound[l]] = cursor.ray.lane();
         self.path_steps[l] = cursor.path_steps as u64;
-        self.emitted[l] = 0;
+        self.loaded_steps[l] = self.path_steps[l];
     }
 
     /// Gives lane `l`'s state back to its cursor (its path, if `on_path`, and its step count).
     fn store<R: LaneRay>(&self, l: usize, cursor: &mut RayCursor<'_, R>, on_path: bool) {
-        cursor.state.report.steps += self.emitted[l];
+        cursor.state.report.steps += self.path_steps[l] - self.loaded_steps[l];
         if !on_path {
             return;
         }
@@ -513,11 +514,6 @@ unsafe fn step<R: LaneRay>(
     _mm512_mask_store_epi64(s.cell.as_mut_ptr() as *mut i64, taken, next);
     _mm512_mask_store_pd(s.t_in.as_mut_ptr(), taken, t_out);
     _mm512_mask_store_pd(s.s_in.as_mut_ptr(), taken, s_out);
-    _mm512_mask_store_epi64(
-        s.emitted.as_mut_ptr() as *mut i64,
-        taken,
-        _mm512_add_epi64(ldi!(s.emitted), _mm512_set1_epi64(1)),
-    );
     // Commit the taken lanes.
     for k in 0..3 {
         let r = replaced[k] & taken;
