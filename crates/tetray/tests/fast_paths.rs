@@ -350,8 +350,9 @@ fn eight_rays_at_once_give_each_pixel_the_segments_of_its_one_ray_walk() {
     assert!(ties > 0, "the vertex-column view exercised the tie rule");
 }
 
-/// A transfer function of `n` colour and opacity nodes spread over [0, 1] (`n - 1` intervals and more,
-/// past what the lanes' integral looks up in one permute).
+/// A transfer function of `n` colour and opacity nodes spread over [0, 1], the opacity nodes offset from
+/// the colour nodes: `2n` intervals or so (the lanes' integral looks up 5 nodes' with one two-table
+/// permute, 12 nodes' with two, 30 nodes' with four; 40 nodes' are past its tables, lane by lane).
 fn many_nodes(n: usize) -> tetray::transfer::TransferFunction {
     use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
     let u = |i: usize| i as f64 / (n - 1) as f64;
@@ -364,8 +365,8 @@ fn many_nodes(n: usize) -> tetray::transfer::TransferFunction {
     .unwrap()
 }
 
-/// Three colour and two opacity nodes: few enough intervals for the lanes' integral to look them up in
-/// registers (the many-node functions take its general path).
+/// Three colour and two opacity nodes: few enough intervals for the lanes' integral to look them up with
+/// one permute.
 fn few_nodes() -> tetray::transfer::TransferFunction {
     use tetray::transfer::{ColorNode, OpacityNode, TransferFunction};
     TransferFunction::new(
@@ -394,6 +395,9 @@ fn eight_ray_images_are_the_one_ray_images_bit_for_bit() {
             (IntegratorKind::Exact, None, "f", None, false),
             (IntegratorKind::Exact, Some(0.5), "f", None, true),
             (IntegratorKind::Exact, None, "f", Some(many_nodes(12)), false),
+            // Past 32 intervals (four-table lookups) and past 64 (lane by lane).
+            (IntegratorKind::Exact, None, "f", Some(many_nodes(30)), false),
+            (IntegratorKind::Exact, None, "f", Some(many_nodes(40)), false),
             (IntegratorKind::Exact, None, "f", Some(few_nodes()), false),
             (IntegratorKind::Exact, Some(0.9), "f", Some(few_nodes()), true),
             (IntegratorKind::Exact, Some(0.99), "f", Some(many_nodes(5)), false),

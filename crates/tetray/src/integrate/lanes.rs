@@ -15,10 +15,37 @@ use crate::walk::lanes::{Batch, LaneConsumer, RAYS};
 use crate::walk::{Flow, RayReport, Segment};
 use std::arch::x86_64::*;
 
-/// Intervals the vector path can look up with one permute (more fall back to [`Exact`]'s lookups, lane
-/// by lane: looking them up with vector gathers instead measured slower, 0.84 s of ray casting against
-/// 0.63 s, best of 5 interleaved, Blunt Fin at 512² with its 53-interval default transfer function).
-const MAX_INTERVALS: usize = 8;
+/// Intervals the vector path looks up in registers: up to 8 with one permute, 16 with a two-table permute,
+/// 32 or 64 with two or four of those and blends (more fall back to [`Exact`]'s lookups, lane by lane;
+/// vector gathers from the tables measured slower, 0.84 s of ray casting against 0.63 s, best of 5
+/// interleaved, Blunt Fin at 512² with the 53-interval default transfer function).
+const MAX_INTERVALS: usize = 64;
+
+/// `table[h[l]]` for each lane, for a table of `MAX_INTERVALS` entries of which at most the first
+/// `8 << CLASS` are used.
+///
+/// # Safety
+/// The CPU must have AVX-512 F.
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn lookup<const CLASS: u8>(h: __m512i, table: &[f64; MAX_INTERVALS]) -> __m512d {
+    let p = table.as_ptr();
+    let pair = |k: usize| _mm512_permutex2var_pd(_mm512_loadu_pd(p.add(16 * k)), h, _mm512_loadu_pd(p.add(16 * k + 8)));
+    match CLASS {
+        0 => _mm512_permutexvar_pd(h, _mm512_loadu_pd(p)),
+        1 => pair(0),
+        _ => {
+            let bit4 = _mm512_test_epi64_mask(h, _mm512_set1_epi64(16));
+            let low = _mm512_mask_blend_pd(bit4, pair(0), pair(1));
+            if CLASS == 2 {
+                low
+            } else {
+                let high = _mm512_mask_blend_pd(bit4, pair(2), pair(3));
+                _mm512_mask_blend_pd(_mm512_test_epi64_mask(h, _mm512_set1_epi64(32)), low, high)
+            }
+        }
+    }
+}
 
 /// The transfer function and scalar mapping laid out for the vector path.
 struct Tables {
@@ -27,6 +54,8 @@ struct Tables {
     width: f64,
     inv_unit: f64,
     breakpoints: Vec<f64>,
+    /// How the tables are looked up ([`lookup`]): 0 for up to 8 intervals, 1 for 16, 2 for 32, 3 for 64.
+    class: u8,
     /// The breakpoints again, padded to eight with infinity, for the permutes of split segments.
     bps: [f64; MAX_INTERVALS],
     /// Per interval (padded to eight): the breakpoints below and above it (minus and plus infinity at
@@ -56,6 +85,12 @@ impl Tables {
             width,
             inv_unit: exact.inv_unit,
             breakpoints: exact.shading.transfer.breakpoints().to_vec(),
+            class: match intervals.len() {
+                0..=8 => 0,
+                9..=16 => 1,
+                17..=32 => 2,
+                _ => 3,
+            },
             bps: [f64::INFINITY; MAX_INTERVALS],
             below: [f64::NEG_INFINITY; MAX_INTERVALS],
             above: [f64::INFINITY; MAX_INTERVALS],
@@ -163,7 +198,7 @@ impl<'e> ExactLanes<'e> {
     /// # Safety
     /// The CPU must have AVX-512 F and DQ.
     #[target_feature(enable = "avx512f,avx512dq")]
-    unsafe fn segments_avx512(&mut self, first: usize, mask: u8, batch: &Batch, t: &Tables) -> u8 {
+    unsafe fn segments_avx512<const CLASS: u8>(&mut self, first: usize, mask: u8, batch: &Batch, t: &Tables) -> u8 {
         macro_rules! ld {
             ($a:expr) => {
                 _mm512_loadu_pd($a.as_ptr())
@@ -196,15 +231,15 @@ impl<'e> ExactLanes<'e> {
         // segments lie strictly inside the interval their ray was in (its hint): one test of its two
         // breakpoints; else `interval_from_above` by counting.
         let hint = _mm512_loadu_epi64(self.hint[first..].as_ptr() as *const i64);
-        let permute =
-            |h: __m512i, table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
+        let permute = |h: __m512i, table: &[f64; MAX_INTERVALS]| lookup::<CLASS>(h, table);
         let in_hint = _mm512_cmple_epu64_mask(hint, _mm512_set1_epi64(t.breakpoints.len() as i64))
             & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(permute(hint, &t.below), u_lo)
             & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u_hi, permute(hint, &t.above));
         let step = _mm512_set1_epi64(1);
         let (from, to) = if lanes & !in_hint == 0 {
             (hint, hint)
-        } else {
+        } else if CLASS == 0 {
+            // At most seven breakpoints: count them (`interval_from_above` gives the count at or below).
             let (mut at_or_below, mut below_hi) = (_mm512_setzero_si512(), _mm512_setzero_si512());
             for &b in &t.breakpoints {
                 let b = _mm512_set1_pd(b);
@@ -216,6 +251,37 @@ impl<'e> ExactLanes<'e> {
                 _mm512_mask_blend_epi64(in_hint, at_or_below, hint),
                 _mm512_mask_blend_epi64(in_hint, _mm512_max_epu64(at_or_below, below_hi), hint),
             )
+        } else {
+            // `interval_from_above(bps, lo, hint)`: up from the hint while the breakpoint above is at or
+            // below `lo` (`above` is infinite past the last), then down while the one below is not
+            // (`below[0]` is minus infinity). Consecutive segments' scalars are close: a step or two.
+            let search = lanes & !in_hint;
+            let len = _mm512_set1_epi64(t.breakpoints.len() as i64);
+            let mut from = _mm512_min_epu64(hint, len);
+            loop {
+                let up = search & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(permute(from, &t.above), u_lo);
+                if up == 0 {
+                    break;
+                }
+                from = _mm512_mask_add_epi64(from, up, from, step);
+            }
+            loop {
+                let down = search & !_mm512_cmp_pd_mask::<_CMP_LE_OQ>(permute(from, &t.below), u_lo);
+                if down == 0 {
+                    break;
+                }
+                from = _mm512_mask_sub_epi64(from, down, from, step);
+            }
+            // Then `last`: up from `from` while the breakpoint above is below `hi`.
+            let mut to = from;
+            loop {
+                let up = search & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(permute(to, &t.above), u_hi);
+                if up == 0 {
+                    break;
+                }
+                to = _mm512_mask_add_epi64(to, up, to, step);
+            }
+            (_mm512_mask_blend_epi64(in_hint, from, hint), _mm512_mask_blend_epi64(in_hint, to, hint))
         };
         // Lanes with breakpoints strictly inside: several pieces.
         let inner = _mm512_sub_epi64(to, from);
@@ -297,7 +363,7 @@ impl<'e> ExactLanes<'e> {
             store(&mut self.end_rgb[c], cb);
         }
         if several != 0 {
-            self.later_pieces(first, several, [u0, u1, length, ub, fb], increasing, [from, to, inner], t);
+            self.later_pieces::<CLASS>(first, several, [u0, u1, length, ub, fb], increasing, [from, to, inner], t);
         }
         let mut odd = nan | (work & !finite);
         while odd != 0 {
@@ -382,7 +448,7 @@ impl<'e> ExactLanes<'e> {
     /// The CPU must have AVX-512 F and DQ.
     #[target_feature(enable = "avx512f,avx512dq")]
     #[inline(never)]
-    unsafe fn later_pieces(
+    unsafe fn later_pieces<const CLASS: u8>(
         &mut self,
         first: usize,
         several: u8,
@@ -397,8 +463,7 @@ impl<'e> ExactLanes<'e> {
         let one = _mm512_set1_pd(1.0);
         let step = _mm512_set1_epi64(1);
         let du = _mm512_sub_pd(u1, u0);
-        let permute =
-            |h: __m512i, table: &[f64; MAX_INTERVALS]| _mm512_permutexvar_pd(h, _mm512_loadu_pd(table.as_ptr()));
+        let permute = |h: __m512i, table: &[f64; MAX_INTERVALS]| lookup::<CLASS>(h, table);
         let mut live = several;
         let mut k = step;
         while live != 0 {
@@ -558,7 +623,14 @@ impl LaneConsumer for ExactLanes<'_> {
         match self.tables.take() {
             Some(t) => {
                 // SAFETY: the lanes run only where the CPU has AVX-512 F and DQ.
-                let stop = unsafe { self.segments_avx512(first, mask, batch, &t) };
+                let stop = unsafe {
+                    match t.class {
+                        0 => self.segments_avx512::<0>(first, mask, batch, &t),
+                        1 => self.segments_avx512::<1>(first, mask, batch, &t),
+                        2 => self.segments_avx512::<2>(first, mask, batch, &t),
+                        _ => self.segments_avx512::<3>(first, mask, batch, &t),
+                    }
+                };
                 self.tables = Some(t);
                 stop
             }
