@@ -53,6 +53,9 @@ struct Tables {
     lo: f64,
     width: f64,
     inv_unit: f64,
+    /// Every opacity node times `inv_unit` is finite (and no node is -0): then every optical depth
+    /// `opacity * inv_unit` is finite and non-negative, and the thicknesses need no guards.
+    finite_tau: bool,
     breakpoints: Vec<f64>,
     /// How the tables are looked up ([`lookup`]): 0 for up to 8 intervals, 1 for 16, 2 for 32, 3 for 64.
     class: u8,
@@ -84,6 +87,13 @@ impl Tables {
             lo: mapping.lo,
             width,
             inv_unit: exact.inv_unit,
+            finite_tau: exact.inv_unit.is_finite()
+                && exact
+                    .shading
+                    .transfer
+                    .opacity_nodes()
+                    .iter()
+                    .all(|n| n.opacity.is_sign_positive() && (n.opacity * exact.inv_unit).is_finite()),
             breakpoints: exact.shading.transfer.breakpoints().to_vec(),
             class: match intervals.len() {
                 0..=8 => 0,
@@ -222,8 +232,8 @@ impl<'e> ExactLanes<'e> {
         let inf = _mm512_set1_pd(f64::INFINITY);
         let finite = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u0), inf)
             & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u1), inf);
-        // The lanes integrated here; the others (an infinite scalar) go to `Exact`.
-        let lanes = work & finite;
+        // The lanes integrated here; the others (an infinite scalar or length) go to `Exact`.
+        let lanes = work & finite & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(length, inf);
         let increasing = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(u0, u1);
         let u_lo = _mm512_mask_blend_pd(increasing, u1, u0);
         let u_hi = _mm512_mask_blend_pd(increasing, u0, u1);
@@ -336,7 +346,7 @@ impl<'e> ExactLanes<'e> {
                     _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(part, zero), part),
                 )
             };
-            self.composite(first, emits, part, rgb, oa, ob, t.inv_unit);
+            self.composite(first, emits, part, rgb, oa, ob, t);
         }
         // The next segment starts at u1, in the last piece's interval.
         _mm512_mask_storeu_epi64(
@@ -346,10 +356,16 @@ impl<'e> ExactLanes<'e> {
         );
         // The ends the next segments start from: one-piece segments that end strictly inside their interval
         // (which the next segment's first piece is then in); none for the other lanes.
-        let kept = lanes
-            & !several
-            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(permute(h, &t.below), u1)
-            & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u1, permute(h, &t.above));
+        // (A segment inside its hint's interval ends strictly inside it.)
+        let one_piece = lanes & !several;
+        let kept = if one_piece & !in_hint == 0 {
+            one_piece
+        } else {
+            one_piece
+                & (in_hint
+                    | _mm512_cmp_pd_mask::<_CMP_LT_OQ>(permute(h, &t.below), u1)
+                        & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u1, permute(h, &t.above)))
+        };
         let store = |a: &mut [f64], v: __m512d| _mm512_mask_storeu_pd(a[first..].as_mut_ptr(), kept, v);
         _mm512_mask_storeu_pd(
             self.end_s[first..].as_mut_ptr(),
@@ -365,7 +381,7 @@ impl<'e> ExactLanes<'e> {
         if several != 0 {
             self.later_pieces::<CLASS>(first, several, [u0, u1, length, ub, fb], increasing, [from, to, inner], t);
         }
-        let mut odd = nan | (work & !finite);
+        let mut odd = nan | (work & !lanes);
         while odd != 0 {
             let l = odd.trailing_zeros() as usize;
             odd &= odd - 1;
@@ -393,7 +409,7 @@ impl<'e> ExactLanes<'e> {
         rgb: [(__m512d, __m512d); 3],
         oa: __m512d,
         ob: __m512d,
-        inv_unit: f64,
+        t: &Tables,
     ) {
         macro_rules! ld {
             ($a:expr) => {
@@ -402,9 +418,14 @@ impl<'e> ExactLanes<'e> {
         }
         let zero = _mm512_setzero_pd();
         let one = _mm512_set1_pd(1.0);
-        let inv_unit = _mm512_set1_pd(inv_unit);
+        let inv_unit = _mm512_set1_pd(t.inv_unit);
+        let finite_tau = t.finite_tau;
         let thickness = |o: __m512d| {
             let tau = _mm512_mul_pd(o, inv_unit);
+            if finite_tau {
+                // `non_negative` and the NaN test of `optical_thickness` change nothing here.
+                return _mm512_min_pd(_mm512_mul_pd(part, tau), _mm512_set1_pd(f64::MAX));
+            }
             let tau = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(tau, zero), tau);
             let b = _mm512_mul_pd(part, tau);
             let b = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_ORD_Q>(b, b), b);
@@ -504,7 +525,7 @@ impl<'e> ExactLanes<'e> {
                 });
                 let part = _mm512_mul_pd(_mm512_sub_pd(fb, fa), length);
                 let part = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(part, zero), part);
-                self.composite(first, emits, part, rgb, oa, ob, t.inv_unit);
+                self.composite(first, emits, part, rgb, oa, ob, t);
             }
             live &= !last_piece;
             (ua, fa) = (ub, fb);
