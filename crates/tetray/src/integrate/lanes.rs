@@ -47,6 +47,65 @@ unsafe fn lookup<const CLASS: u8>(h: __m512i, table: &[f64; MAX_INTERVALS]) -> _
     }
 }
 
+/// `x.clamp(lo, 1.0)` in each lane, as `f64::clamp` (a NaN stays NaN).
+///
+/// # Safety
+/// The CPU must have AVX-512 F.
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn clamp_to_one(x: __m512d, lo: __m512d) -> __m512d {
+    let one = _mm512_set1_pd(1.0);
+    let x = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(x, lo), x, lo);
+    _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(x, one), x, one)
+}
+
+/// The interval `h[l]` of each lane, for `Interval::at` in the lanes.
+#[derive(Clone, Copy)]
+struct LaneInterval {
+    h: __m512i,
+    u0: __m512d,
+    width: __m512d,
+    /// The lanes whose interval has a width (else its start values hold).
+    sloped: __mmask8,
+}
+
+impl LaneInterval {
+    /// # Safety
+    /// The CPU must have AVX-512 F.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn of<const CLASS: u8>(h: __m512i, t: &Tables) -> Self {
+        let (u0, width) = (lookup::<CLASS>(h, &t.u0), lookup::<CLASS>(h, &t.iwidth));
+        LaneInterval { h, u0, width, sloped: _mm512_cmp_pd_mask::<_CMP_GT_OQ>(width, _mm512_setzero_pd()) }
+    }
+
+    /// The fraction of the interval at `u`, clamped to [0, 1].
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn fraction(&self, u: __m512d) -> __m512d {
+        clamp_to_one(_mm512_div_pd(_mm512_sub_pd(u, self.u0), self.width), _mm512_setzero_pd())
+    }
+
+    /// The value of a quantity with tables `base` and `delta` at fraction `w`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn value<const CLASS: u8>(
+        &self,
+        base: &[f64; MAX_INTERVALS],
+        delta: &[f64; MAX_INTERVALS],
+        w: __m512d,
+    ) -> __m512d {
+        let (base, delta) = (lookup::<CLASS>(self.h, base), lookup::<CLASS>(self.h, delta));
+        _mm512_mask_blend_pd(self.sloped, base, _mm512_add_pd(base, _mm512_mul_pd(w, delta)))
+    }
+}
+
 /// The transfer function and scalar mapping laid out for the vector path.
 struct Tables {
     /// The mapping's `lo` and `hi - lo` (positive).
@@ -305,32 +364,27 @@ impl<'e> ExactLanes<'e> {
         } else {
             let at_b = _mm512_mask_blend_epi64(increasing, _mm512_sub_epi64(to, step), from);
             let b = permute(at_b, &t.bps);
-            let f = _mm512_div_pd(_mm512_sub_pd(b, u0), du);
-            let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(f, zero), f, zero);
-            let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(f, one), f, one);
+            let f = clamp_to_one(_mm512_div_pd(_mm512_sub_pd(b, u0), du), zero);
             (_mm512_mask_blend_pd(several, u1, b), _mm512_mask_blend_pd(several, one, f))
         };
         // `Interval::at` at both ends.
-        let (iu0, iwidth) = (permute(h, &t.u0), permute(h, &t.iwidth));
-        let sloped = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(iwidth, zero);
-        let fraction = |u: __m512d| {
-            let w = _mm512_div_pd(_mm512_sub_pd(u, iu0), iwidth);
-            let w = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(w, zero), w, zero);
-            _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, one), w, one)
-        };
+        let interval = LaneInterval::of::<CLASS>(h, t);
         // A kept start lies strictly inside the interval its end was in, which is the first piece's.
-        let wa = if fresh { fraction(u0) } else { ld!(self.end_w[first..]) };
-        let wb = fraction(ub);
-        let at = |base: __m512d, delta: __m512d, w: __m512d| {
-            _mm512_mask_blend_pd(sloped, base, _mm512_add_pd(base, _mm512_mul_pd(w, delta)))
+        let wa = if fresh { interval.fraction(u0) } else { ld!(self.end_w[first..]) };
+        let wb = interval.fraction(ub);
+        let oa = if fresh {
+            interval.value::<CLASS>(&t.opacity0, &t.opacity_delta, wa)
+        } else {
+            ld!(self.end_opacity[first..])
         };
-        let (op0, op_delta) = (permute(h, &t.opacity0), permute(h, &t.opacity_delta));
-        let oa = if fresh { at(op0, op_delta, wa) } else { ld!(self.end_opacity[first..]) };
-        let ob = at(op0, op_delta, wb);
+        let ob = interval.value::<CLASS>(&t.opacity0, &t.opacity_delta, wb);
         let rgb: [(__m512d, __m512d); 3] = std::array::from_fn(|c| {
-            let (base, delta) = (permute(h, &t.rgb0[c]), permute(h, &t.rgb_delta[c]));
-            let ca = if fresh { at(base, delta, wa) } else { ld!(self.end_rgb[c][first..]) };
-            (ca, at(base, delta, wb))
+            let ca = if fresh {
+                interval.value::<CLASS>(&t.rgb0[c], &t.rgb_delta[c], wa)
+            } else {
+                ld!(self.end_rgb[c][first..])
+            };
+            (ca, interval.value::<CLASS>(&t.rgb0[c], &t.rgb_delta[c], wb))
         });
         // A clear piece emits and absorbs nothing (`Exact` skips it).
         let emits = lanes & (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(oa, zero) | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ob, zero));
@@ -497,31 +551,20 @@ impl<'e> ExactLanes<'e> {
                 _mm512_add_epi64(from, k),
             );
             let b = permute(at_b, &t.bps);
-            let f = _mm512_div_pd(_mm512_sub_pd(b, u0), du);
-            let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(f, fa), f, fa);
-            let f = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(f, one), f, one);
+            let f = clamp_to_one(_mm512_div_pd(_mm512_sub_pd(b, u0), du), fa);
             let ub = _mm512_mask_blend_pd(last_piece, b, u1);
             let fb = _mm512_mask_blend_pd(last_piece, f, one);
             let h = _mm512_mask_blend_epi64(increasing, _mm512_sub_epi64(to, k), _mm512_add_epi64(from, k));
-            let (iu0, iwidth) = (permute(h, &t.u0), permute(h, &t.iwidth));
-            let sloped = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(iwidth, zero);
-            let fraction = |u: __m512d| {
-                let w = _mm512_div_pd(_mm512_sub_pd(u, iu0), iwidth);
-                let w = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(w, zero), w, zero);
-                _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, one), w, one)
-            };
-            let (wa, wb) = (fraction(ua), fraction(ub));
-            let at = |base: __m512d, delta: __m512d, w: __m512d| {
-                _mm512_mask_blend_pd(sloped, base, _mm512_add_pd(base, _mm512_mul_pd(w, delta)))
-            };
-            let (op0, op_delta) = (permute(h, &t.opacity0), permute(h, &t.opacity_delta));
-            let (oa, ob) = (at(op0, op_delta, wa), at(op0, op_delta, wb));
+            let interval = LaneInterval::of::<CLASS>(h, t);
+            let (wa, wb) = (interval.fraction(ua), interval.fraction(ub));
+            let opacity = |w| interval.value::<CLASS>(&t.opacity0, &t.opacity_delta, w);
+            let (oa, ob) = (opacity(wa), opacity(wb));
             let emits =
                 live & (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(oa, zero) | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ob, zero));
             if emits != 0 {
                 let rgb: [(__m512d, __m512d); 3] = std::array::from_fn(|c| {
-                    let (base, delta) = (permute(h, &t.rgb0[c]), permute(h, &t.rgb_delta[c]));
-                    (at(base, delta, wa), at(base, delta, wb))
+                    let color = |w| interval.value::<CLASS>(&t.rgb0[c], &t.rgb_delta[c], w);
+                    (color(wa), color(wb))
                 });
                 let part = _mm512_mul_pd(_mm512_sub_pd(fb, fa), length);
                 let part = _mm512_maskz_mov_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(part, zero), part);
